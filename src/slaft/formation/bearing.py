@@ -1,0 +1,287 @@
+"""Bearings, projection matrices and the bearing Laplacian L_B.
+
+Definitions
+-----------
+Section 2.3: e_ij = p_j - p_i, g_ij = e_ij / ‖e_ij‖, π_g = I_d - g gᵀ, Π = diag(π_{g_k}),
+L_B = H̄ᵀ Π H̄ with H̄ = H ⊗ I_d (symmetric PSD, span(1 ⊗ I_d, p) ⊆ Null(L_B)).  Lemma 1
+(lemma:localizable): L_Bff p_f = -L_Bfl p_l; the network is localizable iff L_Bff is
+nonsingular, and then p_f = -L_Bff⁻¹ L_Bfl p_l.
+
+Only *sensing* edges enter L_B (edges without a bearing measurement contribute nothing).
+The dense and the sparse L_B are built from the same triplets (:func:`laplacian_triplets`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike, NDArray
+
+from ..checks import Check
+from ..errors import FormationError
+from .graph import Formation
+
+__all__ = [
+    "BearingLaplacian",
+    "bearing_laplacian",
+    "bearing_laplacian_ff",
+    "bearing_localizability",
+    "bearings",
+    "block_index",
+    "laplacian_triplets",
+    "localize_static",
+    "projections",
+]
+
+#: Above this many rows (d·n) :func:`bearing_laplacian` returns a sparse matrix by default.
+SPARSE_THRESHOLD = 600
+
+
+def bearings(p: ArrayLike, edges: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unit bearings g_ij and lengths ‖e_ij‖ of every edge (i, j).
+
+    Parameters
+    ----------
+    p : array_like, shape (..., n, d)
+        Positions; leading axes (time, runs) are broadcast.
+    edges : array_like, shape (m, 2)
+
+    Returns
+    -------
+    g : ndarray, shape (..., m, d)
+    dist : ndarray, shape (..., m)
+
+    Raises
+    ------
+    FormationError
+        If two neighbours coincide (the bearing is undefined, Assumption 2).
+
+    Examples
+    --------
+    >>> g, dist = bearings([[0, 0], [3, 4]], [[0, 1]])
+    >>> g.tolist(), dist.tolist()
+    ([[0.6, 0.8]], [5.0])
+    """
+    pp = np.asarray(p, dtype=float)
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    ev = pp[..., e[:, 1], :] - pp[..., e[:, 0], :]
+    dist = np.linalg.norm(ev, axis=-1)
+    if (dist <= 0).any():
+        k = int(np.argwhere(dist <= 0)[0][-1])
+        raise FormationError(
+            f"agents {int(e[k, 0])} and {int(e[k, 1])} coincide: bearing of edge {k} undefined"
+        )
+    return ev / dist[..., None], dist
+
+
+def projections(g: ArrayLike) -> NDArray[np.float64]:
+    """Orthogonal projections π_g = I_d - g gᵀ, shape (..., d, d).
+
+    Examples
+    --------
+    >>> projections([[1.0, 0.0]])[0].tolist()
+    [[0.0, 0.0], [0.0, 1.0]]
+    """
+    gg = np.asarray(g, dtype=float)
+    d = gg.shape[-1]
+    return np.eye(d) - gg[..., :, None] * gg[..., None, :]
+
+
+def laplacian_triplets(
+    proj: NDArray[np.float64], edges: ArrayLike, d: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Row, column and value triplets of L_B = H̄ᵀ Π H̄ (duplicates are summed on assembly).
+
+    Edge k = (i, j) with projection P_k adds P_k to blocks (i,i), (j,j) and -P_k to (i,j),
+    (j,i).  ``proj`` may have leading axes (..., m, d, d); the index arrays do not.
+    """
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    i, j = e[:, 0], e[:, 1]
+    blk_r = np.stack([i, j, i, j], axis=1)  # (m, 4)
+    blk_c = np.stack([i, j, j, i], axis=1)
+    a = np.arange(d)
+    rows = (blk_r[:, :, None, None] * d + a[:, None]).repeat(d, axis=3)  # (m,4,d,d)
+    cols = (blk_c[:, :, None, None] * d + a[None, :]).repeat(d, axis=2)
+    sign = np.array([1.0, 1.0, -1.0, -1.0])
+    vals = proj[..., :, None, :, :] * sign[:, None, None]  # (..., m, 4, d, d)
+    lead = proj.shape[:-3]
+    return rows.ravel(), cols.ravel(), vals.reshape((*lead, -1))
+
+
+def block_index(agents: ArrayLike, d: int) -> NDArray[np.int64]:
+    """Rows of the stacked (agent-major) vector that belong to ``agents``.
+
+    Examples
+    --------
+    >>> block_index([0, 2], 2).tolist()
+    [0, 1, 4, 5]
+    """
+    a = np.asarray(agents, dtype=np.int64)
+    return (a[:, None] * d + np.arange(d)).ravel()
+
+
+def bearing_laplacian(
+    p: ArrayLike, edges: ArrayLike, *, sparse: bool | None = None
+) -> NDArray[np.float64] | sp.csr_array:
+    """Bearing Laplacian L_B = H̄ᵀ Π H̄ of the framework (edges, p).
+
+    Parameters
+    ----------
+    p : array_like, shape (n, d) or (T, n, d)
+        Positions; a leading time/run axis gives a dense (T, dn, dn) stack.
+    edges : array_like, shape (m, 2)
+        Edges that carry bearings (pass ``formation.sensing_edges``).
+    sparse : bool, optional
+        Force a ``scipy.sparse.csr_array`` (single configuration only) or a dense array;
+        default: sparse when d·n > ``SPARSE_THRESHOLD``.
+
+    Examples
+    --------
+    >>> L = bearing_laplacian([[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 2], [0, 2]])
+    >>> bool(np.allclose(L @ np.array([0, 0, 1, 0, 0, 1.0]), 0))  # p is in the null space
+    True
+    """
+    pp = np.asarray(p, dtype=float)
+    n, d = pp.shape[-2:]
+    g, _ = bearings(pp, edges)
+    rows, cols, vals = laplacian_triplets(projections(g), edges, d)
+    size = d * n
+    if pp.ndim == 2:
+        lb = sp.coo_array((vals, (rows, cols)), shape=(size, size)).tocsr()
+        use_sparse = size > SPARSE_THRESHOLD if sparse is None else sparse
+        return lb if use_sparse else lb.toarray()
+    if sparse:
+        raise FormationError("a sparse bearing Laplacian is built for one configuration at a time")
+    flat = rows * size + cols
+    lead = vals.shape[:-1]
+    out = np.zeros((int(np.prod(lead)), size * size))
+    scatter = sp.csr_array(
+        (np.ones(flat.size), (flat, np.arange(flat.size))), shape=(size * size, flat.size)
+    )
+    out[:] = (scatter @ vals.reshape(-1, flat.size).T).T
+    return out.reshape((*lead, size, size))
+
+
+def bearing_laplacian_ff(formation: Formation, p: ArrayLike) -> NDArray[np.float64]:
+    """Follower block L_Bff(p) (dense), for one configuration (n, d) or a stack (T, n, d).
+
+    The follower order is ``formation.followers`` (ascending), agent-major.
+    """
+    lb = bearing_laplacian(p, formation.sensing_edges, sparse=False)
+    idx = block_index(formation.followers, formation.d)
+    return np.asarray(lb)[..., idx[:, None], idx[None, :]]
+
+
+@dataclass(frozen=True)
+class BearingLaplacian:
+    """L_B of one configuration with its leader/follower blocks (sparse when large)."""
+
+    formation: Formation
+    full: NDArray[np.float64] | sp.csr_array
+
+    @classmethod
+    def at(cls, formation: Formation, p: ArrayLike | None = None) -> BearingLaplacian:
+        """L_B at configuration ``p`` (default: the nominal r)."""
+        pp = formation.nominal if p is None else np.asarray(p, dtype=float)
+        if pp.shape != (formation.n, formation.d):
+            raise FormationError(
+                f"positions must have shape ({formation.n}, {formation.d}), got {pp.shape}"
+            )
+        return cls(formation, bearing_laplacian(pp, formation.sensing_edges))
+
+    def _block(self, rows: NDArray[np.int64], cols: NDArray[np.int64]):  # noqa: ANN202
+        d = self.formation.d
+        ri, ci = block_index(rows, d), block_index(cols, d)
+        if sp.issparse(self.full):
+            return self.full[ri][:, ci]
+        return self.full[np.ix_(ri, ci)]
+
+    @property
+    def ff(self) -> NDArray[np.float64] | sp.csr_array:
+        """L_Bff."""
+        f = self.formation
+        return self._block(f.followers, f.followers)
+
+    @property
+    def fl(self) -> NDArray[np.float64] | sp.csr_array:
+        """L_Bfl."""
+        f = self.formation
+        return self._block(f.followers, f.leaders)
+
+    def lambda_min_ff(self) -> float:
+        """Smallest eigenvalue of L_Bff (sparse: shift-invert Lanczos)."""
+        ff = self.ff
+        if sp.issparse(ff):
+            if ff.shape[0] <= SPARSE_THRESHOLD:
+                return float(np.linalg.eigvalsh(ff.toarray())[0])
+            val = spla.eigsh(ff, k=1, sigma=-1e-3, which="LM", return_eigenvectors=False)
+            return float(val[0])
+        return float(np.linalg.eigvalsh(ff)[0])
+
+
+def bearing_localizability(
+    formation: Formation, p: ArrayLike | None = None, *, rtol: float = 1e-9
+) -> Check:
+    """Lemma 1 (ii): the network is localizable iff L_Bff is nonsingular.
+
+    Returns a :class:`~slaft.checks.Check` whose value is λ_min(L_Bff).
+
+    Examples
+    --------
+    >>> f = Formation([[0, 0], [1, 0], [0, 1], [1, 1]], [[0, 3], [1, 3], [2, 3], [0, 1], [0, 2]],
+    ...               leaders=[0, 1, 2])
+    >>> bearing_localizability(f).passed
+    True
+    """
+    lb = BearingLaplacian.at(formation, p)
+    lam = lb.lambda_min_ff()
+    where = "the nominal configuration" if p is None else "this configuration"
+    ok = lam > rtol
+    detail = (
+        f"L_Bff is nonsingular at {where} (λ_min = {lam:.4g}): bearing localizable"
+        if ok
+        else f"L_Bff is singular at {where} (λ_min = {lam:.3e}): the followers cannot be "
+        "localized from these bearings alone"
+    )
+    return Check("bearing.localizable", ok, lam, detail)
+
+
+def localize_static(
+    formation: Formation, p: ArrayLike, p_leaders: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Static bearing localization p_f = -L_Bff⁻¹ L_Bfl p_l (Lemma 1 (iii)).
+
+    Parameters
+    ----------
+    formation : Formation
+    p : array_like, shape (n, d)
+        The configuration whose bearings are measured (only its bearings are used).
+    p_leaders : array_like, shape (n_l, d), optional
+        Known leader positions (default: the leaders' rows of ``p``).
+
+    Returns
+    -------
+    ndarray, shape (n_f, d)
+        Follower positions consistent with the bearings and the leaders.
+
+    Raises
+    ------
+    FormationError
+        If L_Bff is singular (not localizable).
+    """
+    pp = np.asarray(p, dtype=float)
+    lb = BearingLaplacian.at(formation, pp)
+    pl = pp[formation.leaders] if p_leaders is None else np.asarray(p_leaders, dtype=float)
+    rhs = -(lb.fl @ pl.ravel())
+    ff = lb.ff
+    check = bearing_localizability(formation, pp)
+    if not check.passed:
+        raise FormationError(check.detail)
+    if sp.issparse(ff):
+        sol = spla.spsolve(ff.tocsc(), rhs)
+    else:
+        sol = np.linalg.solve(ff, rhs)
+    return np.asarray(sol).reshape(formation.n_f, formation.d)

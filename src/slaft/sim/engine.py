@@ -1,0 +1,641 @@
+"""The simulation engine: set-up validation, the chunked RK4 loop, and the result Dataset.
+
+:func:`simulate` is one function over explicit parts: a formation (with stresses), a
+maneuver, a plant, a controller configuration, initial conditions and run settings.  The
+time loop runs compiled (:mod:`slaft.sim.kernel`), in chunks, so that progress can be
+reported between chunks; one code path serves a single run and a batch of B runs.
+"""
+
+from __future__ import annotations
+
+import json
+import time as _time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import as_finite_array
+from ..control.config import ControllerConfig
+from ..control.laws import FF_FULL, FF_NONE, FF_PAPER
+from ..errors import SimulationError
+from ..formation.bearing import bearing_laplacian_ff
+from ..formation.graph import Formation
+from ..formation.stress import check_assumption1
+from ..maneuver.plan import AffineManeuver
+from ..models.airframe import Airframe
+from ..models.fixedwing import ALPHA_SINGULAR, virtual_to_real_array
+from . import kernel as K
+from .status import RunStatus, StatusReport
+
+__all__ = ["InitialConditions", "PlantKind", "SimConfig", "simulate"]
+
+PlantKind = Literal["unicycle", "matrix", "sixstate"]
+_MODES = {"unicycle": K.MODE_UNICYCLE, "matrix": K.MODE_MATRIX, "sixstate": K.MODE_SIXSTATE}
+
+#: Above this size of L_Bff (d·n_f) its eigenvalues are not recorded (dense eigvalsh cost).
+MAX_EIG_SIZE = 300
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Run settings.
+
+    Parameters
+    ----------
+    t_end : float
+        Final time [s].
+    dt : float
+        Fixed RK4 step [s] (the paper's studies: 0.01 in 2-D, 0.005 in 3-D).
+    record_interval : float
+        Decimation of the record [s] (rounded to a multiple of ``dt``).
+    safety_distance : float
+        Neighbours closer than this end the run with status ``collision`` [m].
+    v_min : float or None
+        Speed at or below which the run ends with status ``stall`` [m/s].  Default: 0 for the
+        unicycle (a fixed-wing cannot fly backwards), 3 m/s for the fixed-wing plants.
+    alpha_max_deg : float
+        |flight-path angle| at which a 3-D run ends with status ``singular`` [deg].
+    method : {"rk4", "solve_ivp"}
+        Fixed-step compiled RK4 (default) or scipy's adaptive ``solve_ivp`` (single runs,
+        for accuracy studies; events are checked at record times only).
+    rtol, atol : float
+        Tolerances of ``solve_ivp``.
+    pe_window : float
+        Window T of eq. PECondition used by the summary [s].
+    chunk_steps : int
+        Steps per compiled chunk (progress is reported between chunks).
+    """
+
+    t_end: float = 170.0
+    dt: float = 0.01
+    record_interval: float = 0.1
+    safety_distance: float = 0.5
+    v_min: float | None = None
+    alpha_max_deg: float = 85.0
+    method: Literal["rk4", "solve_ivp"] = "rk4"
+    rtol: float = 1e-9
+    atol: float = 1e-9
+    pe_window: float = 10.0
+    chunk_steps: int = 5000
+
+    def __post_init__(self) -> None:
+        for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
+            val = getattr(self, name)
+            if not (isinstance(val, int | float) and np.isfinite(val) and val > 0):
+                raise SimulationError(f"sim.{name} must be a positive number, got {val!r}")
+        if self.dt > self.t_end:
+            raise SimulationError(f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}")
+        if self.record_interval < self.dt:
+            raise SimulationError(
+                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
+            )
+        if self.v_min is not None and not np.isfinite(self.v_min):
+            raise SimulationError("sim.v_min must be finite")
+        if not 0 < self.alpha_max_deg < 90:
+            raise SimulationError(f"sim.alpha_max_deg must lie in (0, 90), got {self.alpha_max_deg}")
+        if self.method not in ("rk4", "solve_ivp"):
+            raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
+        if self.chunk_steps < 1:
+            raise SimulationError("sim.chunk_steps must be ≥ 1")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of RK4 steps."""
+        return int(round(self.t_end / self.dt))
+
+    @property
+    def record_every(self) -> int:
+        """Steps between records."""
+        return max(1, int(round(self.record_interval / self.dt)))
+
+
+@dataclass(frozen=True, eq=False)
+class InitialConditions:
+    """Follower initial states (leaders start on their targets).
+
+    Arrays may carry a leading batch axis B; followers are in ascending agent order.
+
+    Parameters
+    ----------
+    positions : array_like, shape ([B,] n_f, d)
+        p_i(0) [m].
+    estimates : array_like, shape ([B,] n_f, d)
+        p̂_i(0) [m].
+    headings : array_like
+        2-D: θ_i(0), shape ([B,] n_f) [rad].  3-D: (α_i, β_i), shape ([B,] n_f, 2) [rad].
+    speeds : array_like, shape ([B,] n_f), optional
+        3-D only: v_i(0) [m/s] (> 0).  The unicycle's speed is an input.
+    """
+
+    positions: NDArray[np.float64]
+    estimates: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    speeds: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        p = as_finite_array(self.positions, "initial.positions", error=SimulationError)
+        e = as_finite_array(self.estimates, "initial.estimates", error=SimulationError)
+        h = as_finite_array(self.headings, "initial.headings", error=SimulationError)
+        if p.ndim == 2:
+            p, e = p[None], e[None] if e.ndim == 2 else e
+            h = h[None]
+        if p.ndim != 3:
+            raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
+        if e.shape != p.shape:
+            raise SimulationError(
+                f"initial.estimates shape {e.shape} differs from initial.positions {p.shape}"
+            )
+        B, nf, d = p.shape
+        want_h = (B, nf) if d == 2 else (B, nf, 2)
+        if h.shape != want_h:
+            raise SimulationError(
+                f"initial.headings must have shape {want_h[1:]} ({'θ' if d == 2 else '(α, β)'} per "
+                f"follower), got {h.shape[1:]}"
+            )
+        s = None
+        if self.speeds is not None:
+            s = as_finite_array(self.speeds, "initial.speeds", error=SimulationError)
+            s = s.reshape(B, nf) if s.size == B * nf else s
+            if s.shape != (B, nf):
+                raise SimulationError(f"initial.speeds must have shape ({nf},), got {s.shape}")
+            if (s <= 0).any():
+                raise SimulationError("initial.speeds must be positive (fixed-wing)")
+        elif d == 3:
+            raise SimulationError("initial.speeds are required in 3-D")
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "estimates", e)
+        object.__setattr__(self, "headings", h)
+        object.__setattr__(self, "speeds", s)
+
+    @property
+    def batch(self) -> int:
+        """Number of runs B."""
+        return int(self.positions.shape[0])
+
+    @classmethod
+    def from_target(
+        cls,
+        formation: Formation,
+        maneuver: AffineManeuver,
+        *,
+        position_offset: ArrayLike | None = None,
+        position_std: float = 0.0,
+        estimate_offset: ArrayLike | None = None,
+        estimate_std: float = 0.0,
+        seed: int | None = 0,
+        batch: int | None = None,
+    ) -> InitialConditions:
+        """Start at the target p_f*(0) plus offsets, heading along ṗ_f*(0), at |ṗ_f*(0)|.
+
+        ``position_offset`` / ``estimate_offset`` (n_f, d) are added to every run; the
+        ``*_std`` Gaussian perturbations (seeded) differ between runs of a batch.
+        """
+        f = formation
+        p0, v0, _ = maneuver.targets(f.nominal[f.followers], [0.0])
+        p0, v0 = p0[0], v0[0]
+        B = 1 if batch is None else int(batch)
+        rng = np.random.default_rng(seed)
+        off = np.zeros_like(p0) if position_offset is None else np.asarray(position_offset, float)
+        eoff = np.zeros_like(p0) if estimate_offset is None else np.asarray(estimate_offset, float)
+        pos = p0 + off + position_std * rng.standard_normal((B, *p0.shape))
+        est = pos + eoff + estimate_std * rng.standard_normal((B, *p0.shape))
+        speed = np.linalg.norm(v0, axis=-1)
+        if np.any(speed <= 0):
+            raise SimulationError(
+                "the target is at rest at t = 0: give initial headings and speeds explicitly"
+            )
+        if f.d == 2:
+            head = np.broadcast_to(np.arctan2(v0[:, 1], v0[:, 0]), (B, f.n_f)).copy()
+            spd = None
+        else:
+            al = np.arcsin(np.clip(v0[:, 2] / speed, -1, 1))
+            be = np.arctan2(v0[:, 1], v0[:, 0])
+            head = np.broadcast_to(np.stack([al, be], -1), (B, f.n_f, 2)).copy()
+            spd = np.broadcast_to(speed, (B, f.n_f)).copy()
+        if batch is None:
+            pos, est, head = pos[0], est[0], head[0]
+            spd = None if spd is None else spd[0]
+        return cls(pos, est, head, spd)
+
+
+@dataclass
+class _Setup:
+    formation: Formation
+    maneuver: AffineManeuver
+    plant: str
+    airframe: Airframe
+    controller: ControllerConfig
+    sim: SimConfig
+    mode: int
+    X0: NDArray[np.float64]
+    arrays: dict[str, NDArray] = field(default_factory=dict)
+    par: NDArray[np.float64] = field(default_factory=lambda: np.zeros(K.N_PAR))
+    opt: NDArray[np.int64] = field(default_factory=lambda: np.zeros(K.N_OPT, np.int64))
+    lim: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+
+
+def _prepare(
+    formation: Formation,
+    maneuver: AffineManeuver,
+    plant: str,
+    airframe: Airframe | None,
+    controller: ControllerConfig,
+    initial: InitialConditions,
+    sim: SimConfig,
+) -> _Setup:
+    f = formation
+    if plant not in _MODES:
+        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
+    mode = _MODES[plant]
+    if (f.d == 2) != (mode == K.MODE_UNICYCLE):
+        raise SimulationError(
+            f"plant {plant!r} does not fit a {f.d}-D formation "
+            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')"
+        )
+    if maneuver.d != f.d:
+        raise SimulationError(f"maneuver is {maneuver.d}-D but the formation is {f.d}-D")
+    stresses = f.require_stresses()
+    report = check_assumption1(f)
+    if not report.ok:
+        bad = report.failed[0]
+        raise SimulationError(f"Assumption 1 fails ({bad.name}): {bad.detail}")
+    B, nf, d = initial.positions.shape
+    if (nf, d) != (f.n_f, f.d):
+        raise SimulationError(
+            f"initial conditions are for {nf} followers in {d}-D, the formation has "
+            f"{f.n_f} followers in {f.d}-D"
+        )
+    if sim.method == "solve_ivp" and B != 1:
+        raise SimulationError("sim.method = 'solve_ivp' runs one run at a time (batch = 1)")
+    S = K.STATE_SIZE[mode]
+    X0 = np.zeros((B, nf, S))
+    X0[..., :d] = initial.positions
+    X0[..., K.PHAT_COL[mode] : K.PHAT_COL[mode] + d] = initial.estimates
+    if mode == K.MODE_UNICYCLE:
+        X0[..., 2] = initial.headings
+    else:
+        al, be = initial.headings[..., 0], initial.headings[..., 1]
+        if np.any(np.abs(al) >= np.deg2rad(sim.alpha_max_deg)):
+            raise SimulationError(
+                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)"
+            )
+        if mode == K.MODE_MATRIX:
+            X0[..., 3] = np.cos(al) * np.cos(be)
+            X0[..., 4] = np.cos(al) * np.sin(be)
+            X0[..., 5] = np.sin(al)
+            X0[..., 6] = initial.speeds
+        else:
+            X0[..., 3] = initial.speeds
+            X0[..., 4] = al
+            X0[..., 5] = be
+    sens = f.sensing_edges
+    on = stresses != 0
+    arrays = {
+        "r": np.ascontiguousarray(f.nominal, dtype=float),
+        "is_leader": f.is_leader.copy(),
+        "followers": f.followers.copy(),
+        "sens_i": np.ascontiguousarray(sens[:, 0]),
+        "sens_j": np.ascontiguousarray(sens[:, 1]),
+        "str_i": np.ascontiguousarray(f.edges[on, 0]),
+        "str_j": np.ascontiguousarray(f.edges[on, 1]),
+        "str_w": np.ascontiguousarray(stresses[on], dtype=float),
+        "all_i": np.ascontiguousarray(f.edges[:, 0]),
+        "all_j": np.ascontiguousarray(f.edges[:, 1]),
+    }
+    af = airframe if airframe is not None else Airframe()
+    c = controller
+    par = np.zeros(K.N_PAR)
+    par[K.P_KDELTA], par[K.P_KP], par[K.P_KV] = c.k_delta, c.k_p, c.k_v
+    par[K.P_KSCALE], par[K.P_KDECAY] = c.kappa_scale, c.kappa_decay
+    par[K.P_EPS] = 0.0 if c.sign_epsilon is None else c.sign_epsilon
+    par[K.P_OMEGAR] = c.omega_r
+    par[K.P_MASS], par[K.P_G], par[K.P_DRAG] = af.mass, af.g, af.drag_coeff
+    opt = np.zeros(K.N_OPT, dtype=np.int64)
+    opt[K.O_MODE] = mode
+    opt[K.O_SCHEME] = K.SCHEME_PERTURBED if c.scheme == "perturbed" else K.SCHEME_SLAFT
+    opt[K.O_FF] = {"full": FF_FULL, "paper": FF_PAPER, "none": FF_NONE}[c.feedforward]
+    opt[K.O_HFF] = K.HFF_DESIRED if c.heading_feedforward == "desired" else K.HFF_PAPER
+    opt[K.O_EXTRA] = int(c.extra_estimator_term)
+    v_min = sim.v_min if sim.v_min is not None else (0.0 if mode == K.MODE_UNICYCLE else 3.0)
+    if mode != K.MODE_UNICYCLE and np.any(initial.speeds <= v_min):
+        raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
+    lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
+    return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
+
+
+def _grid(maneuver: AffineManeuver, t: NDArray[np.float64]) -> tuple[NDArray, ...]:
+    st = maneuver.evaluate(t)
+    return tuple(np.ascontiguousarray(a) for a in (st.A, st.dA, st.ddA, st.b, st.db, st.ddb))
+
+
+def _run_rk4(
+    s: _Setup, progress: Callable[[int, int], None] | None
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+    sim = s.sim
+    N, re = sim.n_steps, sim.record_every
+    R = N // re + 1
+    X = s.X0.copy()
+    B, nf, S = X.shape
+    recX = np.full((B, R, nf, S), np.nan)
+    recU = np.full((B, R, nf, 4), np.nan)
+    status = np.zeros(B, dtype=np.int64)
+    ev_t = np.full(B, np.nan)
+    ev_i = np.full(B, -1, dtype=np.int64)
+    ev_j = np.full(B, -1, dtype=np.int64)
+    a = s.arrays
+    done = 0
+    while done < N:
+        steps = min(sim.chunk_steps, N - done)
+        final = done + steps == N
+        t0 = done * sim.dt
+        grid = _grid(s.maneuver, t0 + 0.5 * sim.dt * np.arange(2 * steps + 1))
+        K.run_chunk(
+            X, t0, sim.dt, steps, done, re, final, *grid,
+            a["r"], a["is_leader"], a["followers"], a["sens_i"], a["sens_j"],
+            a["str_i"], a["str_j"], a["str_w"], a["all_i"], a["all_j"],
+            s.par, s.opt, s.lim, recX, recU, status, ev_t, ev_i, ev_j,
+        )  # fmt: skip
+        done += steps
+        if progress is not None:
+            progress(done, N)
+        if (status != K.ST_OK).all():
+            break
+    t_rec = np.arange(R) * re * sim.dt
+    return t_rec, recX, recU, status, ev_t, np.stack([ev_i, ev_j], -1)
+
+
+def _run_solve_ivp(
+    s: _Setup, progress: Callable[[int, int], None] | None
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+    from scipy.integrate import solve_ivp
+
+    sim = s.sim
+    N, re = sim.n_steps, sim.record_every
+    t_rec = np.arange(N // re + 1) * re * sim.dt
+    X0 = s.X0[0]
+    shape = X0.shape
+    a = s.arrays
+
+    def fun(t: float, y: NDArray) -> NDArray:
+        grid = _grid(s.maneuver, np.array([t]))
+        dX, _ = K.rhs_single(
+            t, y.reshape(shape), *(g[0] for g in grid), a["r"], a["is_leader"],
+            a["followers"], a["sens_i"], a["sens_j"], a["str_i"], a["str_j"], a["str_w"],
+            s.par, s.opt,
+        )  # fmt: skip
+        return dX.ravel()
+
+    sol = solve_ivp(fun, (0.0, t_rec[-1]), X0.ravel(), t_eval=t_rec, rtol=sim.rtol,
+                    atol=sim.atol, method="DOP853")
+    R = t_rec.size
+    recX = np.full((1, R, *shape), np.nan)
+    recU = np.full((1, R, shape[0], 4), np.nan)
+    recX[0, : sol.y.shape[1]] = sol.y.T.reshape(-1, *shape)
+    status = np.zeros(1, dtype=np.int64)
+    ev_t = np.full(1, np.nan)
+    ev = np.full((1, 2), -1, dtype=np.int64)
+    for k in range(sol.y.shape[1]):
+        grid = _grid(s.maneuver, t_rec[k : k + 1])
+        _, U = K.rhs_single(
+            t_rec[k], recX[0, k], *(g[0] for g in grid), a["r"], a["is_leader"], a["followers"],
+            a["sens_i"], a["sens_j"], a["str_i"], a["str_j"], a["str_w"], s.par, s.opt,
+        )  # fmt: skip
+        recU[0, k] = U
+        W = np.zeros((K.N_WORK, *a["r"].shape))
+        code, ei, ej = K._check_events(
+            recX[0, k], t_rec[k], grid[0][0], grid[3][0], a["r"], a["is_leader"], a["followers"],
+            a["all_i"], a["all_j"], s.mode, U, s.lim, W,
+        )  # fmt: skip
+        if code != K.ST_OK:
+            status[0], ev_t[0], ev[0] = code, t_rec[k], (ei, ej)
+            recX[0, k + 1 :] = np.nan
+            recU[0, k + 1 :] = np.nan
+            break
+    if not sol.success and status[0] == K.ST_OK:
+        status[0], ev_t[0] = K.ST_DIVERGED, float(sol.t[-1])
+    if progress is not None:
+        progress(N, N)
+    return t_rec, recX, recU, status, ev_t, ev
+
+
+def simulate(
+    formation: Formation,
+    maneuver: AffineManeuver,
+    initial: InitialConditions,
+    *,
+    plant: PlantKind | None = None,
+    airframe: Airframe | None = None,
+    controller: ControllerConfig | None = None,
+    sim: SimConfig | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> xr.Dataset:
+    """Simulate the SLAFT closed loop (estimator + controller + plant) of a formation.
+
+    Parameters
+    ----------
+    formation : Formation
+        With stresses satisfying Assumption 1.
+    maneuver : AffineManeuver
+        The target p_i*(t) = A(t) r_i + b(t); leaders follow it exactly.
+    initial : InitialConditions
+        Follower initial states; a leading batch axis B runs B runs at once.
+    plant : {"unicycle", "matrix", "sixstate"}, optional
+        Default: ``"unicycle"`` in 2-D, ``"matrix"`` (eq. 3D_unicycle_matrix) in 3-D;
+        ``"sixstate"`` integrates eq. 3d_unicycle driven by (T, L, ϱ) from eqs. 3D_Trans1-3.
+    airframe : Airframe, optional
+        Mass and drag (3-D).
+    controller : ControllerConfig, optional
+        Scheme, gains and options; default eq. SLAF_ori / eq. 2D_LAF with full feedforward.
+    sim : SimConfig, optional
+        Step, duration, recording, limits.
+    progress : callable, optional
+        Called as ``progress(steps_done, steps_total)`` between compiled chunks.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``time``, ``agent``, ``axis`` (and ``run`` for a batch), see
+        ``docs/results.md``; ``attrs["status"]`` says how the run ended.
+    """
+    controller = controller or ControllerConfig()
+    sim = sim or SimConfig()
+    plant = plant or ("unicycle" if formation.d == 2 else "matrix")
+    s = _prepare(formation, maneuver, plant, airframe, controller, initial, sim)
+    t_start = _time.perf_counter()
+    runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
+    t_rec, recX, recU, status, ev_t, ev = runner(s, progress)
+    wall = _time.perf_counter() - t_start
+    return _to_dataset(s, t_rec, recX, recU, status, ev_t, ev, wall,
+                       batched=initial.positions.shape[0] > 1 or _is_batch(initial))
+
+
+def _is_batch(initial: InitialConditions) -> bool:
+    return bool(getattr(initial, "_batched", False))
+
+
+def _to_dataset(
+    s: _Setup,
+    t: NDArray,
+    recX: NDArray,
+    recU: NDArray,
+    status: NDArray,
+    ev_t: NDArray,
+    ev: NDArray,
+    wall: float,
+    *,
+    batched: bool,
+) -> xr.Dataset:
+    f, d, mode = s.formation, s.formation.d, s.mode
+    B, R = recX.shape[:2]
+    n, fol, lead = f.n, f.followers, f.leaders
+    st = s.maneuver.evaluate(t)
+    r = f.nominal
+    p_star = np.einsum("tce,ae->tac", st.A, r) + st.b[:, None, :]
+    v_star = np.einsum("tce,ae->tac", st.dA, r) + st.db[:, None, :]
+    a_star = np.einsum("tce,ae->tac", st.ddA, r) + st.ddb[:, None, :]
+    pos = np.broadcast_to(p_star, (B, R, n, d)).copy()
+    est = pos.copy()
+    vel = np.broadcast_to(v_star, (B, R, n, d)).copy()
+    pos[:, :, fol] = recX[..., :d]
+    pc = K.PHAT_COL[mode]
+    est[:, :, fol] = recX[..., pc : pc + d]
+    if mode == K.MODE_UNICYCLE:
+        th = recX[..., 2]
+        vel[:, :, fol] = recU[..., 0:1] * np.stack([np.cos(th), np.sin(th)], -1)
+    elif mode == K.MODE_MATRIX:
+        vel[:, :, fol] = recX[..., 6:7] * recX[..., 3:6]
+    else:
+        al, be = recX[..., 4], recX[..., 5]
+        h = np.stack([np.cos(al) * np.cos(be), np.cos(al) * np.sin(be), np.sin(al)], -1)
+        vel[:, :, fol] = recX[..., 3:4] * h
+    speed = np.linalg.norm(vel, axis=-1)
+    axes = ["x", "y", "z"][:d]
+    coords: dict[str, object] = {"time": t, "agent": np.arange(n), "axis": axes}
+    lead_dims = ("run",) if batched else ()
+    sq = (lambda a: a) if batched else (lambda a: a[0])
+    dims3 = (*lead_dims, "time", "agent", "axis")
+    dims2 = (*lead_dims, "time", "agent")
+    data: dict[str, tuple] = {
+        "position": (dims3, sq(pos), {"units": "m", "long_name": "true position p_i"}),
+        "estimate": (dims3, sq(est), {"units": "m", "long_name": "estimated position p̂_i"}),
+        "target": (("time", "agent", "axis"), p_star, {"units": "m", "long_name": "target p_i*"}),
+        "velocity": (dims3, sq(vel), {"units": "m/s", "long_name": "velocity ṗ_i"}),
+        "speed": (dims2, sq(speed), {"units": "m/s", "long_name": "speed v_i"}),
+        "loc_error": (
+            dims2, sq(np.linalg.norm(est - pos, axis=-1)),
+            {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
+        ),
+        "track_error": (
+            dims2, sq(np.linalg.norm(pos - p_star, axis=-1)),
+            {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
+        ),
+        "stage": (("time",), st.stage, {"long_name": "active maneuver stage (index into stage_names)"}),
+        "is_leader": (("agent",), f.is_leader.astype(np.int8), {"long_name": "1 for leaders"}),
+    }  # fmt: skip
+    if mode == K.MODE_UNICYCLE:
+        theta = np.broadcast_to(np.arctan2(v_star[..., 1], v_star[..., 0]), (B, R, n)).copy()
+        theta[:, :, fol] = recX[..., 2]
+        omega = np.zeros((B, R, n))
+        sp2 = np.maximum((v_star**2).sum(-1), 1e-300)
+        omega[:] = (v_star[..., 0] * a_star[..., 1] - v_star[..., 1] * a_star[..., 0]) / sp2
+        omega[:, :, fol] = recU[..., 1]
+        data["heading"] = (dims2, sq(theta), {"units": "rad", "long_name": "heading θ_i"})
+        data["turn_rate"] = (dims2, sq(omega), {"units": "rad/s", "long_name": "input ω_i"})
+    else:
+        hvec = vel / np.maximum(speed, 1e-300)[..., None]
+        alpha = np.arcsin(np.clip(hvec[..., 2], -1, 1))
+        beta = np.arctan2(hvec[..., 1], hvec[..., 0])
+        # leaders fly p_i* exactly: τ = h·p̈*, ω = h × p̈* / v
+        acc = np.broadcast_to(a_star, (B, R, n, d))
+        tau = np.einsum("...c,...c->...", hvec, acc)
+        w = np.cross(hvec, acc) / np.maximum(speed, 1e-300)[..., None]
+        af = s.airframe
+        T, L, bank, _, _ = virtual_to_real_array(
+            speed, alpha, beta, tau, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g,
+            af.drag_coeff,
+        )  # fmt: skip
+        T[:, :, fol], L[:, :, fol], bank[:, :, fol] = recU[..., 0], recU[..., 1], recU[..., 2]
+        tau[:, :, fol] = recU[..., 3]
+        data["flight_path_angle"] = (dims2, sq(alpha), {"units": "rad", "long_name": "α_i"})
+        data["heading_angle"] = (dims2, sq(beta), {"units": "rad", "long_name": "β_i"})
+        data["thrust"] = (dims2, sq(T), {"units": "N", "long_name": "thrust T_i"})
+        data["lift"] = (dims2, sq(L), {"units": "N", "long_name": "lift L_i"})
+        data["bank"] = (dims2, sq(bank), {"units": "rad", "long_name": "bank angle ϱ_i"})
+        data["load_factor"] = (dims2, sq(L / (af.mass * af.g)), {"units": "1", "long_name": "L/(m g)"})
+        data["tau"] = (dims2, sq(tau), {"units": "m/s2", "long_name": "virtual thrust τ_i"})
+    q = d * f.n_f
+    if q <= MAX_EIG_SIZE:
+        eig = np.full((B, R, q), np.nan)
+        for bb in range(B):
+            ok = np.isfinite(pos[bb]).all(axis=(-1, -2))
+            if ok.any():
+                eig[bb, ok] = np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[bb, ok]))
+        coords["eig"] = np.arange(q)
+        data["eig_LBff"] = (
+            (*lead_dims, "time", "eig"), sq(eig),
+            {"units": "1", "long_name": "eigenvalues of L_Bff(t), ascending"},
+        )  # fmt: skip
+    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
+    ds["time"].attrs.update(units="s", long_name="time")
+    reports = [
+        StatusReport(
+            RunStatus.from_code(status[bb]),
+            None if status[bb] == K.ST_OK else float(ev_t[bb]),
+            None if ev[bb, 0] < 0 else int(ev[bb, 0]),
+            None if ev[bb, 1] < 0 else int(ev[bb, 1]),
+            _limit(s, int(status[bb])),
+        )
+        for bb in range(B)
+    ]
+    ctrl = asdict(s.controller)
+    ctrl["sign_epsilon"] = -1.0 if ctrl["sign_epsilon"] is None else ctrl["sign_epsilon"]
+    ds.attrs.update(
+        title="slaft simulation",
+        dimension=d,
+        plant=s.plant,
+        controller=json.dumps(ctrl),
+        sim=json.dumps(asdict(s.sim)),
+        airframe=json.dumps(asdict(s.airframe)),
+        stage_names=json.dumps(list(s.maneuver.stage_names)),
+        stage_windows=json.dumps(s.maneuver.stage_windows()),
+        leaders=json.dumps(lead.tolist()),
+        edges=json.dumps(f.edges.tolist()),
+        stresses=json.dumps(f.require_stresses().tolist()),
+        sensing=json.dumps(f.sensing.astype(int).tolist()),
+        nominal=json.dumps(f.nominal.tolist()),
+        dt=s.sim.dt,
+        steps=s.sim.n_steps,
+        wall_time_s=wall,
+        frame="inertial, right-handed: x east/forward, y north/left, z up; SI units",
+    )
+    if batched:
+        ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
+        ds["event_time"] = (("run",), np.array([np.nan if rp.time is None else rp.time
+                                                for rp in reports]))
+        ds.attrs["status"] = "ok" if all(rp.status is RunStatus.OK for rp in reports) else "mixed"
+    else:
+        rp = reports[0]
+        ds.attrs.update(status=rp.status.value, status_message=rp.message)
+        if rp.time is not None:
+            ds.attrs["event_time"] = rp.time
+            ds.attrs["event_agents"] = json.dumps([a for a in (rp.agent, rp.other) if a is not None])
+            keep = np.isfinite(ds["position"]).all(("agent", "axis")).values
+            ds = ds.isel(time=np.flatnonzero(keep))
+    return ds
+
+
+def _limit(s: _Setup, code: int) -> float | None:
+    if code == K.ST_COLLISION:
+        return float(s.lim[0])
+    if code == K.ST_STALL:
+        return float(s.lim[1])
+    if code == K.ST_SINGULAR:
+        return float(s.sim.alpha_max_deg)
+    return None
+
+
+ALPHA_SINGULAR_DEG = float(np.rad2deg(ALPHA_SINGULAR))

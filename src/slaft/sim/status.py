@@ -1,0 +1,65 @@
+"""How a run ends: a status with a human sentence (never a silent NaN)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+from . import kernel as K
+
+__all__ = ["RunStatus", "StatusReport"]
+
+
+class RunStatus(str, Enum):
+    """Every way a run can end."""
+
+    OK = "ok"
+    COLLISION = "collision"
+    STALL = "stall"
+    SINGULAR = "singular"
+    DIVERGED = "diverged"
+
+    @classmethod
+    def from_code(cls, code: int) -> RunStatus:
+        """Map the kernel's integer code to the enum."""
+        return {
+            K.ST_OK: cls.OK,
+            K.ST_COLLISION: cls.COLLISION,
+            K.ST_STALL: cls.STALL,
+            K.ST_SINGULAR: cls.SINGULAR,
+            K.ST_DIVERGED: cls.DIVERGED,
+        }[int(code)]
+
+
+@dataclass(frozen=True)
+class StatusReport:
+    """Status of one run, with the time and agents of the event."""
+
+    status: RunStatus
+    time: float | None = None
+    agent: int | None = None
+    other: int | None = None
+    limit: float | None = None
+
+    @property
+    def message(self) -> str:
+        """A sentence saying how the run ended."""
+        s, t = self.status, self.time
+        if s is RunStatus.OK:
+            return "Success: the run reached t_end."
+        if s is RunStatus.COLLISION:
+            return (
+                f"Failure: neighbours {self.agent} and {self.other} came closer than the "
+                f"safety distance {self.limit:g} m at t = {t:.3f} s."
+            )
+        if s is RunStatus.STALL:
+            return (
+                f"Failure: agent {self.agent}'s speed fell to v_min = {self.limit:g} m/s or below "
+                f"at t = {t:.3f} s (a fixed-wing cannot fly that slowly; ω has 1/v)."
+            )
+        if s is RunStatus.SINGULAR:
+            return (
+                f"Failure: agent {self.agent}'s flight-path angle reached ±{self.limit:g}° at "
+                f"t = {t:.3f} s (eq. 3d_unicycle has 1/cos α)."
+            )
+        return f"Failure: the state of agent {self.agent} became non-finite at t = {t:.3f} s."
