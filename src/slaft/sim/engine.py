@@ -545,6 +545,11 @@ def _to_dataset(
         omega[:, :, fol] = recU[..., 1]
         data["heading"] = (dims2, sq(theta), {"units": "rad", "long_name": "heading θ_i"})
         data["turn_rate"] = (dims2, sq(omega), {"units": "rad/s", "long_name": "input ω_i"})
+        vcmd = speed.copy()
+        vcmd[:, :, fol] = recU[..., 0]
+        data["speed_command"] = (
+            dims2, sq(vcmd), {"units": "m/s", "long_name": "input v_i = h_i·q_i (signed)"},
+        )  # fmt: skip
     else:
         hvec = vel / np.maximum(speed, 1e-300)[..., None]
         alpha = np.arcsin(np.clip(hvec[..., 2], -1, 1))
