@@ -124,7 +124,9 @@ def summarize(
                 pe_holds=bool(pe.holds),
                 pe_t_worst=pe.t_worst,
                 l_bm=pe.l_bm,
-                rate_bound=rate_bound(pe.alpha, window, pe.l_bm, ctrl["k_delta"]),
+                rate_bound=rate_bound(
+                    pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]
+                ),
             )
     out.setdefault("pe_alpha", None)
     out.setdefault("pe_window", window)

@@ -62,8 +62,12 @@ class PEResult:
 
     @property
     def holds(self) -> bool:
-        """True if α > 0 (relative tolerance 1e-9 of L_BM·T)."""
-        return self.alpha > 1e-9 * max(self.l_bm * self.window, 1e-300)
+        """True if α > 1e-6 · L_BM · T.
+
+        Sampled along a trajectory that converges to a singular configuration, α decays to
+        zero only asymptotically; a relative floor separates "PE fails" from "weak PE".
+        """
+        return self.alpha > 1e-6 * max(self.l_bm * self.window, 1e-300)
 
 
 def pe_alpha(t: ArrayLike, l_ff: ArrayLike, window: float) -> PEResult:

@@ -17,6 +17,7 @@ try:  # TEMP until design.py lands
     from .design import StressDesign, design_stress, equilibrium_stress_basis
 except ImportError:  # pragma: no cover
     pass
+from .examples import paper_2d_formation, paper_3d_formation
 from .graph import Formation
 from .stress import (
     check_assumption1,
@@ -39,6 +40,8 @@ __all__ = [
     "design_stress",
     "equilibrium_stress_basis",
     "localize_static",
+    "paper_2d_formation",
+    "paper_3d_formation",
     "projections",
     "stress_blocks",
     "stress_matrix",

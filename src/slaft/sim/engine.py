@@ -135,33 +135,32 @@ class InitialConditions:
     estimates: NDArray[np.float64]
     headings: NDArray[np.float64]
     speeds: NDArray[np.float64] | None = None
+    batched: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
         p = as_finite_array(self.positions, "initial.positions", error=SimulationError)
-        e = as_finite_array(self.estimates, "initial.estimates", error=SimulationError)
-        h = as_finite_array(self.headings, "initial.headings", error=SimulationError)
+        object.__setattr__(self, "batched", p.ndim == 3)
         if p.ndim == 2:
-            p, e = p[None], e[None] if e.ndim == 2 else e
-            h = h[None]
-        if p.ndim != 3:
+            p = p[None]
+        if p.ndim != 3 or p.shape[-1] not in (2, 3):
             raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
-        if e.shape != p.shape:
-            raise SimulationError(
-                f"initial.estimates shape {e.shape} differs from initial.positions {p.shape}"
-            )
         B, nf, d = p.shape
-        want_h = (B, nf) if d == 2 else (B, nf, 2)
-        if h.shape != want_h:
-            raise SimulationError(
-                f"initial.headings must have shape {want_h[1:]} ({'θ' if d == 2 else '(α, β)'} per "
-                f"follower), got {h.shape[1:]}"
-            )
+
+        def fit(x: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+            a = as_finite_array(x, f"initial.{name}", error=SimulationError)
+            try:
+                return np.broadcast_to(a, (B, *shape)).copy()
+            except ValueError:
+                raise SimulationError(
+                    f"initial.{name} must have shape {shape} (or with a leading batch axis "
+                    f"{B}), got {a.shape}"
+                ) from None
+
+        e = fit(self.estimates, "estimates", (nf, d))
+        h = fit(self.headings, "headings", (nf,) if d == 2 else (nf, 2))
         s = None
         if self.speeds is not None:
-            s = as_finite_array(self.speeds, "initial.speeds", error=SimulationError)
-            s = s.reshape(B, nf) if s.size == B * nf else s
-            if s.shape != (B, nf):
-                raise SimulationError(f"initial.speeds must have shape ({nf},), got {s.shape}")
+            s = fit(self.speeds, "speeds", (nf,))
             if (s <= 0).any():
                 raise SimulationError("initial.speeds must be positive (fixed-wing)")
         elif d == 3:
@@ -469,12 +468,7 @@ def simulate(
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
     t_rec, recX, recU, status, ev_t, ev = runner(s, progress)
     wall = _time.perf_counter() - t_start
-    return _to_dataset(s, t_rec, recX, recU, status, ev_t, ev, wall,
-                       batched=initial.positions.shape[0] > 1 or _is_batch(initial))
-
-
-def _is_batch(initial: InitialConditions) -> bool:
-    return bool(getattr(initial, "_batched", False))
+    return _to_dataset(s, t_rec, recX, recU, status, ev_t, ev, wall, batched=initial.batched)
 
 
 def _to_dataset(
