@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from .errors import FormationError, SlaftError
 
@@ -69,12 +70,9 @@ def as_nominal(r: ArrayLike, *, error: type[SlaftError] = FormationError) -> NDA
     if n < d + 2:
         raise error(f"nominal configuration needs at least d+2 = {d + 2} agents, got {n}")
     scale = max(float(np.abs(a).max()), 1.0)
-    diff = np.linalg.norm(a[:, None, :] - a[None, :, :], axis=-1)
-    iu = np.triu_indices(n, 1)
-    close = diff[iu] <= 1e-9 * scale
-    if close.any():
-        k = int(np.flatnonzero(close)[0])
-        i, j = int(iu[0][k]), int(iu[1][k])
+    pairs = cKDTree(a).query_pairs(1e-9 * scale, output_type="ndarray")
+    if pairs.size:
+        i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
         raise error(f"nominal positions of agents {i} and {j} coincide ({a[i].tolist()})")
     return a
 
@@ -95,24 +93,33 @@ def as_edges(
         raise error(f"{name} is empty")
     if raw.ndim != 2 or raw.shape[1] != 2:
         raise error(f"{name} must be a list of [i, j] pairs, got shape {raw.shape}")
-    out = np.empty(raw.shape, dtype=np.int64)
-    for k, (i, j) in enumerate(raw):
-        for v in (i, j):
-            if isinstance(v, bool) or not isinstance(v, int | np.integer):
-                if isinstance(v, float | np.floating) and float(v).is_integer():
-                    continue
-                raise error(f"{name}[{k}] = [{i}, {j}]: agent indices must be integers")
-        out[k] = (int(i), int(j))
-    seen: dict[tuple[int, int], int] = {}
-    for k, (i, j) in enumerate(out.tolist()):
-        if not (0 <= i < n and 0 <= j < n):
-            raise error(f"{name}[{k}] = [{i}, {j}]: agent index out of range 0..{n - 1}")
-        if i == j:
-            raise error(f"{name}[{k}] = [{i}, {j}] is a self edge")
-        key = (min(i, j), max(i, j))
-        if key in seen:
-            raise error(f"{name}[{k}] = [{i}, {j}] repeats {name}[{seen[key]}]")
-        seen[key] = k
+    flat = raw.ravel()
+    is_int = np.array(
+        [
+            (isinstance(v, int | np.integer) and not isinstance(v, bool))
+            or (isinstance(v, float | np.floating) and float(v).is_integer())
+            for v in flat
+        ]
+    )
+    if not is_int.all():
+        k = int(np.flatnonzero(~is_int)[0]) // 2
+        raise error(f"{name}[{k}] = {list(raw[k])}: agent indices must be integers")
+    out = np.array(flat.tolist(), dtype=float).astype(np.int64).reshape(raw.shape)
+    bad = ((out < 0) | (out >= n)).any(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise error(f"{name}[{k}] = {out[k].tolist()}: agent index out of range 0..{n - 1}")
+    self_e = out[:, 0] == out[:, 1]
+    if self_e.any():
+        k = int(np.flatnonzero(self_e)[0])
+        raise error(f"{name}[{k}] = {out[k].tolist()} is a self edge")
+    key = np.sort(out, axis=1)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    dup = first[inverse] != np.arange(out.shape[0])
+    if dup.any():
+        k = int(np.flatnonzero(dup)[0])
+        raise error(f"{name}[{k}] = {out[k].tolist()} repeats {name}[{int(first[inverse[k]])}]")
     return out
 
 

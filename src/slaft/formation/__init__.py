@@ -17,7 +17,7 @@ try:  # TEMP until design.py lands
     from .design import StressDesign, design_stress, equilibrium_stress_basis
 except ImportError:  # pragma: no cover
     pass
-from .examples import paper_2d_formation, paper_3d_formation
+from .examples import circuit_formation, paper_2d_formation, paper_3d_formation
 from .graph import Formation
 from .stress import (
     check_assumption1,
@@ -37,6 +37,7 @@ __all__ = [
     "bearings",
     "block_index",
     "check_assumption1",
+    "circuit_formation",
     "design_stress",
     "equilibrium_stress_basis",
     "localize_static",

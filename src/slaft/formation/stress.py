@@ -13,11 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from ..checks import Check, CheckReport
 from ..errors import FormationError
 from .graph import Formation
+
+#: Above this many agents Assumption 1 is checked with sparse algebra (Schur complement).
+DENSE_LIMIT = 1500
 
 __all__ = [
     "check_assumption1",
@@ -166,6 +170,8 @@ def check_assumption1(formation: Formation, *, rtol: float = 1e-8) -> CheckRepor
         checks.append(Check("stress.given", False, None, "no stresses given or designed"))
         return CheckReport(checks)
 
+    if n > DENSE_LIMIT:
+        return CheckReport(checks + _stress_checks_sparse(formation, rtol))
     om = stress_matrix(formation)
     lam = np.linalg.eigvalsh(om)
     scale = max(float(np.abs(lam).max()), 1e-300)
@@ -222,3 +228,77 @@ def check_assumption1(formation: Formation, *, rtol: float = 1e-8) -> CheckRepor
         )
     )
     return CheckReport(checks)
+
+
+def _stress_checks_sparse(formation: Formation, rtol: float) -> list[Check]:
+    """Assumption 1 (ii)-(iii) for large n without a dense eigendecomposition.
+
+    With Ω_ff ≻ 0, Ω ⪰ 0 ⇔ the Schur complement S = Ω_ll - Ω_lf Ω_ff⁻¹ Ω_fl ⪰ 0, and
+    rank Ω = n_f + rank S; S is only n_l × n_l.  λ_min(Ω_ff) comes from shift-invert Lanczos.
+    """
+    f = formation
+    r, n, d = f.nominal, f.n, f.d
+    om = stress_matrix_sparse(f.require_stresses(), f.edges, n).tocsr()
+    scale = max(float(abs(om).sum(axis=1).max()), 1e-300)  # ≥ ‖Ω‖₂ (Gershgorin)
+    resid = float(np.abs(om @ np.c_[r, np.ones(n)]).max() / scale)
+    out = [
+        Check(
+            "stress.equilibrium",
+            resid <= 1e-7,
+            resid,
+            f"Σ_j ϖ_ij (r_j - r_i) = 0 and Σ_j ϖ_ij = 0 hold to {resid:.2e} (relative to ‖Ω‖)"
+            if resid <= 1e-7
+            else f"the stresses are not an equilibrium stress of r: ‖Ω [r 1]‖ = {resid:.3e} "
+            "relative to ‖Ω‖",
+        )
+    ]
+    lead, fol = f.leaders, f.followers
+    om_ff = om[fol][:, fol].tocsc()
+    try:
+        lff = float(
+            spla.eigsh(om_ff, k=1, sigma=-1e-9 * scale, which="LM", return_eigenvectors=False)[0]
+        )
+    except (RuntimeError, spla.ArpackError):  # pragma: no cover - ARPACK failure
+        lff = float("nan")
+    ok_ff = bool(lff > rtol * scale)
+    out_ff = Check(
+        "stress.follower_block",
+        ok_ff,
+        lff,
+        f"Ω_ff is positive definite (λ_min = {lff:.4g}): affinely localizable by the leaders"
+        if ok_ff
+        else f"Ω_ff is not positive definite (λ_min = {lff:.3e}): the followers are not "
+        "affinely localizable by these leaders",
+    )
+    if not ok_ff:
+        detail = "not decided: Ω_ff is not positive definite (sparse check needs it)"
+        return [*out, Check("stress.psd", False, None, detail),
+                Check("stress.rank", False, None, detail), out_ff]
+    om_fl = om[fol][:, lead].toarray()
+    schur = om[lead][:, lead].toarray() - om[lead][:, fol] @ spla.splu(om_ff).solve(om_fl)
+    ls = np.linalg.eigvalsh(0.5 * (schur + schur.T))
+    psd = bool(ls[0] >= -rtol * scale)
+    rank = f.n_f + int((np.abs(ls) > rtol * scale).sum())
+    want = n - d - 1
+    out.append(
+        Check(
+            "stress.psd",
+            psd,
+            float(ls[0]),
+            f"Ω is positive semi-definite (Ω_ff ≻ 0 and λ_min of the Schur complement = "
+            f"{ls[0]:.3e})"
+            if psd
+            else f"Ω is not positive semi-definite: the Schur complement has λ_min = {ls[0]:.4g}",
+        )
+    )
+    out.append(
+        Check(
+            "stress.rank",
+            rank == want,
+            float(rank),
+            f"rank Ω = {rank} = n-d-1" if rank == want
+            else f"rank Ω = {rank}, but n-d-1 = {want} is required",
+        )
+    )
+    out.append(out_ff)
+    return out
