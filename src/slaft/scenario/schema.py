@@ -1,0 +1,543 @@
+"""The scenario file format: pydantic v2 models of every table and key.
+
+A scenario file is TOML (read with the standard library's :mod:`tomllib`).  These models
+check the *structure* of a file — known keys only, the right types, finite numbers, simple
+ranges — and carry a description and a unit for every key; the JSON Schema exported from them
+is ``docs/scenario-schema.json`` (:func:`scenario_json_schema`).  Checks that need more than
+one key (sizes that must agree with the number of agents, indices in range, the stress and
+localizability conditions, the stall speed along the maneuver) are made by
+:mod:`slaft.scenario.loader`, which names the offending key as well.
+
+Only ``[formation]`` is required; every other table and key has a documented default.
+Angles are in degrees in files (``angle_deg``, ``headings_deg``, ``flight_path_deg``,
+``alpha_max_deg``); everything else is SI (m, s, m/s, kg, N).
+
+Examples
+--------
+>>> cfg = ScenarioConfig.model_validate({"formation": {
+...     "nominal": [[2, 0], [1, 1], [1, -1], [0, 0], [-1, 0]],
+...     "leaders": [0, 1, 2], "edges": [[0, 1], [0, 2], [1, 3], [2, 3], [3, 4], [1, 4], [2, 4]]}})
+>>> cfg.formation.stresses, cfg.sim.t_end, cfg.controller.scheme
+('design', 170.0, 'slaft')
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+__all__ = [
+    "STAGE_KINDS",
+    "ControllerSpec",
+    "DesignSpec",
+    "FormationSpec",
+    "InitialSpec",
+    "ManeuverSpec",
+    "OutputsSpec",
+    "PlantSpec",
+    "RotationStage",
+    "ScalingStage",
+    "ScenarioConfig",
+    "ShearStage",
+    "SimSpec",
+    "TranslationStage",
+    "scenario_json_schema",
+]
+
+#: The ``kind`` of each maneuver stage.
+STAGE_KINDS = ("rotation", "scaling", "shear", "translation")
+
+
+class _Model(BaseModel):
+    """Common configuration: unknown keys are errors, no type coercion, no NaN/inf."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+# ----------------------------------------------------------------------------- value checks
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _finite_number(x: Any, what: str) -> float:
+    if not _is_number(x):
+        raise PydanticCustomError("number", f"{what} must be a number, got {x!r}")
+    if not math.isfinite(float(x)):
+        raise PydanticCustomError("finite", f"{what} must be finite, got {x!r}")
+    return float(x)
+
+
+def _number_list(x: Any, what: str) -> list[float]:
+    if not isinstance(x, list):
+        raise PydanticCustomError("list", f"{what} must be a list of numbers, got {x!r}")
+    return [_finite_number(v, f"{what}[{k}]") for k, v in enumerate(x)]
+
+
+def _check_stresses(x: Any) -> Any:
+    if isinstance(x, str):
+        if x != "design":
+            raise PydanticCustomError(
+                "stresses", f'must be "design" or a list of numbers (one per edge), got {x!r}'
+            )
+        return x
+    if isinstance(x, list):
+        return _number_list(x, "stress")
+    raise PydanticCustomError(
+        "stresses", f'must be "design" or a list of numbers (one per edge), got {x!r}'
+    )
+
+
+def _check_number_or_matrix(x: Any) -> Any:
+    if _is_number(x):
+        return _finite_number(x, "A0")
+    if isinstance(x, list) and all(isinstance(row, list) for row in x):
+        return [_number_list(row, f"A0[{k}]") for k, row in enumerate(x)]
+    raise PydanticCustomError(
+        "number_or_matrix", f"must be a number a (meaning a·I) or a square matrix, got {x!r}"
+    )
+
+
+def _check_number_or_vector(x: Any) -> Any:
+    if _is_number(x):
+        return _finite_number(x, "factor")
+    if isinstance(x, list):
+        return _number_list(x, "factor")
+    raise PydanticCustomError(
+        "number_or_vector", f"must be a number or a list of one number per axis, got {x!r}"
+    )
+
+
+Edge = Annotated[list[int], Field(min_length=2, max_length=2)]
+Vector = list[float]
+Matrix = list[list[float]]
+Stresses = Annotated[Literal["design"] | list[float], BeforeValidator(_check_stresses)]
+NumberOrMatrix = Annotated[float | list[list[float]], BeforeValidator(_check_number_or_matrix)]
+NumberOrVector = Annotated[float | list[float], BeforeValidator(_check_number_or_vector)]
+
+
+# ----------------------------------------------------------------------------- formation
+class FormationSpec(_Model):
+    """``[formation]``: nominal configuration, leaders, graph and stresses (required).
+
+    These keys are fixed: tools outside slaft write them.
+    """
+
+    nominal: Matrix = Field(
+        description="Nominal configuration r: one row of `dim` coordinates per agent; agent k "
+        "is row k (0-based). Unit: m before the maneuver's A0 is applied (the target is "
+        "p_i* = A(t) r_i + b(t)).",
+        min_length=1,
+    )
+    leaders: list[int] = Field(
+        description="Indices of the leaders (any order): at least dim+1 agents that affinely "
+        "span R^dim. Leaders fly the target exactly and know their positions.",
+        min_length=1,
+    )
+    edges: list[Edge] = Field(
+        description="Stress edges [i, j] (undirected, 0-based); each carries a stress and a "
+        "bearing measurement. No self edges, no repeats.",
+        min_length=1,
+    )
+    sensing_edges: list[Edge] = Field(
+        default_factory=list,
+        description="Extra bearing-only edges [i, j] with zero stress (they enter the bearing "
+        "Laplacian L_B but not Ω). Default: none.",
+    )
+    stresses: Stresses = Field(
+        default="design",
+        description='One stress ϖ_ij per entry of `edges`, in order (paper sign convention '
+        'Ω_ij = -ϖ_ij), or "design" to compute them with the stress SDP (see [design]). '
+        'Unit: 1 (a stress is defined up to scale). Default: "design".',
+    )
+
+
+class DesignSpec(_Model):
+    """``[design]``: options of the stress SDP, used when ``formation.stresses = "design"``
+    and by ``slaft design`` (passed to :func:`slaft.formation.design_stress`)."""
+
+    objective: Literal["rank", "follower"] = Field(
+        default="rank",
+        description='"rank": maximise the smallest nonzero eigenvalue of Ω; "follower": '
+        'maximise λ_min(Ω_ff) subject to Ω ⪰ 0. Default: "rank".',
+    )
+    normalization: Literal["trace", "max_eig", "none"] = Field(
+        default="trace",
+        description='How the scale of the stress is fixed: "trace" (trace Ω = value, default '
+        'n-d-1), "max_eig" (λ_max(Ω) = value, default 1) or "none". Default: "trace".',
+    )
+    value: float | None = Field(
+        default=None,
+        gt=0,
+        description="Value of the normalisation [1]. Default: n-d-1 for trace, 1 for max_eig.",
+    )
+    solver: Literal["ipm", "clarabel", "scs"] | None = Field(
+        default=None,
+        description='SDP solver: "ipm" (built-in interior point), "clarabel" or "scs" (via '
+        'cvxpy). Default: "ipm", falling back to cvxpy.',
+    )
+    formulation: Literal["stress", "nullspace"] = Field(
+        default="stress",
+        description='Parametrisation of the SDP: "stress" (stress-space coordinates) or '
+        '"nullspace" (Ω = Q M Qᵀ). Default: "stress".',
+    )
+
+
+# ----------------------------------------------------------------------------- maneuver
+class _Stage(_Model):
+    t0: float = Field(description="Start of the stage's window [s], >= 0.", ge=0)
+    t1: float = Field(description="End of the stage's window [s], > t0.", gt=0)
+
+    @model_validator(mode="after")
+    def _window(self) -> _Stage:
+        if not self.t1 > self.t0:
+            raise PydanticCustomError(
+                "window", f"t1 = {self.t1:g} s must be greater than t0 = {self.t0:g} s"
+            )
+        return self
+
+
+class RotationStage(_Stage):
+    """Rotate the formation by ``angle_deg`` (about ``axis`` in 3-D)."""
+
+    kind: Literal["rotation"] = Field(description='"rotation".')
+    angle_deg: float = Field(
+        description="Rotation angle [deg], counter-clockwise (right-hand rule about `axis`)."
+    )
+    axis: Vector | None = Field(
+        default=None,
+        description="Rotation axis (3 components, any nonzero length) — required in 3-D, "
+        "not allowed in 2-D.",
+    )
+
+
+class ScalingStage(_Stage):
+    """Scale the formation by ``factor`` (uniform, or one factor per axis)."""
+
+    kind: Literal["scaling"] = Field(description='"scaling".')
+    factor: NumberOrVector = Field(
+        description="Scale factor (> 0): a number, or a list of one factor per axis [1]."
+    )
+
+
+class ShearStage(_Stage):
+    """Apply the linear map ``matrix`` (typically a shear), blended from the identity."""
+
+    kind: Literal["shear"] = Field(description='"shear".')
+    matrix: Matrix = Field(
+        description="Target linear map S (dim x dim, e.g. [[1, 0.5], [0, 1]]); I + σ(S - I) "
+        "must stay invertible for σ in [0, 1] [1]."
+    )
+
+
+class TranslationStage(_Stage):
+    """Move the formation by ``offset``."""
+
+    kind: Literal["translation"] = Field(description='"translation".')
+    offset: Vector = Field(description="Displacement added to b(t) [m], dim components.")
+
+
+Stage = Annotated[
+    RotationStage | ScalingStage | ShearStage | TranslationStage, Field(discriminator="kind")
+]
+
+
+class ManeuverSpec(_Model):
+    """``[maneuver]``: the affine target p_i*(t) = A(t) r_i + b(t) (Def. 1, corrected)."""
+
+    A0: NumberOrMatrix = Field(
+        default=1.0,
+        description="Initial linear part A(0): a number a (meaning a·I) or a dim x dim "
+        "invertible matrix [1]. Default: 1 (the identity).",
+    )
+    b0: Vector | None = Field(
+        default=None, description="Initial translation b(0) [m], dim components. Default: 0."
+    )
+    cruise_velocity: Vector | None = Field(
+        default=None,
+        description="Constant velocity of b(t) [m/s], dim components. Default: 15 m/s along "
+        "+x.",
+    )
+    stages: list[Stage] = Field(
+        default_factory=list,
+        description="Stages as an array of tables [[maneuver.stages]], each with `kind` "
+        '("rotation", "scaling", "shear", "translation"), a window t0-t1 [s] and its '
+        "parameter; each is blended in with the C² quintic smoothstep. Default: none "
+        "(straight cruise).",
+    )
+
+
+# ----------------------------------------------------------------------------- plant
+class PlantSpec(_Model):
+    """``[plant]``: the agents' dynamics and airframe."""
+
+    kind: Literal["unicycle", "matrix", "sixstate"] | None = Field(
+        default=None,
+        description='"unicycle" (2-D), "matrix" (3-D fixed-wing, eq. 3D_unicycle_matrix) or '
+        '"sixstate" (3-D fixed-wing eq. 3d_unicycle driven by thrust, lift and bank). '
+        'Default: "unicycle" in 2-D, "matrix" in 3-D.',
+    )
+    mass: float = Field(default=1.5, gt=0, description="Airframe mass [kg]. Default: 1.5.")
+    wing_area: float = Field(
+        default=0.3, gt=0, description="Wing (reference) area [m²]. Default: 0.3."
+    )
+    cd0: float = Field(
+        default=0.03, ge=0, description="Constant drag coefficient [1]. Default: 0.03."
+    )
+    rho: float = Field(default=1.225, gt=0, description="Air density [kg/m³]. Default: 1.225.")
+    g: float = Field(
+        default=9.81, gt=0, description="Gravitational acceleration [m/s²]. Default: 9.81."
+    )
+
+
+# ----------------------------------------------------------------------------- controller
+class ControllerSpec(_Model):
+    """``[controller]``: scheme, gains and options (mirrors ControllerConfig)."""
+
+    scheme: Literal["slaft", "perturbed"] = Field(
+        default="slaft",
+        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF) or "perturbed" (eq. LAF_per). '
+        'Default: "slaft".',
+    )
+    k_delta: float = Field(default=1.0, gt=0, description="Estimator gain k_δ [1/s]. Default: 1.")
+    k_p: float = Field(default=1.0, gt=0, description="Position gain k_p [1/s]. Default: 1.")
+    k_v: float = Field(
+        default=2.0, gt=0, description="Velocity gain k_v (3-D only) [1/s]. Default: 2."
+    )
+    feedforward: Literal["full", "paper", "none"] = Field(
+        default="full",
+        description='3-D acceleration feedforward: "full" (exact for any C² maneuver), "paper" '
+        '(only the part of p̈* perpendicular to the heading) or "none". Default: "full".',
+    )
+    heading_feedforward: Literal["desired", "paper"] = Field(
+        default="desired",
+        description='2-D turn-rate feedforward: "desired" (heading rate of p_i*(t)) or '
+        '"paper" (the constant omega_r). Default: "desired".',
+    )
+    omega_r: float = Field(
+        default=0.0,
+        description='Constant leader turn rate ω_r of the paper [rad/s] (2-D, with '
+        'heading_feedforward = "paper"). Default: 0.',
+    )
+    kappa_scale: float = Field(
+        default=0.9,
+        gt=0,
+        lt=1,
+        description="Scale c in (0, 1) of the perturbation κ_i(t) (scheme perturbed) [1]. "
+        "Default: 0.9.",
+    )
+    kappa_decay: float = Field(
+        default=0.05,
+        ge=0,
+        description="Decay rate γ_i of κ_i(t) (scheme perturbed) [1/s]. Default: 0.05.",
+    )
+    extra_estimator_term: bool = Field(
+        default=True,
+        description="Keep the term Σ k_p ϖ_ij (ṗ_i - ṗ_j) of eq. LAF_per's estimator (scheme "
+        "perturbed). Default: true.",
+    )
+    sign_epsilon: float | None = Field(
+        default=None,
+        gt=0,
+        description="If given, sgn(x) of eq. LAF_per is replaced by tanh(x/ε) [1]. Default: "
+        "sgn.",
+    )
+
+
+# ----------------------------------------------------------------------------- initial
+class InitialSpec(_Model):
+    """``[initial]``: follower initial states (leaders start on their targets).
+
+    Rows are followers in ascending agent order.  Positions are either explicit
+    (``positions``) or the target p_f*(0) plus ``position_offsets`` and Gaussian noise of
+    standard deviation ``position_offset_std``; estimates are either explicit
+    (``estimates``) or the initial positions plus ``estimate_offsets`` and noise of
+    ``estimate_offset_std``.  Headings and speeds default to those of the target at t = 0.
+    """
+
+    positions: Matrix | None = Field(
+        default=None,
+        description="Initial positions p_i(0) of the followers [m], one row per follower "
+        "(ascending agent index). Default: the target p_i*(0) (plus position_offsets).",
+    )
+    position_offsets: Matrix | None = Field(
+        default=None,
+        description="Offsets from the target p_i*(0) [m], one row per follower (not with "
+        "`positions`). Default: 0.",
+    )
+    position_offset_std: float = Field(
+        default=0.0,
+        ge=0,
+        description="Standard deviation of Gaussian noise added to the initial positions [m] "
+        "(seeded by `seed`). Default: 0.",
+    )
+    estimates: Matrix | None = Field(
+        default=None,
+        description="Initial estimates p̂_i(0) [m], one row per follower. Default: the initial "
+        "positions plus estimate_offsets.",
+    )
+    estimate_offsets: Matrix | None = Field(
+        default=None,
+        description="Estimate errors p̂_i(0) - p_i(0) [m], one row per follower (not with "
+        "`estimates`). Default: 0.",
+    )
+    estimate_offset_std: float = Field(
+        default=0.0,
+        ge=0,
+        description="Standard deviation of Gaussian noise added to the initial estimates [m] "
+        "(seeded by `seed`). Default: 0.",
+    )
+    seed: int = Field(
+        default=0, ge=0, description="Seed of the noise generator (numpy). Default: 0."
+    )
+    headings_deg: Vector | None = Field(
+        default=None,
+        description="Initial headings [deg], one per follower: θ_i (2-D) or β_i, measured from "
+        "+x toward +y (3-D). Default: the direction of the follower's target velocity at t=0.",
+    )
+    flight_path_deg: Vector | None = Field(
+        default=None,
+        description="3-D only: initial flight-path angles α_i [deg], positive up, one per "
+        "follower. Default: that of the target velocity at t = 0.",
+    )
+    speeds: Vector | None = Field(
+        default=None,
+        description="3-D only: initial speeds v_i(0) [m/s] (> sim.v_min), one per follower. "
+        "Default: the target speed |ṗ_i*(0)|.",
+    )
+
+
+# ----------------------------------------------------------------------------- sim, outputs
+class SimSpec(_Model):
+    """``[sim]``: run settings (mirrors SimConfig)."""
+
+    t_end: float = Field(default=170.0, gt=0, description="Final time [s]. Default: 170.")
+    dt: float = Field(default=0.01, gt=0, description="Fixed RK4 step [s]. Default: 0.01.")
+    record_interval: float = Field(
+        default=0.1,
+        gt=0,
+        description="Time between recorded samples [s] (>= dt, rounded to a multiple of "
+        "dt). Default: 0.1.",
+    )
+    safety_distance: float = Field(
+        default=0.5,
+        gt=0,
+        description="Neighbours closer than this end the run with status collision [m]; also "
+        "ι of Proposition 1. Default: 0.5.",
+    )
+    v_min: float | None = Field(
+        default=None,
+        ge=0,
+        description="Stall speed [m/s]: a run ends with status stall at or below it, and the "
+        "maneuver's desired speed must stay above it. Default: 0 for the unicycle (not "
+        "checked along the maneuver), 3 for the fixed-wing plants.",
+    )
+    alpha_max_deg: float = Field(
+        default=85.0,
+        gt=0,
+        lt=90,
+        description="|Flight-path angle| that ends a 3-D run with status singular [deg]. "
+        "Default: 85.",
+    )
+    method: Literal["rk4", "solve_ivp"] = Field(
+        default="rk4",
+        description='"rk4" (compiled fixed step) or "solve_ivp" (scipy DOP853, for accuracy '
+        'studies). Default: "rk4".',
+    )
+    rtol: float = Field(default=1e-9, gt=0, description="solve_ivp relative tolerance [1].")
+    atol: float = Field(default=1e-9, gt=0, description="solve_ivp absolute tolerance.")
+    pe_window: float = Field(
+        default=10.0,
+        gt=0,
+        description="Window T of the PE condition (eq. PECondition) [s]. Default: 10.",
+    )
+    chunk_steps: int = Field(
+        default=5000,
+        ge=1,
+        description="Steps per compiled chunk (progress is reported between chunks). "
+        "Default: 5000.",
+    )
+
+
+class OutputsSpec(_Model):
+    """``[outputs]``: what ``slaft run`` writes besides result.nc and summary.json."""
+
+    figures: bool = Field(default=True, description="Draw figures/*.png. Default: true.")
+    csv: bool = Field(
+        default=True, description="Write trajectories.csv (long format). Default: true."
+    )
+    loc_threshold: float = Field(
+        default=1e-3,
+        gt=0,
+        description="Localization error below which an agent counts as localized "
+        "(t_localized in the summary) [m]. Default: 0.001.",
+    )
+    track_threshold: float = Field(
+        default=1e-2,
+        gt=0,
+        description="Tracking error below which an agent counts as on target (t_tracked) "
+        "[m]. Default: 0.01.",
+    )
+
+
+# ----------------------------------------------------------------------------- top level
+class ScenarioConfig(_Model):
+    """A slaft scenario file. Only ``[formation]`` is required."""
+
+    model_config = ConfigDict(
+        title="slaft scenario",
+        json_schema_extra={
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "description": "A slaft scenario file (TOML). Only [formation] is required; "
+            "every other table and key has a documented default. Angles are in degrees "
+            "(keys ending in _deg), everything else in SI units. See docs/scenarios.md.",
+        },
+    )
+
+    dim: Literal[2, 3] | None = Field(
+        default=None,
+        description="Space dimension, 2 or 3. Default: the number of columns of "
+        "formation.nominal.",
+    )
+    name: str | None = Field(
+        default=None, description="Short name of the scenario. Default: the file name."
+    )
+    description: str | None = Field(
+        default=None, description="One-line description. Default: none."
+    )
+    formation: FormationSpec = Field(description="The formation (required).")
+    design: DesignSpec = Field(default_factory=DesignSpec, description="Stress SDP options.")
+    maneuver: ManeuverSpec = Field(
+        default_factory=ManeuverSpec, description="The affine target maneuver."
+    )
+    plant: PlantSpec = Field(default_factory=PlantSpec, description="Plant and airframe.")
+    controller: ControllerSpec = Field(
+        default_factory=ControllerSpec, description="Controller scheme, gains, options."
+    )
+    initial: InitialSpec = Field(
+        default_factory=InitialSpec, description="Follower initial conditions."
+    )
+    sim: SimSpec = Field(default_factory=SimSpec, description="Simulation settings.")
+    outputs: OutputsSpec = Field(
+        default_factory=OutputsSpec, description="Outputs of `slaft run`."
+    )
+
+
+def scenario_json_schema() -> dict[str, Any]:
+    """The JSON Schema of a scenario file (what ``docs/scenario-schema.json`` holds).
+
+    Examples
+    --------
+    >>> s = scenario_json_schema()
+    >>> s["required"], sorted(s["properties"])[:3]
+    (['formation'], ['controller', 'design', 'description'])
+    """
+    return ScenarioConfig.model_json_schema()
