@@ -153,8 +153,23 @@ def _json_ready(x: Any) -> Any:
     return x
 
 
-def _dumps(obj: Any) -> str:
-    return json.dumps(_json_ready(obj), indent=2, ensure_ascii=False, allow_nan=False)
+def _dumps(obj: Any, indent: int = 0) -> str:
+    """JSON, indented, with lists of numbers (and lists of such lists) on one line."""
+    obj = _json_ready(obj) if indent == 0 else obj
+
+    def flat(x: Any) -> bool:
+        return not isinstance(x, dict | list) or (
+            isinstance(x, list) and all(not isinstance(v, dict | list) for v in x)
+        )
+
+    pad, inner = "  " * indent, "  " * (indent + 1)
+    if isinstance(obj, dict) and obj:
+        items = [f"{inner}{json.dumps(k)}: {_dumps(v, indent + 1)}" for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(obj, list) and obj and not all(flat(v) for v in obj):
+        items = [f"{inner}{_dumps(v, indent + 1)}" for v in obj]
+        return "[\n" + ",\n".join(items) + f"\n{pad}]"
+    return json.dumps(obj, ensure_ascii=False, allow_nan=False)
 
 
 def _fmt(v: Any) -> str:
