@@ -453,8 +453,8 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> set[Loc]:
                 if not isinstance(part, int) or not 0 <= part < len(node):
                     raise ScenarioError(f"--set {key}: {here} does not exist")
                 node = node[part]
-            else:
-                raise ScenarioError(f"--set {key}: {_key_str(path[:k])} is not a table")
+            if not isinstance(node, dict | list):
+                raise ScenarioError(f"--set {key}: {here} is not a table")
         last = path[-1]
         if isinstance(node, dict) and isinstance(last, str):
             node[last] = value
