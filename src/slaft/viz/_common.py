@@ -1,0 +1,344 @@
+"""Shared pieces of the figures: style, colours, reading a result Dataset, stage shading.
+
+Private to :mod:`slaft.viz`.  Everything here works on a Dataset as returned by
+:func:`slaft.sim.simulate` or read back from NetCDF (attributes are JSON strings there too).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from matplotlib import colors as mcolors
+from matplotlib.axes import Axes
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.path import Path
+from numpy.typing import NDArray
+
+from ..errors import SlaftError
+
+# -- style ------------------------------------------------------------------------------------
+
+#: Applied with ``matplotlib.rc_context`` while a figure is built (fonts readable in print).
+STYLE: dict[str, Any] = {
+    "font.size": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+    "legend.fontsize": 9,
+    "legend.title_fontsize": 9,
+    "legend.framealpha": 0.9,
+    "axes.grid": False,
+    "grid.alpha": 0.35,
+    "grid.linewidth": 0.6,
+    "lines.linewidth": 1.4,
+    "savefig.bbox": "tight",
+    "savefig.pad_inches": 0.05,
+    "figure.facecolor": "white",
+    "mathtext.fontset": "dejavusans",
+}
+
+LEADER_COLOR = "#d62728"  # red
+FOLLOWER_COLOR = "#008b8b"  # dark cyan
+LEADER_EDGE = "#7f1010"
+FOLLOWER_EDGE = "#004747"
+GRAPH_COLOR = "0.25"
+POS_STRESS_COLOR = "#1f5fb4"  # blue
+NEG_STRESS_COLOR = "#c0392b"  # red
+ZERO_STRESS_COLOR = "0.55"  # grey
+CRUISE_COLOR = "0.45"
+
+# tab10 without its red, grey and cyan (red and cyan are the leader/follower colours)
+_STAGE_BASE = [mcolors.to_rgb(f"C{k}") for k in (0, 1, 2, 4, 5, 6, 8)]
+
+
+def stage_color(k: int) -> tuple[float, float, float]:
+    """Line colour of maneuver stage ``k`` (0 = cruise → grey); the same in every figure."""
+    if k <= 0:
+        return mcolors.to_rgb(CRUISE_COLOR)
+    return _STAGE_BASE[(k - 1) % len(_STAGE_BASE)]
+
+
+def stage_shade(k: int) -> tuple[float, float, float]:
+    """Pastel version of :func:`stage_color` used to shade stage windows on time axes."""
+    c = np.asarray(stage_color(k))
+    return tuple(float(x) for x in 0.32 * c + 0.68)  # type: ignore[return-value]
+
+
+# Okabe-Ito (without its yellow) and a few more: dark, distinct, print- and colour-blind-safe
+_AGENT_BASE = ["#0072b2", "#e69f00", "#009e73", "#cc79a7", "#d55e00", "#56b4e9", "#000000",
+               "#8c564b", "#7f7f7f", "#bcbd22"]  # fmt: skip
+
+
+def agent_colors(is_leader: NDArray[np.bool_]) -> list[tuple[float, float, float, float]]:
+    """One distinct colour per agent (time-series figures).  Followers take the first
+    colours (they are the lines of the error figure), leaders the next ones."""
+    import matplotlib as mpl
+
+    lead = np.asarray(is_leader, dtype=bool)
+    n = lead.size
+    order = np.r_[np.flatnonzero(~lead), np.flatnonzero(lead)]
+    if n <= len(_AGENT_BASE):
+        pal = [mcolors.to_rgba(c) for c in _AGENT_BASE[:n]]
+    elif n <= 20:
+        cmap = mpl.colormaps["tab20"]
+        pal = [cmap(k) for k in range(n)]
+    else:
+        cmap = mpl.colormaps["turbo"]
+        pal = [cmap(x) for x in np.linspace(0.05, 0.95, n)]
+    out: list[tuple[float, float, float, float]] = [(0.0, 0.0, 0.0, 1.0)] * n
+    for rank, i in enumerate(order):
+        out[int(i)] = pal[rank]
+    return out
+
+
+# wedge-shaped aircraft icon, unit length, nose along +x, centred near the centroid
+WEDGE = np.array([[0.62, 0.0], [-0.38, 0.46], [-0.14, 0.0], [-0.38, -0.46]])
+WEDGE_MARKER = Path(np.vstack([WEDGE, WEDGE[:1]]), closed=True)
+
+
+def icon_handles() -> list[Line2D]:
+    """Legend proxies for the leader and follower icons."""
+    kw: dict[str, Any] = {"linestyle": "none", "marker": WEDGE_MARKER, "markersize": 11}
+    return [
+        Line2D([], [], markerfacecolor=LEADER_COLOR, markeredgecolor=LEADER_EDGE,
+               label="leader", **kw),
+        Line2D([], [], markerfacecolor=FOLLOWER_COLOR, markeredgecolor=FOLLOWER_EDGE,
+               label="follower", **kw),
+    ]  # fmt: skip
+
+
+# -- reading a result -------------------------------------------------------------------------
+
+
+def _json(attrs: Mapping[str, Any], key: str) -> Any:
+    v = attrs.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bytes):
+        v = v.decode()
+    if isinstance(v, str):
+        try:
+            return json.loads(v)
+        except json.JSONDecodeError as exc:
+            raise SlaftError(f"dataset attribute {key!r} is not valid JSON: {exc}") from None
+    return np.asarray(v).tolist()
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Nominal configuration and graph, in a form independent of where it came from."""
+
+    nominal: NDArray[np.float64]  # (n, d)
+    edges: NDArray[np.int64]  # (m, 2)
+    leaders: NDArray[np.int64]
+    stresses: NDArray[np.float64] | None  # (m,)
+    sensing: NDArray[np.bool_]  # (m,)
+
+    @property
+    def n(self) -> int:
+        return int(self.nominal.shape[0])
+
+    @property
+    def d(self) -> int:
+        return int(self.nominal.shape[1])
+
+    @property
+    def is_leader(self) -> NDArray[np.bool_]:
+        m = np.zeros(self.n, dtype=bool)
+        m[self.leaders] = True
+        return m
+
+
+def topology_of(source: Any) -> Topology:
+    """Topology from a result Dataset, a :class:`~slaft.formation.Formation`-like object
+    (attributes ``nominal``, ``edges``, ``leaders``, optional ``stresses``, ``sensing``) or a
+    mapping with those keys."""
+    if isinstance(source, xr.Dataset):
+        a = source.attrs
+        nominal, edges = _json(a, "nominal"), _json(a, "edges")
+        leaders = _json(a, "leaders")
+        if leaders is None and "is_leader" in source:
+            leaders = np.flatnonzero(np.asarray(source["is_leader"].values)).tolist()
+        stresses, sensing = _json(a, "stresses"), _json(a, "sensing")
+        missing = [k for k, v in (("nominal", nominal), ("edges", edges), ("leaders", leaders))
+                   if v is None]  # fmt: skip
+        if missing:
+            raise SlaftError(f"the dataset has no {', '.join(missing)} attribute(s)")
+    elif isinstance(source, Mapping):
+        try:
+            nominal, edges, leaders = source["nominal"], source["edges"], source["leaders"]
+        except KeyError as exc:
+            raise SlaftError(f"topology mapping lacks key {exc.args[0]!r}") from None
+        stresses, sensing = source.get("stresses"), source.get("sensing")
+    elif all(hasattr(source, k) for k in ("nominal", "edges", "leaders")):
+        nominal, edges, leaders = source.nominal, source.edges, source.leaders
+        stresses = getattr(source, "stresses", None)
+        sensing = getattr(source, "sensing", None)
+    else:
+        raise SlaftError(
+            "plot_topology needs a result Dataset, a Formation or a mapping with nominal, "
+            f"edges and leaders; got {type(source).__name__}"
+        )
+    r = np.asarray(nominal, dtype=float)
+    if r.ndim != 2 or r.shape[1] not in (2, 3) or not np.isfinite(r).all():
+        raise SlaftError(f"nominal must be a finite (n, 2) or (n, 3) array, got shape {r.shape}")
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if e.size and (e.min() < 0 or e.max() >= r.shape[0]):
+        raise SlaftError(f"edges refer to agents outside 0..{r.shape[0] - 1}")
+    lead = np.unique(np.asarray(leaders, dtype=np.int64).ravel())
+    if lead.size and (lead.min() < 0 or lead.max() >= r.shape[0]):
+        raise SlaftError(f"leaders refer to agents outside 0..{r.shape[0] - 1}")
+    w = None if stresses is None else np.asarray(stresses, dtype=float).ravel()
+    if w is not None and w.shape != (e.shape[0],):
+        raise SlaftError(f"stresses must have one value per edge ({e.shape[0]}), got {w.size}")
+    s = (np.ones(e.shape[0], dtype=bool) if sensing is None
+         else np.asarray(sensing).astype(bool).ravel())  # fmt: skip
+    if s.shape != (e.shape[0],):
+        raise SlaftError(f"sensing must have one flag per edge ({e.shape[0]}), got {s.size}")
+    return Topology(r, e, lead, w, s)
+
+
+@dataclass(frozen=True)
+class Run:
+    """The parts of one result Dataset the figures use, as numpy arrays."""
+
+    ds: xr.Dataset
+    d: int
+    t: NDArray[np.float64]
+    is_leader: NDArray[np.bool_]
+    stage: NDArray[np.int64]
+    stage_names: list[str]
+    edges: NDArray[np.int64]
+    status: str
+    event_time: float | None
+
+    @property
+    def n(self) -> int:
+        return int(self.is_leader.size)
+
+    @property
+    def followers(self) -> NDArray[np.int64]:
+        return np.flatnonzero(~self.is_leader)
+
+    def stage_runs(self) -> list[tuple[int, float, float]]:
+        """Contiguous runs of the recorded stage label: ``(stage, t_start, t_stop)``; a run
+        stops where the next one starts (the last one at the final record)."""
+        st, t = self.stage, self.t
+        if t.size == 0:
+            return []
+        cut = np.flatnonzero(np.diff(st) != 0) + 1
+        starts = np.r_[0, cut]
+        stops = np.r_[cut, t.size - 1]
+        return [(int(st[a]), float(t[a]), float(t[b])) for a, b in zip(starts, stops, strict=True)]
+
+    def stage_label(self, k: int) -> str:
+        if 0 <= k < len(self.stage_names):
+            name = self.stage_names[k]
+        else:
+            name = f"stage {k}"
+        return name
+
+
+def as_run(ds: Any, run: int = 0) -> Run:
+    """Validate a result Dataset (select one run of a batch) and pull out what figures need."""
+    if not isinstance(ds, xr.Dataset):
+        raise SlaftError(
+            f"expected an xarray.Dataset from slaft.sim.simulate, got {type(ds).__name__}"
+        )
+    if "run" in ds.dims:
+        nrun = ds.sizes["run"]
+        if not -nrun <= run < nrun:
+            raise SlaftError(f"run {run} is out of range: the batch has {nrun} runs")
+        ds = ds.isel(run=run)
+    for v in ("position", "time"):
+        if v not in ds.variables:
+            raise SlaftError(f"the dataset has no {v!r} variable")
+    if "axis" not in ds.dims or "agent" not in ds.dims:
+        raise SlaftError("the dataset needs dimensions 'time', 'agent' and 'axis'")
+    d = int(ds.attrs.get("dimension", ds.sizes["axis"]))
+    if d not in (2, 3) or d != ds.sizes["axis"]:
+        raise SlaftError(f"dimension must be 2 or 3 and match the axis dimension, got {d}")
+    t = np.asarray(ds["time"].values, dtype=float)
+    if t.size == 0:
+        raise SlaftError("the dataset has no time records")
+    n = ds.sizes["agent"]
+    if "is_leader" in ds:
+        lead = np.asarray(ds["is_leader"].values).astype(bool)
+    else:
+        ll = _json(ds.attrs, "leaders") or []
+        lead = np.zeros(n, dtype=bool)
+        lead[np.asarray(ll, dtype=int)] = True
+    stage = (np.asarray(ds["stage"].values, dtype=np.int64) if "stage" in ds
+             else np.zeros(t.size, dtype=np.int64))  # fmt: skip
+    names = _json(ds.attrs, "stage_names") or []
+    kmax = int(stage.max()) if stage.size else 0
+    names = [str(x) for x in names] + [f"stage {k}" for k in range(len(names), kmax + 1)]
+    if not names:
+        names = ["cruise"]
+    edges = _json(ds.attrs, "edges")
+    e = np.zeros((0, 2), dtype=np.int64) if edges is None else np.asarray(edges, int).reshape(-1, 2)
+    ev = ds.attrs.get("event_time")
+    return Run(ds, d, t, lead, stage, names, e, str(ds.attrs.get("status", "ok")),
+               None if ev is None else float(ev))  # fmt: skip
+
+
+# -- time axes --------------------------------------------------------------------------------
+
+
+def shade_stages(ax: Axes, run: Run) -> None:
+    """Shade the maneuver stages (not the cruise) of a time axis in pastel stage colours."""
+    for k, t0, t1 in run.stage_runs():
+        if k != 0 and t1 > t0:
+            ax.axvspan(t0, t1, facecolor=stage_shade(k), edgecolor="none", zorder=0,
+                       label="_stage")  # fmt: skip
+
+
+def stage_handles(run: Run, *, shaded: bool, include_cruise: bool = False) -> list[Any]:
+    """Legend entries for the stages present in the run, in stage order."""
+    present = sorted({k for k, *_ in run.stage_runs()})
+    out: list[Any] = []
+    for k in present:
+        if k == 0 and not include_cruise:
+            continue
+        label = run.stage_label(k)
+        if shaded:
+            out.append(Patch(facecolor=stage_shade(k), edgecolor="none", label=label))
+        else:
+            out.append(Line2D([], [], color=stage_color(k), lw=2.2, label=label))
+    return out
+
+
+def finish_time_axis(ax: Axes, run: Run) -> None:
+    """x-limits to the recorded time span, grid, and a marker where the run stopped early."""
+    t0, t1 = float(run.t[0]), float(run.t[-1])
+    ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
+    ax.grid(True, which="major")
+    if run.status != "ok" and run.event_time is not None:
+        ax.axvline(run.event_time, color="k", lw=1.0, ls=":", zorder=3)
+
+
+def stop_note(run: Run) -> str:
+    """Title suffix for a run that did not reach t_end."""
+    if run.status == "ok":
+        return ""
+    at = "" if run.event_time is None else f" at t = {run.event_time:.4g} s"
+    return f" — run stopped: {run.status}{at}"
+
+
+def nice_factor(x: float) -> float:
+    """The largest of 1, 2, 5, 10, 20, 50, ... not above ``x`` (at least 1)."""
+    if not x > 1 or not math.isfinite(x):
+        return 1.0
+    e = 10.0 ** math.floor(math.log10(x))
+    for m in (5.0, 2.0, 1.0):
+        if m * e <= x:
+            return m * e
+    return e

@@ -1,0 +1,348 @@
+"""Tests of slaft.viz: the figures of a result Dataset.
+
+Small deterministic runs (t_end 10 s) of the paper's 2-D hexagon and the 3-D cube, with short
+maneuver stages so that every figure has stages to colour and shade.  The tests check
+behaviour (files written, artists present, colours shared, robustness), not pixels.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+
+import matplotlib
+import numpy as np
+import pytest
+import xarray as xr
+from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.colors import to_rgb
+from matplotlib.patches import Rectangle
+
+from slaft.errors import SlaftError
+from slaft.formation import Formation
+from slaft.maneuver.plan import AffineManeuver, paper_2d_maneuver
+from slaft.maneuver.stages import Rotation, Scaling, Translation
+from slaft.sim import InitialConditions, SimConfig, simulate
+from slaft.viz import (
+    ERROR_FLOOR,
+    plot_eigenvalues,
+    plot_errors,
+    plot_inputs,
+    plot_topology,
+    plot_trajectories,
+    save_figures,
+)
+from slaft.viz._common import stage_color, stage_shade
+from slaft.viz.figures import _edge_paths
+
+matplotlib.use("Agg")
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+DPI = 60  # small files, fast tests
+
+
+# ---------------------------------------------------------------------------------------------
+# fixtures
+# ---------------------------------------------------------------------------------------------
+
+
+def hexagon() -> Formation:
+    ang = np.deg2rad([60, 0, -60, -120, 180, 120])
+    r = np.c_[np.cos(ang), np.sin(ang)]
+    s = 2.3641 / 6
+    E = [(0, 1, 2), (1, 2, 2), (3, 4, 2), (4, 5, 2), (2, 3, 1), (0, 5, 1), (0, 2, -1),
+         (3, 5, -1), (1, 4, -1)]  # fmt: skip
+    return Formation.from_parts(r, [e[:2] for e in E], [0, 1, 2], [e[2] * s for e in E],
+                                sensing_edges=[[0, 3], [2, 5]])  # fmt: skip
+
+
+def cube() -> Formation:
+    c = np.array(list(itertools.product([1, -1], repeat=3)), float)
+    lead = [(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]
+    r = np.array(lead + [tuple(x) for x in c if tuple(x) not in lead] + [(0, 0, 0)], float)
+    E, W = [], []
+    for i in range(8):
+        for j in range(i + 1, 8):
+            dd = np.abs(r[i] - r[j]).sum()
+            if dd == 2:
+                E.append((i, j))
+                W.append(0.25)
+            if dd == 6:
+                E.append((i, j))
+                W.append(-0.375)
+    for i in range(8):
+        E.append((i, 8))
+        W.append(0.25)
+    return Formation(r, E, [0, 1, 2, 3], W)
+
+
+def maneuver_2d() -> AffineManeuver:
+    return AffineManeuver(2, A0=20.0 * np.eye(2), cruise_velocity=(15.0, 0.0),
+                          stages=(Rotation(2.0, 5.0, 0.3), Scaling(6.0, 9.0, 0.8)))  # fmt: skip
+
+
+def maneuver_3d() -> AffineManeuver:
+    return AffineManeuver(
+        3, A0=10.0 * np.eye(3), b0=(0.0, 0.0, 100.0), cruise_velocity=(15.0, 0.0, 0.0),
+        stages=(Translation(2.0, 5.0, (0.0, 5.0, 5.0)),
+                Rotation(6.0, 9.0, 0.3, axis=(1.0, 0.0, 0.0))),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ds2() -> xr.Dataset:
+    f = hexagon()
+    p0 = np.array([[-30.0, -20.0], [-30.0, 0.0], [-30.0, 20.0]])
+    ic = InitialConditions(positions=p0, estimates=p0 + np.array([[8, -6], [-5, 7], [6, 6]]),
+                           headings=[0.0, 0.0, 0.0])  # fmt: skip
+    return simulate(f, maneuver_2d(), ic,
+                    sim=SimConfig(t_end=10.0, dt=0.01, record_interval=0.1))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ds3() -> xr.Dataset:
+    f = cube()
+    m = maneuver_3d()
+    off = np.array([[5, -3, 2], [-4, 4, -2], [3, 3, 3], [-3, -5, 1], [2, -2, -4]], float)
+    ic = InitialConditions.from_target(f, m, position_offset=off, estimate_offset=off + 1.0)
+    return simulate(f, m, ic, sim=SimConfig(t_end=10.0, dt=0.005, record_interval=0.1))
+
+
+def check_pngs(paths, names) -> None:
+    assert [p.name for p in paths] == names
+    for p in paths:
+        data = p.read_bytes()
+        assert data[:8] == PNG_MAGIC, p
+        assert len(data) > 5_000, p
+        img = matplotlib.image.imread(p)
+        assert img.ndim == 3 and min(img.shape[:2]) > 100
+
+
+def gids(fig, prefix: str, kind=object) -> list:
+    return [a for a in fig.findobj(kind) if str(a.get_gid() or "").startswith(prefix)]
+
+
+# ---------------------------------------------------------------------------------------------
+# save_figures
+# ---------------------------------------------------------------------------------------------
+
+
+def test_save_figures_2d(ds2, tmp_path):
+    paths = save_figures(ds2, tmp_path / "out", dpi=DPI)
+    check_pngs(paths, ["topology.png", "trajectories.png", "eigenvalues.png", "errors.png"])
+    assert all(p.parent == tmp_path / "out" for p in paths)
+
+
+def test_save_figures_3d(ds3, tmp_path):
+    paths = save_figures(ds3, tmp_path, dpi=DPI)
+    check_pngs(paths, ["topology.png", "trajectories.png", "eigenvalues.png", "errors.png",
+                       "inputs.png"])  # fmt: skip
+
+
+@pytest.mark.parametrize("which", ["ds2", "ds3"])
+def test_truncated_run(which, request, tmp_path):
+    ds = request.getfixturevalue(which).isel(time=slice(0, 20))
+    paths = save_figures(ds, tmp_path, dpi=DPI)
+    assert len(paths) == (4 if which == "ds2" else 5)
+    fig = plot_errors(ds)
+    for ax in fig.axes[:2]:
+        assert ax.get_xlim() == pytest.approx((0.0, float(ds.time[-1])))
+
+
+def test_single_record_and_stopped_run(ds2, tmp_path):
+    ds = ds2.isel(time=slice(0, 1)).copy()
+    ds.attrs.update(status="collision", event_time=0.0)
+    paths = save_figures(ds, tmp_path, dpi=DPI)
+    assert len(paths) == 4
+    fig = plot_errors(ds2.assign_attrs(status="stall", event_time=5.0))
+    assert fig.get_suptitle() == "run stopped: stall at t = 5 s"
+
+
+def test_without_eigenvalues(ds2, tmp_path):
+    ds = ds2.drop_vars("eig_LBff")
+    paths = save_figures(ds, tmp_path, dpi=DPI)
+    assert [p.name for p in paths] == ["topology.png", "trajectories.png", "errors.png"]
+    with pytest.raises(SlaftError, match="eig_LBff"):
+        plot_eigenvalues(ds)
+
+
+def test_netcdf_roundtrip(ds2, ds3, tmp_path):
+    path = tmp_path / "r3.nc"
+    ds3.to_netcdf(path, engine="h5netcdf")
+    with xr.open_dataset(path, engine="h5netcdf") as back:
+        assert len(save_figures(back, tmp_path / "f3", dpi=DPI)) == 5
+    path = tmp_path / "r2.nc"
+    ds2.to_netcdf(path, engine="h5netcdf")
+    with xr.open_dataset(path, engine="h5netcdf") as back:
+        assert len(gids(plot_trajectories(back, rows=1), "icons:", PolyCollection)) == 4
+        labels = [t.get_text() for t in plot_topology(back).axes[0].get_legend().get_texts()]
+        assert "zero stress (bearing only)" in labels
+
+
+def test_batched_dataset(tmp_path):
+    f = hexagon()
+    m = paper_2d_maneuver()
+    ic = InitialConditions.from_target(f, m, position_offset=np.full((3, 2), 3.0),
+                                       position_std=1.0, batch=2)  # fmt: skip
+    ds = simulate(f, m, ic, sim=SimConfig(t_end=2.0, dt=0.01, record_interval=0.1))
+    assert "run" in ds.dims
+    assert len(save_figures(ds, tmp_path, run=1, dpi=DPI)) == 4
+    with pytest.raises(SlaftError, match="out of range"):
+        plot_errors(ds, run=5)
+
+
+# ---------------------------------------------------------------------------------------------
+# single figures
+# ---------------------------------------------------------------------------------------------
+
+
+def test_trajectories_2d_structure(ds2):
+    snaps = [0.0, 3.5, 7.5, 10.0]
+    fig = plot_trajectories(ds2, rows=1, snapshots=snaps)
+    (ax,) = fig.axes
+    n = ds2.sizes["agent"]
+    traj = gids(fig, "trajectory:", LineCollection)
+    assert len(traj) == n
+    assert len(gids(fig, "graph:", LineCollection)) == len(snaps)
+    icons = gids(fig, "icons:", PolyCollection)
+    assert len(icons) == len(snaps)
+    lead = ds2.is_leader.values.astype(bool)
+    for pc in icons:
+        assert len(pc.get_paths()) == n
+        want = [to_rgb("#d62728" if x else "#008b8b") for x in lead]
+        assert [to_rgb(c) for c in pc.get_facecolors()] == want
+    # every graph snapshot has one segment per edge, drawn dash-dot
+    m = len(json.loads(ds2.attrs["edges"]))
+    for g in gids(fig, "graph:", LineCollection):
+        assert len(g.get_segments()) == m
+        assert g.get_linestyle()[0][1] is not None  # dashed pattern
+    # trajectory pieces coloured by stage: cruise, rotation, cruise, scaling, cruise
+    cols = {tuple(np.round(c[:3], 6)) for c in traj[0].get_colors()}
+    assert cols == {tuple(np.round(stage_color(k), 6)) for k in (0, 1, 2)}
+    assert ax.get_aspect() == 1.0
+    # default snapshots: start, middle of each stage, end
+    fig = plot_trajectories(ds2, rows=1)
+    assert len(gids(fig, "graph:", LineCollection)) == 4
+
+
+def test_trajectories_icons_point_along_velocity(ds2):
+    fig = plot_trajectories(ds2, rows=1, snapshots=[10.0])
+    v = ds2.velocity.isel(time=-1).values
+    (pc,) = gids(fig, "icons:", PolyCollection)
+    for i, path in enumerate(pc.get_paths()):
+        xy = path.vertices
+        nose = xy[0] - xy[2]  # nose minus tail notch
+        cosang = nose @ v[i] / np.linalg.norm(nose) / np.linalg.norm(v[i])
+        assert cosang > 0.999
+
+
+def test_trajectories_rows(ds2):
+    fig = plot_trajectories(ds2, rows=3)
+    assert len(fig.axes) == 3
+    lims = [ax.get_xlim() for ax in fig.axes]
+    assert all(a[1] < b[1] for a, b in itertools.pairwise(lims))
+    assert all(ax.get_aspect() == 1.0 for ax in fig.axes)
+    with pytest.raises(SlaftError, match="rows"):
+        plot_trajectories(ds2, rows=0)
+
+
+def test_trajectories_3d_structure(ds3):
+    fig = plot_trajectories(ds3, max_snapshots=3)
+    axes3d = [ax for ax in fig.axes if ax.name == "3d"]
+    ax2d = [ax for ax in fig.axes if ax.name != "3d"]
+    assert len(axes3d) == 2 and len(ax2d) == 1
+    assert axes3d[0].azim != axes3d[1].azim
+    n = ds3.sizes["agent"]
+    for ax in axes3d:
+        assert len([c for c in ax.collections if str(c.get_gid()).startswith("trajectory:")]) == n
+        icons = [c for c in ax.collections if str(c.get_gid()).startswith("icons:")]
+        assert len(icons) == 3
+        assert all(isinstance(c, PolyCollection) for c in icons)
+    icons2d = [c for c in ax2d[0].collections if str(c.get_gid()).startswith("icons:")]
+    assert len(icons2d) == 3 and all(len(c.get_paths()) == n for c in icons2d)
+
+
+def test_eigenvalues(ds2, ds3):
+    fig = plot_eigenvalues(ds2)
+    lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("$\\lambda")]
+    assert len(lines) == ds2.sizes["eig"]
+    assert len({ln.get_color() for ln in lines}) == len(lines)
+    fig = plot_eigenvalues(ds3)  # 15 eigenvalues: colour bar instead of a legend
+    assert len(fig.axes) == 2
+
+
+def test_errors_log_floor_and_labels(ds2):
+    ds = ds2.copy()
+    ds["loc_error"] = ds.loc_error * 0.0  # exact zeros
+    fig = plot_errors(ds)
+    ax_loc, ax_trk = fig.axes[:2]
+    assert ax_loc.get_yscale() == "log" and ax_trk.get_yscale() == "log"
+    assert "drawn at" in ax_loc.get_ylabel()
+    lines = [ln for ln in ax_loc.get_lines() if ln.get_label().startswith("UAV")]
+    fol = np.flatnonzero(ds.is_leader.values == 0)
+    assert [ln.get_label() for ln in lines] == [f"UAV {i + 1}" for i in fol]
+    assert np.all(lines[0].get_ydata() == ERROR_FLOOR)
+    assert ax_loc.get_ylim()[0] > 0
+    # the shading of the stages uses the pastel twin of the trajectory colour
+    spans = [p for p in ax_trk.patches if isinstance(p, Rectangle) and p.get_label() == "_stage"]
+    assert {tuple(np.round(p.get_facecolor()[:3], 6)) for p in spans} == {
+        tuple(np.round(stage_shade(k), 6)) for k in (1, 2)
+    }
+
+
+def test_inputs(ds2, ds3):
+    fig = plot_inputs(ds3)
+    labels = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+    assert len(labels) == 5 and any("bank" in s for s in labels) and any("deg" in s for s in labels)
+    bank_ax = next(ax for ax in fig.axes if "bank" in ax.get_ylabel())
+    y = np.concatenate([ln.get_ydata() for ln in bank_ax.get_lines()[:9]])
+    assert np.nanmax(np.abs(y)) == pytest.approx(np.rad2deg(np.abs(ds3.bank.values).max()))
+    fig = plot_inputs(ds2)  # 2-D: speed command, turn rate, heading
+    assert len([ax for ax in fig.axes if ax.get_ylabel()]) == 3
+
+
+def test_topology_2d(ds2):
+    fig = plot_topology(ds2)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["leader", "follower", "stress > 0", "stress < 0",
+                      "zero stress (bearing only)"]  # fmt: skip
+    counts = {c.get_gid(): len(c.get_segments()) for c in ax.collections if c.get_gid()}
+    assert counts == {"edges:1:1": 6, "edges:-1:1": 3, "edges:0:1": 2}
+    assert sorted(t.get_text() for t in ax.texts) == [str(k) for k in range(1, 7)]
+    # a Formation works as well, and gives the same picture
+    fig2 = plot_topology(hexagon(), label_stresses=True)
+    assert [t.get_text() for t in fig2.axes[0].get_legend().get_texts()] == labels
+    values = sorted(t.get_text() for t in fig2.axes[0].texts if "." in t.get_text())
+    assert len(values) == 9 and values[0] == "-0.394"
+
+
+def test_topology_3d_and_errors(ds3):
+    f = cube()
+    fig = plot_topology(ds3)
+    assert fig.axes[0].name == "3d"
+    # body diagonals run through agent 9 (the centre): drawn as arcs around it
+    paths = _edge_paths(f.nominal, f.edges, np.array([1.0, 0.0, 0.0]))
+    diag = [k for k, w in enumerate(f.stresses) if w < 0]
+    for k, p in enumerate(paths):
+        if k in diag:
+            assert p.shape[0] > 2 and np.linalg.norm(p, axis=1).min() > 0.2
+        else:
+            assert p.shape[0] == 2
+    fig2 = matplotlib.figure.Figure()
+    with pytest.raises(SlaftError, match="3-D axes"):
+        plot_topology(f, ax=fig2.add_subplot())
+    with pytest.raises(SlaftError, match="nominal"):
+        plot_topology({"edges": [[0, 1]], "leaders": [0]})
+    with pytest.raises(SlaftError, match="Dataset"):
+        plot_errors({"position": 1})
+
+
+def test_no_pyplot_and_numpy_clean(tmp_path):
+    code = ("import sys, xarray, slaft.viz; "
+            "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'")  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    assert math.isfinite(ERROR_FLOOR) and ERROR_FLOOR > 0
