@@ -179,7 +179,7 @@ def test_every_key_is_documented() -> None:
     schema = scenario_json_schema()
     for model in [schema, *schema["$defs"].values()]:
         for key in model.get("properties", {}):
-            assert f"`{key}`" in doc, f"docs/scenarios.md does not mention `{key}`"
+            assert f"`{key}`" in doc or f"`[{key}]`" in doc, f"docs/scenarios.md: no `{key}`"
 
 
 # ----------------------------------------------------------------------------- TOML lines

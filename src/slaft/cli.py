@@ -185,7 +185,10 @@ def _fmt(v: Any) -> str:
 
 
 Scenario_ = Annotated[
-    str, typer.Argument(help="Scenario file, or the name of a bundled scenario (slaft list).")
+    str,
+    typer.Argument(
+        metavar="SCENARIO", help="Scenario file, or the name of a bundled scenario (slaft list)."
+    ),
 ]
 Sets = Annotated[
     list[str] | None,
@@ -506,7 +509,8 @@ def design(
 @_guard
 def plot(
     directory: Annotated[
-        Path, typer.Argument(help="A folder written by `slaft run` (or its result.nc).")
+        Path,
+        typer.Argument(metavar="DIR", help="A folder written by `slaft run` (or its result.nc)."),
     ],
 ) -> None:
     """(Re)draw the figures of a saved result into DIR/figures."""
@@ -548,10 +552,12 @@ def list_scenarios() -> None:
 @app.command()
 @_guard
 def init(
-    name: Annotated[str, typer.Argument(help="A bundled scenario (see slaft list).")],
+    name: Annotated[
+        str, typer.Argument(metavar="NAME", help="A bundled scenario (see slaft list).")
+    ],
     dest: Annotated[
         Path | None,
-        typer.Argument(help="File or folder to write. Default: ./NAME.toml."),
+        typer.Argument(metavar="DEST", help="File or folder to write. Default: ./NAME.toml."),
     ] = None,
     force: Annotated[bool, typer.Option("--force", "-f", help="Overwrite DEST.")] = False,
 ) -> None:

@@ -366,7 +366,7 @@ def bundled_scenarios() -> dict[str, tuple[Path, str]]:
     folder = _scenario_dir()
     if not folder.is_dir():
         return out
-    for p in sorted(folder.glob("*.toml")):
+    for p in sorted(folder.glob("*.toml"), key=lambda q: q.stem):
         try:
             desc = _description(p.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError):
