@@ -12,10 +12,10 @@ Examples
 >>> scn = load_scenario("paper-3d", overrides=["sim.t_end=5"])
 >>> scn.name, scn.formation.n, scn.plant, scn.sim.t_end
 ('paper-3d', 9, 'matrix', 5.0)
->>> parse_scenario("dim = 2\\n[formation]\\nnominal = 1\\n")
+>>> parse_scenario("dim = 2\\n[formation]\\nnominal = [[0, 0]]\\nleaders = [0]\\nedges = 1\\n")
 Traceback (most recent call last):
 ...
-slaft.errors.ScenarioError: formation.nominal: Input should be a valid list (scenario, line 3)
+slaft.errors.ScenarioError: formation.edges: Input should be a valid list (scenario, line 5)
 """
 
 from __future__ import annotations

@@ -538,6 +538,6 @@ def scenario_json_schema() -> dict[str, Any]:
     --------
     >>> s = scenario_json_schema()
     >>> s["required"], sorted(s["properties"])[:3]
-    (['formation'], ['controller', 'design', 'description'])
+    (['formation'], ['controller', 'description', 'design'])
     """
     return ScenarioConfig.model_json_schema()
