@@ -156,6 +156,14 @@ def test_design_options_reach_the_sdp() -> None:
     np.testing.assert_allclose(scn.formation.stresses, ref.stresses, atol=1e-7)
 
 
+def test_force_design_ignores_the_given_stresses() -> None:
+    text = MINIMAL + "stresses = [1.0, 2.0]\n"  # wrong count: fine when they are redesigned
+    with pytest.raises(ScenarioError, match="2 values for 9 edges"):
+        parse_scenario(text)
+    scn = parse_scenario(text, force_design=True)
+    assert scn.design is not None and scn.formation.stresses.shape == (9,)
+
+
 def test_three_d_initial_defaults_and_options() -> None:
     base = load_scenario("paper-3d", ["sim.t_end=1"])
     fol = base.formation.followers

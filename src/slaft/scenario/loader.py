@@ -215,7 +215,8 @@ class _Scanner:
                 break
             top = self._stack[-1] if self._stack else None
             if c in "]}":
-                self._stack.pop()
+                if self._stack:
+                    self._stack.pop()
                 i += 1
                 continue
             if top is not None and top.pending and c != ",":
@@ -771,13 +772,16 @@ def parse_scenario(
 ) -> Scenario:
     """Validate and build a scenario from its TOML text (see :func:`load_scenario`)."""
     label = label or name
-    scanner = _Scanner(text)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    try:
+        lines = _Scanner(text).lines
+    except Exception:  # pragma: no cover - line numbers are a courtesy, never an obstacle
+        lines = {}
     overridden = apply_overrides(data, overrides)
-    src = _Source(label, text, frozenset(overridden), scanner.lines)
+    src = _Source(label, text, frozenset(overridden), lines)
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
@@ -882,7 +886,7 @@ class _Builder:
         e = self.edges((*F, "edges"), spec.edges, n, seen)
         es = self.edges((*F, "sensing_edges"), spec.sensing_edges, n, seen)
         given = spec.stresses != "design" and not self.force_design
-        if isinstance(spec.stresses, list) and len(spec.stresses) != len(e):
+        if given and isinstance(spec.stresses, list) and len(spec.stresses) != len(e):
             raise self.fail(
                 (*F, "stresses"), f"{len(spec.stresses)} values for {len(e)} edges (one stress "
                 "per entry of formation.edges, in order)",
