@@ -382,7 +382,10 @@ def test_init(tmp_path: Path, monkeypatch) -> None:
     assert invoke("init", "gap-2d", "sub").exit_code == 0
     assert (tmp_path / "sub" / "gap-2d.toml").is_file()
     assert invoke("init", "paper-2d", "mine.toml").exit_code == 0
-    assert load_scenario("mine.toml").name == "paper-2d"
+    mine = load_scenario("mine.toml")
+    assert mine.name == "mine"  # its own runs/mine
+    ref = bundled_scenarios()["paper-2d"][0].read_text(encoding="utf-8")
+    assert mine.text == ref.replace('name = "paper-2d"', 'name = "mine"')
     assert_one_line_error(invoke("init", "nope"), "not a bundled scenario", None)
 
 

@@ -14,6 +14,7 @@ import functools
 import json
 import math
 import os
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -561,7 +562,7 @@ def init(
     ] = None,
     force: Annotated[bool, typer.Option("--force", "-f", help="Overwrite DEST.")] = False,
 ) -> None:
-    """Copy a bundled scenario to DEST to edit it."""
+    """Copy a bundled scenario to DEST to edit it (its `name` becomes DEST's file name)."""
     from .scenario import bundled_scenarios
 
     bundled = bundled_scenarios()
@@ -575,7 +576,11 @@ def init(
         target = target / f"{name}.toml"
     if target.exists() and not force:
         raise SlaftError(f"{target} exists; use --force to overwrite it")
-    target.write_bytes(src.read_bytes())
+    text = src.read_text(encoding="utf-8")
+    if target.stem != name:  # the copy gets its own name (and so its own runs/<name>)
+        text = re.sub(rf'^name = "{re.escape(name)}"$', f'name = "{target.stem}"', text,
+                      count=1, flags=re.M)  # fmt: skip
+    target.write_text(text, encoding="utf-8")
     _out().print(f"wrote {escape(str(target))}", soft_wrap=True)
 
 
