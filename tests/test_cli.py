@@ -6,6 +6,7 @@ import csv
 import importlib
 import json
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -357,6 +358,17 @@ def test_plot_redraws_the_figures(tmp_path: Path) -> None:
     broken.mkdir()
     (broken / "result.nc").write_text("not netcdf")
     assert_one_line_error(invoke("plot", broken), "cannot read the result", None)
+
+
+def test_without_viz_figures_are_skipped_not_fatal(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "slaft.viz", None)  # import slaft.viz -> ImportError
+    res = invoke("run", "paper-2d", "--set", "sim.t_end=1", "--out", tmp_path)
+    assert res.exit_code == 0, res.output
+    assert "figures skipped: slaft.viz.save_figures is not available" in res.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    assert summary["figures"] == [] and "not available" in summary["figures_skipped"]
+    err = assert_one_line_error(invoke("plot", tmp_path), "cannot draw the figures", None)
+    assert "not available" in err
 
 
 # ----------------------------------------------------------------------------- list, init
