@@ -45,7 +45,7 @@ from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
-from ..sim.engine import InitialConditions, SimConfig, simulate
+from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig, simulate
 from .schema import STAGE_KINDS, ScenarioConfig
 
 if TYPE_CHECKING:
@@ -71,8 +71,6 @@ ADVISORY_CHECKS = frozenset({"proposition1"})
 
 #: Default cruise velocity when ``maneuver.cruise_velocity`` is not given [m/s, along +x].
 DEFAULT_CRUISE_SPEED = 15.0
-#: The engine's stall speed for the fixed-wing plants when ``sim.v_min`` is not given [m/s].
-FIXED_WING_V_MIN = 3.0
 
 Loc = tuple[str | int, ...]
 

@@ -31,13 +31,28 @@ from ..models.fixedwing import ALPHA_SINGULAR, virtual_to_real_array
 from . import kernel as K
 from .status import RunStatus, StatusReport
 
-__all__ = ["InitialConditions", "PlantKind", "SimConfig", "simulate"]
+__all__ = [
+    "FIXED_WING_V_MIN",
+    "InitialConditions",
+    "PlantKind",
+    "SimConfig",
+    "default_v_min",
+    "simulate",
+]
 
 PlantKind = Literal["unicycle", "matrix", "sixstate"]
 _MODES = {"unicycle": K.MODE_UNICYCLE, "matrix": K.MODE_MATRIX, "sixstate": K.MODE_SIXSTATE}
 
 #: Above this size of L_Bff (d·n_f) its eigenvalues are not recorded (dense eigvalsh cost).
 MAX_EIG_SIZE = 300
+
+#: Default stall speed of the fixed-wing plants [m/s] (``SimConfig.v_min``); the unicycle's is 0.
+FIXED_WING_V_MIN = 3.0
+
+
+def default_v_min(plant: str) -> float:
+    """Default ``SimConfig.v_min`` of a plant: 0 for the unicycle, 3 m/s for fixed-wing."""
+    return 0.0 if plant == "unicycle" else FIXED_WING_V_MIN
 
 
 @dataclass(frozen=True)
@@ -319,11 +334,20 @@ def _prepare(
     opt[K.O_FF] = {"full": FF_FULL, "paper": FF_PAPER, "none": FF_NONE}[c.feedforward]
     opt[K.O_HFF] = K.HFF_DESIRED if c.heading_feedforward == "desired" else K.HFF_PAPER
     opt[K.O_EXTRA] = int(c.extra_estimator_term)
-    v_min = sim.v_min if sim.v_min is not None else (0.0 if mode == K.MODE_UNICYCLE else 3.0)
+    v_min = sim.v_min if sim.v_min is not None else default_v_min(plant)
     if mode != K.MODE_UNICYCLE and np.any(initial.speeds <= v_min):
         raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
     return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
+
+
+def record_times(sim: SimConfig) -> NDArray[np.float64]:
+    """Record times: every ``record_every`` steps, and the last step (t_end) always."""
+    N, re = sim.n_steps, sim.record_every
+    steps = np.arange(0, N + 1, re)
+    if steps[-1] != N:
+        steps = np.append(steps, N)
+    return steps * sim.dt
 
 
 def _grid(maneuver: AffineManeuver, t: NDArray[np.float64]) -> tuple[NDArray, ...]:
@@ -336,7 +360,8 @@ def _run_rk4(
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
     sim = s.sim
     N, re = sim.n_steps, sim.record_every
-    R = N // re + 1
+    t_rec = record_times(sim)
+    R = t_rec.size
     X = s.X0.copy()
     B, nf, S = X.shape
     recX = np.full((B, R, nf, S), np.nan)
@@ -363,7 +388,6 @@ def _run_rk4(
             progress(done, N)
         if (status != K.ST_OK).all():
             break
-    t_rec = np.arange(R) * re * sim.dt
     return t_rec, recX, recU, status, ev_t, np.stack([ev_i, ev_j], -1)
 
 
@@ -373,8 +397,7 @@ def _run_solve_ivp(
     from scipy.integrate import solve_ivp
 
     sim = s.sim
-    N, re = sim.n_steps, sim.record_every
-    t_rec = np.arange(N // re + 1) * re * sim.dt
+    t_rec = record_times(sim)
     X0 = s.X0[0]
     shape = X0.shape
     a = s.arrays

@@ -299,8 +299,8 @@ def run_chunk(  # noqa: ANN201, PLR0913
 
     The maneuver arrays hold A, Ȧ, Ä, b, ḃ, b̈ at the half-step times t0 + k dt/2,
     k = 0..2·nsteps.  The state is recorded before step s when (rec_first + s) is a multiple
-    of ``rec_every`` (and after the last step too if ``final``), into record slot
-    (rec_first + s) // rec_every - rec_base where the caller passes recX already offset.
+    of ``rec_every``, into record slot (rec_first + s) // rec_every, and after the last step
+    if ``final`` (into the next slot when the last step is not a multiple of ``rec_every``).
     A run whose status becomes nonzero stops; its state stays at the event.
     """
     B, nf, S = X.shape
@@ -328,8 +328,8 @@ def run_chunk(  # noqa: ANN201, PLR0913
             rhs(t, Xb, A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, is_leader, followers,
                 sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, k1, U)
             gs = rec_first + s
-            if gs % rec_every == 0:
-                slot = gs // rec_every
+            if gs % rec_every == 0 or (final and s == nsteps):
+                slot = (gs + rec_every - 1) // rec_every  # the last step may be off the grid
                 recX[bb, slot] = Xb
                 recU[bb, slot] = U
             if s == nsteps:
