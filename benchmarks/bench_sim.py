@@ -69,7 +69,9 @@ def hardware() -> None:
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print("== machine")
     print(f"cpu: {cpu}; nproc = {os.cpu_count()}; numba threads = {numba.get_num_threads()}")
-    print(f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}"
+          f"; OPENBLAS_NUM_THREADS = "
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")  # fmt: skip
     print(f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     print()
 
@@ -300,7 +302,8 @@ def bench_scaling(quick: bool) -> None:
         steps = max(200, int(4e5 // n)) // (2 if quick else 1)
         sim = SimConfig(t_end=steps * dt, dt=dt, record_interval=steps * dt)
         case = KernelCase(f, man, ic, ctrl, sim)
-        wall, X = min((case.run(steps) for _ in range(2 if quick else 3)), key=lambda x: x[0])
+        reps = 2 if quick else (5 if n <= 1000 else 3)
+        wall, X = min((case.run(steps) for _ in range(reps)), key=lambda x: x[0])
         t_chk = t_sim = None
         ok = None
         if n <= 1000:
@@ -309,7 +312,7 @@ def bench_scaling(quick: bool) -> None:
             t_chk = time.perf_counter() - t0
             t0 = time.perf_counter()
             ds = simulate(f, man, ic, plant="matrix", controller=ctrl, sim=sim)
-            t_sim = time.perf_counter() - t0
+            t_sim = (time.perf_counter() - t0, float(ds.attrs["wall_time_s"]))
             xk = X[0, :, :3]
             xs = ds.position.isel(time=-1).values[f.followers]
             assert np.abs(xk - xs).max() < 1e-9, "kernel timing run differs from simulate()"
@@ -322,7 +325,7 @@ def bench_scaling(quick: bool) -> None:
     for n, m, steps, per, tb, ok, tc, ts in rows:
         okc = "-" if ok is None else ("pass" if ok else "FAIL")
         tcs = "not run" if tc is None else f"{tc:.3f}"
-        tss = "not run" if ts is None else f"{ts:.3f}"
+        tss = "not run" if ts is None else f"{ts[0]:.2f} ({ts[1]:.2f})"
         print(f"{n:7d} {m:7d} {steps:6d} {per * 1e6:10.1f} {per / m * 1e9:13.1f} {okc:>13s} "
               f"{tcs:>10s} {tss:>15s} {tb:10.2f}")  # fmt: skip
     m = np.array([r[1] for r in rows], float)
@@ -331,9 +334,11 @@ def bench_scaling(quick: bool) -> None:
     slope_hi = np.log(per[-1] / per[-2]) / np.log(m[-1] / m[-2])
     print(f"log-log slope of time/step vs edges: {slope:.3f} (fit over all 3 sizes), "
           f"{slope_hi:.3f} (10³ -> 10⁴); target ≤ 1.1")  # fmt: skip
-    print("µs/step: best of 3 runs of the compiled kernel (kernel.run_chunk, 4 RHS evaluations +")
-    print("  event checks per step), inputs built as engine._prepare does, maneuver grid excluded.")
-    print("simulate(): the same steps end to end (incl. the dense Assumption-1 check, which is")
+    print("µs/step: best of 5 (10⁴: 3) runs of the compiled kernel (kernel.run_chunk: 4 RHS")
+    print("  evaluations + event checks per step), inputs built as engine._prepare does, maneuver")
+    print("  grid excluded.")
+    print("simulate(): the same steps end to end, once (in parentheses: its runner part, maneuver")
+    print("  grid + compiled loop); it includes the dense Assumption-1 check, which is")
     tc = rows[1][6]
     if tc is not None:
         print(f"  O(n³): {tc:.2f} s at n = 10³, so est. ~{tc * 1000 / 60:.0f} min and an 800 MB "
@@ -397,7 +402,8 @@ def main() -> None:
     bench_throughput(args.quick)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"total benchmark time {time.perf_counter() - t0:.0f} s; load average at the end: "
-          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")  # fmt: skip
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numba threading layer used: "
+          f"{numba.threading_layer()}")  # fmt: skip
 
 
 if __name__ == "__main__":
