@@ -162,10 +162,11 @@ def run_naive(study: Study, *, precompute_maneuver: bool = False) -> tuple[np.nd
         def tg(k: int, t: float) -> tuple[np.ndarray, ...]:
             return pb.targets(t)
 
-    rec = []
+    rec, rec_steps = [], []
     for s in range(N + 1):
-        if s % every == 0:
+        if s % every == 0 or s == N:  # like slaft: every `every` steps, and t_end always
             rec.append(X[:, :d].copy())
+            rec_steps.append(s)
         if s == N:
             break
         t = s * dt
@@ -176,7 +177,7 @@ def run_naive(study: Study, *, precompute_maneuver: bool = False) -> tuple[np.nd
         X = X + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if renorm:
             X[:, 3:6] /= np.linalg.norm(X[:, 3:6], axis=1, keepdims=True)
-    t_rec = np.arange(len(rec)) * every * dt
+    t_rec = np.array(rec_steps) * dt
     pos, _, _ = study.maneuver.targets(pb.r, t_rec)
     pos[:, pb.fol] = np.stack(rec)
     return t_rec, pos
