@@ -44,7 +44,9 @@ iteration instead of the ``O(K⁶)`` dense factorisation a generic conic solver 
 a ``K x K`` semidefinite cone; it solves ``n = 200`` in seconds. ``"clarabel"`` and
 ``"scs"`` go through cvxpy (Clarabel, retried with more regularisation if it fails, then
 SCS). ``solver=None`` picks ``"ipm"`` (falling back to cvxpy if it does not converge) for
-the stress formulation and ``"clarabel"`` for the null-space one.
+the stress formulation and ``"clarabel"`` for the null-space one. While a design runs, BLAS
+is limited to one thread if threadpoolctl is installed: on these small dense matrices
+threads gain little, and on a shared machine spinning BLAS threads slowed the design 20x.
 
 Normalisation (fixes the scale, which the SDP needs to be bounded):
 
@@ -52,7 +54,10 @@ Normalisation (fixes the scale, which the SDP needs to be bounded):
   of Ω is 1 and ``λ_min(M) ≤ 1``, with equality only for ``Ω = Q Qᵀ``).
 * ``"max_eig"``: ``λ_max(Ω) ≤ value`` (default 1) as a constraint, which is then active:
   the SDP maximises ``λ_min / λ_max`` (minimises the condition number of Ω on its range).
-* ``"none"``: the SDP's own scale ``trace Ω = 1``, no exact rescaling afterwards.
+* ``"none"``: no scale of its own: ``trace Ω = 1`` (the same as ``"trace"`` with value 1).
+
+The SDP is solved at unit scale (``trace Ω = n - d - 1`` or ``λ_max(Ω) ≤ 1``) and the
+result rescaled exactly, so solver tolerances do not depend on ``value``.
 """
 
 from __future__ import annotations
@@ -60,12 +65,18 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from contextlib import nullcontext
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
+
+try:  # optional: keeps BLAS single-threaded during a design (see the module notes)
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - depends on the environment
+    threadpool_limits = None
 
 from .._validate import as_edges, as_finite_array, as_leaders, as_nominal
 from ..errors import FormationError
@@ -285,17 +296,23 @@ def _ipm(
     gs: list[NDArray[np.float64]],
     blocks: list[_Block],
     *,
-    tol: float = 1e-10,
+    tol: float = 1e-9,
     max_iter: int = 80,
 ) -> tuple[NDArray[np.float64], float, bool]:
     """Maximise ``t`` s.t. ``σ_j G_jᵀ diag(w0 + bz z) G_j + τ_j t I + c_j I ⪰ 0`` for all j.
 
     Primal-dual path following in the dual standard form ``max bᵀy, Z = C - Σ y_i A_i ⪰ 0``
     with ``y = (z, t)``, HKM search direction and Mehrotra's predictor-corrector. Returns
-    ``(z, t, converged)``.
+    ``(z, t, converged)``. Converged means relative duality gap and dual residual below
+    ``tol`` and primal residual (it only certifies the bound) below ``100 tol``; if the
+    iteration stalls or breaks down, the best dual-feasible iterate is returned, counted as
+    converged if it meets ``100 tol``. Only numpy.linalg is used inside the loop:
+    alternating it with scipy.linalg (a second OpenBLAS with its own spinning threads) was
+    up to 100x slower on a loaded 2-core machine.
     """
     q = bz.shape[1]
     p = q + 1
+    nb = len(blocks)
     sizes = [g.shape[1] for g in gs]
     n_tot = float(sum(sizes))
     eye = [np.eye(s) for s in sizes]
@@ -305,18 +322,20 @@ def _ipm(
     b = np.zeros(p)
     b[q] = 1.0
 
-    def dg(g: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.einsum("ea,ea->e", g @ x, g)
+    def sym(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return 0.5 * (a + a.T)
 
     def aop(xs: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``(⟨A_i, X⟩)_i``; ``⟨Gᵀ diag(u) G, X⟩ = uᵀ diag(G X Gᵀ)``."""
         out = np.zeros(p)
         for j, blk in enumerate(blocks):
             if q:
-                out[:q] -= blk.sigma * (bz.T @ dg(gs[j], xs[j]))
+                out[:q] -= blk.sigma * (bz.T @ np.einsum("ea,ea->e", gs[j] @ xs[j], gs[j]))
             out[q] -= blk.tau * np.trace(xs[j])
         return out
 
     def aadj(y: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """``Σ_i y_i A_i`` per block."""
         w = bz @ y[:q]
         return [
             -blk.sigma * ((gs[j].T * w) @ gs[j]) - blk.tau * y[q] * eye[j]
@@ -324,6 +343,7 @@ def _ipm(
         ]
 
     def schur(xs: list[NDArray[np.float64]], zis: list[NDArray[np.float64]]) -> NDArray:
+        """``S_ik = Σ_j tr(A_ij X_j A_kj Z_j⁻¹)``, formed in edge space."""
         s = np.zeros((p, p))
         for j, blk in enumerate(blocks):
             g = gs[j]
@@ -337,92 +357,81 @@ def _ipm(
         s[q, :q] = s[:q, q]
         return s
 
-    def sym(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        return 0.5 * (a + a.T)
-
     def max_step(xs: list[NDArray[np.float64]], dxs: list[NDArray[np.float64]]) -> float:
         step = np.inf
         for x, dx in zip(xs, dxs, strict=True):
-            lo = np.linalg.cholesky(x)
-            li = sla.solve_triangular(lo, np.eye(x.shape[0]), lower=True)
+            li = np.linalg.inv(np.linalg.cholesky(x))
             lam = np.linalg.eigvalsh(sym(li @ dx @ li.T))[0]
             if lam < 0:
                 step = min(step, -1.0 / lam)
         return step
 
-    # Initial point (Toh, Todd, Tütüncü): large multiples of the identity.
-    cnorm = max(np.linalg.norm(c) for c in cmat)
+    def inner(a: list[NDArray[np.float64]], c: list[NDArray[np.float64]]) -> float:
+        return sum(float(np.vdot(u, v)) for u, v in zip(a, c, strict=True))
+
+    # Infeasible start at multiples of the identity (as in SDPT3).
+    cnorm = float(np.sqrt(sum(np.vdot(c, c) for c in cmat)))
     start = max(10.0, np.sqrt(n_tot), cnorm)
     xs = [start * e for e in eye]
     zs = [start * e for e in eye]
     y = np.zeros(p)
-    bnorm = 1.0
-    converged = False
+    best_score, best_y = np.inf, y.copy()
     for _ in range(max_iter):
-        zis = [sla.cho_solve(sla.cho_factor(z), e) for z, e in zip(zs, eye, strict=True)]
-        zis = [sym(zi) for zi in zis]
-        rp = b - aop(xs)
-        ay = aadj(y)
-        rd = [cmat[j] - zs[j] - ay[j] for j in range(len(blocks))]
-        mu = sum(float(np.vdot(x, z)) for x, z in zip(xs, zs, strict=True)) / n_tot
-        pobj = sum(float(np.vdot(c, x)) for c, x in zip(cmat, xs, strict=True))
-        dobj = float(y[q])
-        gap = abs(pobj - dobj) / (1.0 + abs(pobj) + abs(dobj))
-        pinf = float(np.linalg.norm(rp)) / (1.0 + bnorm)
-        dinf = float(np.sqrt(sum(np.vdot(r, r) for r in rd))) / (1.0 + cnorm)
-        if max(gap, pinf, dinf) < tol:
-            converged = True
-            break
-        s = schur(xs, zis)
         try:
-            sfac = sla.cho_factor(s)
-        except np.linalg.LinAlgError:
-            s = s + 1e-14 * max(1.0, float(np.abs(np.diag(s)).max())) * np.eye(p)
-            try:
-                sfac = sla.cho_factor(s)
-            except np.linalg.LinAlgError:
+            zis = []
+            for z in zs:
+                li = np.linalg.inv(np.linalg.cholesky(z))
+                zis.append(li.T @ li)
+            rp = b - aop(xs)
+            ay = aadj(y)
+            rd = [cmat[j] - zs[j] - ay[j] for j in range(nb)]
+            mu = inner(xs, zs) / n_tot
+            pobj, dobj = inner(cmat, xs), float(y[q])
+            gap = abs(pobj - dobj) / (1.0 + abs(pobj) + abs(dobj))
+            pinf = float(np.linalg.norm(rp)) / 2.0
+            dinf = float(np.sqrt(sum(np.vdot(r, r) for r in rd))) / (1.0 + cnorm)
+            score = max(gap, pinf / 100.0)
+            if dinf < tol and score < best_score:
+                best_score, best_y = score, y.copy()
+            if best_score < tol:
                 break
+            sfac = np.linalg.cholesky(schur(xs, zis))
 
-        def direction(
-            sig_mu: float, corr: list[NDArray[np.float64]] | None
-        ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], list[NDArray[np.float64]]]:
-            base = []
-            for j in range(len(blocks)):
-                t = sig_mu * zis[j] - xs[j] - xs[j] @ rd[j] @ zis[j]  # noqa: B023
-                if corr is not None:
-                    t = t - corr[j]
-                base.append(sym(t))
-            dy = sla.cho_solve(sfac, rp - aop(base))  # noqa: B023
-            ady = aadj(dy)
-            dzs = [rd[j] - ady[j] for j in range(len(blocks))]  # noqa: B023
-            dxs = []
-            for j in range(len(blocks)):
-                t = sig_mu * zis[j] - xs[j] - xs[j] @ dzs[j] @ zis[j]  # noqa: B023
-                if corr is not None:
-                    t = t - corr[j]
-                dxs.append(sym(t))
-            return dxs, dy, dzs
+            def direction(
+                sig_mu: float, corr: list[NDArray[np.float64]] | None
+            ) -> tuple[list[NDArray], NDArray[np.float64], list[NDArray]]:
+                """HKM direction for ``X Z = σμ I`` (with Mehrotra's term ``corr``)."""
+                base = []
+                for j in range(nb):
+                    t = sig_mu * zis[j] - xs[j] - xs[j] @ rd[j] @ zis[j]  # noqa: B023
+                    base.append(sym(t if corr is None else t - corr[j]))
+                rhs = np.linalg.solve(sfac, rp - aop(base))  # noqa: B023
+                dy = np.linalg.solve(sfac.T, rhs)  # noqa: B023
+                ady = aadj(dy)
+                dzs = [rd[j] - ady[j] for j in range(nb)]  # noqa: B023
+                dxs = []
+                for j in range(nb):
+                    t = sig_mu * zis[j] - xs[j] - xs[j] @ dzs[j] @ zis[j]  # noqa: B023
+                    dxs.append(sym(t if corr is None else t - corr[j]))
+                return dxs, dy, dzs
 
-        dxa, dya, dza = direction(0.0, None)
-        ap = min(1.0, max_step(xs, dxa))
-        ad = min(1.0, max_step(zs, dza))
-        mu_aff = (
-            sum(
-                float(np.vdot(x + ap * dx, z + ad * dz))
-                for x, dx, z, dz in zip(xs, dxa, zs, dza, strict=True)
-            )
-            / n_tot
-        )
-        sigma = min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0
-        corr = [dxa[j] @ dza[j] @ zis[j] for j in range(len(blocks))]
-        dxs, dy, dzs = direction(sigma * mu, corr)
-        gamma = 0.9 + 0.09 * min(ap, ad)
-        ap = min(1.0, gamma * max_step(xs, dxs))
-        ad = min(1.0, gamma * max_step(zs, dzs))
+            dxa, _, dza = direction(0.0, None)
+            ap = min(1.0, max_step(xs, dxa))
+            ad = min(1.0, max_step(zs, dza))
+            xa = [x + ap * dx for x, dx in zip(xs, dxa, strict=True)]
+            za = [z + ad * dz for z, dz in zip(zs, dza, strict=True)]
+            sigma = min(1.0, (inner(xa, za) / n_tot / mu) ** 3) if mu > 0 else 0.0
+            corr = [dxa[j] @ dza[j] @ zis[j] for j in range(nb)]
+            dxs, dy, dzs = direction(sigma * mu, corr)
+            gamma = 0.9 + 0.09 * min(ap, ad)
+            ap = min(1.0, gamma * max_step(xs, dxs))
+            ad = min(1.0, gamma * max_step(zs, dzs))
+        except np.linalg.LinAlgError:
+            break
         xs = [sym(x + ap * dx) for x, dx in zip(xs, dxs, strict=True)]
         zs = [sym(z + ad * dz) for z, dz in zip(zs, dzs, strict=True)]
         y = y + ad * dy
-    return y[:q], float(y[q]), converged
+    return best_y[:q], float(best_y[q]), bool(best_score < 100.0 * tol)
 
 
 def _solve_ipm(
@@ -448,7 +457,12 @@ def _solve_ipm(
 
 
 def _cvxpy_solve(problem: object, t: object, solver: str) -> str:
-    """Solve a cvxpy problem with Clarabel (retried with regularisation) or SCS."""
+    """Solve a cvxpy problem with Clarabel (retried with regularisation), then SCS.
+
+    A solve that ends "optimal" is taken at once. "optimal_inaccurate" ones (seen from
+    Clarabel with a markedly lower objective than the true optimum) are kept while the
+    next attempts run, and the best of them is used if none is "optimal".
+    """
     import cvxpy as cp
 
     attempts: list[tuple[str, str, dict[str, float]]] = []
@@ -457,9 +471,11 @@ def _cvxpy_solve(problem: object, t: object, solver: str) -> str:
             ("clarabel", "CLARABEL", {}),
             ("clarabel", "CLARABEL", {"static_regularization_constant": 1e-7}),
         ]
-    attempts.append(("scs", "SCS", {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 200_000}))
+    attempts.append(("scs", "SCS", {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 100_000}))
     installed = set(cp.installed_solvers())
+    variables = problem.variables()  # type: ignore[attr-defined]
     errors = []
+    inaccurate: tuple[float, str, list[object]] | None = None
     for label, name, opts in attempts:
         if name not in installed:
             errors.append(f"{name} not installed")
@@ -472,9 +488,21 @@ def _cvxpy_solve(problem: object, t: object, solver: str) -> str:
             errors.append(f"{name}: {exc}")
             continue
         status = problem.status  # type: ignore[attr-defined]
-        if status in ("optimal", "optimal_inaccurate") and t.value is not None:  # type: ignore[attr-defined]
+        if t.value is None:  # type: ignore[attr-defined]
+            errors.append(f"{name}: status {status}")
+        elif status == "optimal":
             return label
-        errors.append(f"{name}: status {status}")
+        elif status == "optimal_inaccurate":
+            val = float(t.value)  # type: ignore[attr-defined]
+            if inaccurate is None or val > inaccurate[0]:
+                inaccurate = (val, label, [np.copy(v.value) for v in variables])
+            errors.append(f"{name}: status {status}")
+        else:
+            errors.append(f"{name}: status {status}")
+    if inaccurate is not None:
+        for v, val in zip(variables, inaccurate[2], strict=True):
+            v.value = val
+        return f"{inaccurate[1]} (inaccurate)"
     raise FormationError("the stress-design SDP could not be solved: " + "; ".join(errors))
 
 
@@ -613,13 +641,14 @@ def design_stress(
         ``objective="follower"``; with ``"rank"`` they are used to check ``Ω_ff ≻ 0``.
     objective : {"rank", "follower"}
         ``"rank"``: maximise ``λ_min(Qᵀ Ω Q)``, the smallest nonzero eigenvalue of Ω.
-        ``"follower"``: maximise ``λ_min(Ω_ff)`` subject to ``Ω ⪰ 0`` (with more than
-        ``d + 1`` leaders, also ``λ_min(Qᵀ Ω Q) ≥ 0.1 x`` the best ``"rank"`` value, which
-        keeps the rank at ``n - d - 1``).
+        ``"follower"``: maximise ``λ_min(Ω_ff)`` subject to ``Ω ⪰ 0``. The ``"rank"``
+        design is solved first (it decides whether Assumption 1 can hold at all). With
+        ``d + 1`` leaders, ``Ω_ff ≻ 0`` forces rank ``n - d - 1``; with more, the follower
+        design also keeps ``λ_min(Qᵀ Ω Q) ≥ 0.1 x`` the best ``"rank"`` value.
     normalization : {"trace", "max_eig", "none"}
         Scale of the design: ``trace Ω = value`` (default ``n - d - 1``), ``λ_max(Ω) =
         value`` (default 1; the SDP then maximises ``λ_min / λ_max``), or ``"none"``
-        (``trace Ω = 1`` as solved).
+        (``trace Ω = 1``).
     value : float, optional
         The normalisation's value (positive).
     solver : {"ipm", "clarabel", "scs"}, optional
@@ -657,6 +686,27 @@ def design_stress(
     [0.     0.     0.     0.788  2.3641 2.3641]
     """
     t_start = time.perf_counter()
+    # One BLAS thread while designing (see the module notes); threadpoolctl is optional.
+    limit = threadpool_limits(1, user_api="blas") if threadpool_limits else nullcontext()
+    with limit:
+        design = _design(
+            nominal, edges, leaders, objective, normalization, value, solver, tol, formulation
+        )
+    return replace(design, solve_time_s=time.perf_counter() - t_start)
+
+
+def _design(
+    nominal: ArrayLike,
+    edges: ArrayLike | Sequence[Sequence[int]],
+    leaders: ArrayLike | None,
+    objective: str,
+    normalization: str,
+    value: float | None,
+    solver: str | None,
+    tol: float,
+    formulation: str,
+) -> StressDesign:
+    """Body of :func:`design_stress` (``solve_time_s`` is set by the caller)."""
     _check_options(objective, normalization, value, solver, tol)
     if formulation not in ("stress", "nullspace"):
         raise FormationError(f"formulation must be 'stress' or 'nullspace', got {formulation!r}")
@@ -702,13 +752,13 @@ def design_stress(
     gm = h @ q
     gff = h[:, followers] if followers is not None else None
 
+    # The SDP is homogeneous: solve it at unit scale (trace Ω = K, or λ_max(Ω) ≤ 1), so the
+    # solver tolerances mean the same for every value, and rescale the result exactly.
+    trace_value: float | None = None if normalization == "max_eig" else float(kk)
     if normalization == "trace":
-        trace_value: float | None = float(value) if value is not None else float(kk)
-    elif normalization == "none":
-        trace_value = 1.0
+        target = float(value) if value is not None else float(kk)
     else:
-        trace_value = None
-    norm_value = float(value) if value is not None else 1.0
+        target = float(value) if value is not None else 1.0
 
     def solve(blocks: list[_Block]) -> tuple[NDArray[np.float64], str]:
         if formulation == "nullspace":
@@ -717,7 +767,9 @@ def design_stress(
             w, ok = _solve_ipm(basis, gm, gff, blocks, trace_value)
             if ok:
                 return w, "ipm"
-            w, label = _solve_cvxpy_stress(basis, gm, gff, blocks, trace_value, "clarabel")
+            # Rare; Clarabel's cost grows like K^6, SCS's far slower, so pick by size.
+            backup = "clarabel" if kk <= 60 else "scs"
+            w, label = _solve_cvxpy_stress(basis, gm, gff, blocks, trace_value, backup)
             return w, f"{label} (ipm did not converge)"
         return _solve_cvxpy_stress(basis, gm, gff, blocks, trace_value, solver)
 
@@ -727,14 +779,12 @@ def design_stress(
         if wmax > 0:
             w[np.abs(w) < _CLEAN_REL * wmax] = 0.0
         omega = stress_matrix(w, e, n)
-        if normalization == "trace":
-            tr = float(np.trace(omega))
-            if tr > 0:
-                w, omega = w * (trace_value / tr), omega * (trace_value / tr)
-        elif normalization == "max_eig":
-            lmax = float(np.linalg.eigvalsh(omega)[-1])
-            if lmax > 0:
-                w, omega = w * (norm_value / lmax), omega * (norm_value / lmax)
+        if normalization == "max_eig":
+            now = float(np.linalg.eigvalsh(omega)[-1])
+        else:
+            now = float(np.trace(omega))
+        if now > 0:
+            w, omega = w * (target / now), omega * (target / now)
         return w, omega
 
     def rank_value(omega: NDArray[np.float64]) -> tuple[float, float]:
@@ -743,7 +793,8 @@ def design_stress(
         tr = float(np.trace(omega))
         return float(lam[0]), (float(lam[0]) / tr if tr > 0 else -np.inf)
 
-    w, label = solve(_blocks("rank", normalization, norm_value, 0.0))
+    w, label = solve(_blocks("rank", normalization, 1.0, 0.0))
+    lam_unit_scale = float(np.linalg.eigvalsh((gm.T * w) @ gm)[0])
     w, omega = finish(w)
     lam_rank, t_unit = rank_value(omega)
     if t_unit <= tol:
@@ -756,8 +807,8 @@ def design_stress(
     lam_obj = lam_rank
     if objective == "follower":
         assert followers is not None and lead is not None
-        floor = _FOLLOWER_FLOOR * lam_rank if lead.size > d + 1 else 0.0
-        w, label = solve(_blocks("follower", normalization, norm_value, floor))
+        floor = _FOLLOWER_FLOOR * lam_unit_scale if lead.size > d + 1 else 0.0
+        w, label = solve(_blocks("follower", normalization, 1.0, floor))
         w, omega = finish(w)
         lam_rank, t_unit = rank_value(omega)
         if t_unit <= tol:
@@ -795,5 +846,5 @@ def design_stress(
         lambda_min=float(lam_obj),
         stress_space_dim=int(k),
         solver=label,
-        solve_time_s=time.perf_counter() - t_start,
+        solve_time_s=0.0,
     )
