@@ -307,9 +307,8 @@ def bench_scaling(quick: bool) -> None:
         t_chk = t_sim = None
         ok = None
         if n <= 1000:
-            t0 = time.perf_counter()
-            ok = check_assumption1(f).ok
-            t_chk = time.perf_counter() - t0
+            t_chk, rep = _best(lambda f=f: check_assumption1(f), 3)
+            ok = rep.ok
             t0 = time.perf_counter()
             ds = simulate(f, man, ic, plant="matrix", controller=ctrl, sim=sim)
             t_sim = (time.perf_counter() - t0, float(ds.attrs["wall_time_s"]))
@@ -338,7 +337,8 @@ def bench_scaling(quick: bool) -> None:
     print("  evaluations + event checks per step), inputs built as engine._prepare does, maneuver")
     print("  grid excluded.")
     print("simulate(): the same steps end to end, once (in parentheses: its runner part, maneuver")
-    print("  grid + compiled loop); it includes the dense Assumption-1 check, which is")
+    print("  grid + compiled loop); it includes the dense Assumption-1 check (check [s]: best of")
+    print("  3 calls alone), which is")
     tc = rows[1][6]
     if tc is not None:
         print(f"  O(n³): {tc:.2f} s at n = 10³, so est. ~{tc * 1000 / 60:.0f} min and an 800 MB "
