@@ -69,7 +69,7 @@ def test_run_bundled(name: str, tmp_path: Path) -> None:
     with open(out / "trajectories.csv", newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     axes = ["x", "y", "z"][:d]
-    assert rows[0][:3 + d] == ["time", "agent", "leader", *axes]
+    assert rows[0][: 3 + d] == ["time", "agent", "leader", *axes]
     assert {"loc_error", "track_error", *(f"est_{a}" for a in axes)} <= set(rows[0])
     assert len(rows) == 1 + n * T
     figures = sorted((out / "figures").glob("*.png")) if (out / "figures").is_dir() else []

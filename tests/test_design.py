@@ -12,12 +12,8 @@ from scipy.spatial import Delaunay
 
 from slaft.errors import FormationError
 from slaft.formation import design as design_module
-from slaft.formation.design import (
-    StressDesign,
-    design_stress,
-    equilibrium_stress_basis,
-    stress_matrix,
-)
+from slaft.formation.design import StressDesign, design_stress, equilibrium_stress_basis
+from slaft.formation.stress import stress_matrix
 
 # --------------------------------------------------------------------------- cases
 

@@ -117,7 +117,7 @@ def test_stress_matrix_sign_convention() -> None:
 
 
 @pytest.mark.parametrize("make", [paper_2d_formation, paper_3d_formation])
-def test_paper_formations_satisfy_assumption1(make) -> None:  # noqa: ANN001
+def test_paper_formations_satisfy_assumption1(make) -> None:
     rep = check_assumption1(make())
     assert rep.ok, str(rep)
     assert [c.name for c in rep] == [
@@ -162,11 +162,11 @@ def test_target_followers_recover_any_affine_image(seed: int) -> None:
     for f in (paper_2d_formation(), paper_3d_formation()):
         A, b = random_affine(f.d, seed)
         p = f.nominal @ A.T + b
-        np.testing.assert_allclose(target_followers(f, p[f.leaders]), p[f.followers],
-                                   atol=1e-10)
+        np.testing.assert_allclose(target_followers(f, p[f.leaders]), p[f.followers], atol=1e-10)
         stack = np.stack([p, 2 * p])
-        np.testing.assert_allclose(target_followers(f, stack[:, f.leaders]),
-                                   stack[:, f.followers], atol=1e-9)
+        np.testing.assert_allclose(
+            target_followers(f, stack[:, f.leaders]), stack[:, f.followers], atol=1e-9
+        )
 
 
 # ------------------------------------------------------------------------------ bearings
@@ -177,8 +177,9 @@ def test_bearing_laplacian_null_space_and_psd(seed: int, d: int) -> None:
     rng = np.random.default_rng(seed)
     n = 7
     p = rng.standard_normal((n, d)) * 10
-    edges = np.array([(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < 0.6
-                      or j == i + 1])
+    edges = np.array(
+        [(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < 0.6 or j == i + 1]
+    )
     lb = bearing_laplacian(p, edges)
     np.testing.assert_allclose(lb, lb.T, atol=1e-12)
     assert np.linalg.eigvalsh(lb)[0] > -1e-10
@@ -215,15 +216,16 @@ def test_bearing_laplacian_matches_kronecker_definition() -> None:
 
 
 @pytest.mark.parametrize("make", [paper_2d_formation, paper_3d_formation])
-def test_static_localization_is_exact(make) -> None:  # noqa: ANN001
+def test_static_localization_is_exact(make) -> None:
     """Lemma 1 (iii): p_f = -L_Bff⁻¹ L_Bfl p_l from the bearings alone."""
     f = make()
     A, b = random_affine(f.d, 7)
     p = f.nominal @ A.T + b
     np.testing.assert_allclose(localize_static(f, p), p[f.followers], atol=1e-9)
     lb = BearingLaplacian.at(f, p)
-    np.testing.assert_allclose(lb.ff @ p[f.followers].ravel(), -(lb.fl @ p[f.leaders].ravel()),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        lb.ff @ p[f.followers].ravel(), -(lb.fl @ p[f.leaders].ravel()), atol=1e-9
+    )
 
 
 def test_prism_is_not_bearing_localizable_under_any_affine_map() -> None:

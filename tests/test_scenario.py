@@ -167,8 +167,11 @@ def test_force_design_ignores_the_given_stresses() -> None:
 def test_three_d_initial_defaults_and_options() -> None:
     base = load_scenario("paper-3d", ["sim.t_end=1"])
     fol = base.formation.followers
-    text = base.text.replace("[initial]", "[initial]\nheadings_deg = [0, 0, 0, 0, 10]\n"
-                             "flight_path_deg = [0, 0, 0, 5, 0]\nspeeds = [15, 15, 14, 15, 16]")
+    text = base.text.replace(
+        "[initial]",
+        "[initial]\nheadings_deg = [0, 0, 0, 0, 10]\n"
+        "flight_path_deg = [0, 0, 0, 5, 0]\nspeeds = [15, 15, 14, 15, 16]",
+    )
     scn = parse_scenario(text)
     h = np.degrees(scn.initial.headings[0])
     np.testing.assert_allclose(h[:, 1], [0, 0, 0, 0, 10])

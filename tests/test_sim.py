@@ -161,8 +161,13 @@ def test_feedforward_variants_are_ordered() -> None:
     ic = InitialConditions.from_target(f, man)  # start on target, exact estimates
     errs = {}
     for ff in ("full", "paper", "none"):
-        ds = simulate(f, man, ic, controller=ControllerConfig(feedforward=ff),
-                      sim=SimConfig(t_end=90, dt=0.01, record_interval=0.5))
+        ds = simulate(
+            f,
+            man,
+            ic,
+            controller=ControllerConfig(feedforward=ff),
+            sim=SimConfig(t_end=90, dt=0.01, record_interval=0.5),
+        )
         errs[ff] = float(ds.track_error.max())
     assert errs["full"] < 1e-8
     assert errs["paper"] > 1e-3
@@ -174,8 +179,13 @@ def test_heading_feedforward_desired_beats_paper_constant() -> None:
     ic = InitialConditions.from_target(f, man)
     errs = {}
     for hff in ("desired", "paper"):
-        ds = simulate(f, man, ic, controller=ControllerConfig(heading_feedforward=hff),
-                      sim=SimConfig(t_end=120, dt=0.01, record_interval=0.5))
+        ds = simulate(
+            f,
+            man,
+            ic,
+            controller=ControllerConfig(heading_feedforward=hff),
+            sim=SimConfig(t_end=120, dt=0.01, record_interval=0.5),
+        )
         errs[hff] = float(ds.track_error.max())
     assert errs["desired"] < 0.1 * errs["paper"]
 
@@ -197,8 +207,13 @@ def test_perturbed_scheme_converges_and_extra_term_breaks_error_equation() -> No
         res[extra] = np.abs(ddelta - pred).max() / np.abs(pred).max()
     assert res[False] < 1e-4
     assert res[True] > 1e-2
-    ds = simulate(f, man, ic_3d(), controller=ControllerConfig(scheme="perturbed"),
-                  sim=SimConfig(t_end=170, dt=0.005, record_interval=0.5))
+    ds = simulate(
+        f,
+        man,
+        ic_3d(),
+        controller=ControllerConfig(scheme="perturbed"),
+        sim=SimConfig(t_end=170, dt=0.005, record_interval=0.5),
+    )
     s = summarize(ds)
     assert s["status"] == "ok"
     assert s["final_localization_error"] < 1e-6
@@ -208,8 +223,9 @@ def test_perturbed_scheme_converges_and_extra_term_breaks_error_equation() -> No
 # ------------------------------------------------------------------------------ engine paths
 def test_batch_equals_single_runs() -> None:
     f, man = paper_2d_formation(), paper_2d_maneuver()
-    batch = InitialConditions.from_target(f, man, position_std=3.0, estimate_std=5.0, seed=1,
-                                          batch=3)
+    batch = InitialConditions.from_target(
+        f, man, position_std=3.0, estimate_std=5.0, seed=1, batch=3
+    )
     cfg = SimConfig(t_end=20, dt=0.01, record_interval=0.5)
     dsb = simulate(f, man, batch, sim=cfg)
     assert dsb.position.dims == ("run", "time", "agent", "axis")
@@ -224,13 +240,18 @@ def test_solve_ivp_agrees_with_rk4() -> None:
     f, man = paper_3d_formation(), paper_3d_maneuver()
     kw = dict(controller=ControllerConfig(), plant="matrix")
     a = simulate(f, man, ic_3d(), sim=SimConfig(t_end=10, dt=0.005, record_interval=0.5), **kw)
-    b = simulate(f, man, ic_3d(), sim=SimConfig(t_end=10, dt=0.005, record_interval=0.5,
-                                                 method="solve_ivp"), **kw)
+    b = simulate(
+        f,
+        man,
+        ic_3d(),
+        sim=SimConfig(t_end=10, dt=0.005, record_interval=0.5, method="solve_ivp"),
+        **kw,
+    )
     assert b.attrs["status"] == "ok"
     assert float(np.abs(a.position - b.position).max()) < 1e-5
 
 
-def test_netcdf_round_trip(run3d: xr.Dataset, tmp_path) -> None:  # noqa: ANN001
+def test_netcdf_round_trip(run3d: xr.Dataset, tmp_path) -> None:
     path = tmp_path / "r.nc"
     run3d.to_netcdf(path, engine="h5netcdf")
     back = xr.open_dataset(path, engine="h5netcdf")
@@ -243,8 +264,12 @@ def test_netcdf_round_trip(run3d: xr.Dataset, tmp_path) -> None:  # noqa: ANN001
 # ------------------------------------------------------------------------------ run status
 def test_status_collision() -> None:
     # the closest desired neighbours are 10.5 m apart: a 12 m safety distance is violated
-    ds = simulate(paper_2d_formation(), paper_2d_maneuver(), ic_2d(),
-                  sim=SimConfig(t_end=170, dt=0.01, safety_distance=12.0))
+    ds = simulate(
+        paper_2d_formation(),
+        paper_2d_maneuver(),
+        ic_2d(),
+        sim=SimConfig(t_end=170, dt=0.01, safety_distance=12.0),
+    )
     assert ds.attrs["status"] == "collision"
     assert "closer than the safety distance 12 m" in ds.attrs["status_message"]
     pair = json.loads(ds.attrs["event_agents"])
@@ -257,16 +282,24 @@ def test_status_collision() -> None:
 
 
 def test_status_stall() -> None:
-    ds = simulate(paper_3d_formation(), paper_3d_maneuver(), ic_3d(),
-                  sim=SimConfig(t_end=60, dt=0.005, v_min=14.0))
+    ds = simulate(
+        paper_3d_formation(),
+        paper_3d_maneuver(),
+        ic_3d(),
+        sim=SimConfig(t_end=60, dt=0.005, v_min=14.0),
+    )
     assert ds.attrs["status"] == "stall"
     assert "v_min = 14 m/s" in ds.attrs["status_message"]
     assert float(ds.speed.isel(agent=ds.is_leader.values == 0).min()) > 14.0 - 0.5
 
 
 def test_status_singular() -> None:
-    ds = simulate(paper_3d_formation(), paper_3d_maneuver(), ic_3d(),
-                  sim=SimConfig(t_end=60, dt=0.005, alpha_max_deg=4.0))
+    ds = simulate(
+        paper_3d_formation(),
+        paper_3d_maneuver(),
+        ic_3d(),
+        sim=SimConfig(t_end=60, dt=0.005, alpha_max_deg=4.0),
+    )
     assert ds.attrs["status"] == "singular"
     assert "±4°" in ds.attrs["status_message"]
 
@@ -274,9 +307,13 @@ def test_status_singular() -> None:
 def test_status_diverged() -> None:
     # RK4 is unstable for k_δ λ_max(L_Bff) dt ≫ 2.8: the estimate blows up (the stall test
     # is disabled so that the negative speed commands that follow do not stop it first)
-    ds = simulate(paper_2d_formation(), paper_2d_maneuver(), ic_2d(),
-                  controller=ControllerConfig(k_delta=1e4),
-                  sim=SimConfig(t_end=10, dt=0.01, v_min=-1e300))
+    ds = simulate(
+        paper_2d_formation(),
+        paper_2d_maneuver(),
+        ic_2d(),
+        controller=ControllerConfig(k_delta=1e4),
+        sim=SimConfig(t_end=10, dt=0.01, v_min=-1e300),
+    )
     assert ds.attrs["status"] == "diverged"
     assert "non-finite" in ds.attrs["status_message"]
     assert np.isfinite(ds.position.values).all()

@@ -3,4 +3,12 @@
 from .summary import formation_from_result, summarize
 from .theory import PEResult, measured_decay_rate, pe_alpha, proposition1, rate_bound
 
-__all__ = ["PEResult", "formation_from_result", "summarize", "measured_decay_rate", "pe_alpha", "proposition1", "rate_bound"]
+__all__ = [
+    "PEResult",
+    "formation_from_result",
+    "measured_decay_rate",
+    "pe_alpha",
+    "proposition1",
+    "rate_bound",
+    "summarize",
+]

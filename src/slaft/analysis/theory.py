@@ -122,8 +122,7 @@ def pe_alpha(t: ArrayLike, l_ff: ArrayLike, window: float) -> PEResult:
     alphas = np.linalg.eigvalsh(integ)[:, 0]
     k = int(np.argmin(alphas))
     l_bm = float(np.linalg.eigvalsh(lf)[:, -1].max())
-    return PEResult(float(alphas[k]), float(window), float(tt[starts[k]]), l_bm, tt[starts],
-                    alphas)
+    return PEResult(float(alphas[k]), float(window), float(tt[starts[k]]), l_bm, tt[starts], alphas)
 
 
 def rate_bound(alpha: float, window: float, l_bm: float, k_delta: float) -> float:
@@ -141,9 +140,7 @@ def rate_bound(alpha: float, window: float, l_bm: float, k_delta: float) -> floa
     return float(k_delta * alpha / (window * (1.0 + k_delta * l_bm * window) ** 2))
 
 
-def measured_decay_rate(
-    t: ArrayLike, err: ArrayLike, *, floor: float = 1e-9
-) -> float:
+def measured_decay_rate(t: ArrayLike, err: ArrayLike, *, floor: float = 1e-9) -> float:
     """Average exponential rate of a decaying error norm, -d log‖x‖/dt (least squares).
 
     Fitted on samples where ``err > max(floor, 1e-12 · err[0])``; NaN if fewer than two.

@@ -64,10 +64,13 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         if self.scheme not in ("slaft", "perturbed"):
-            raise SimulationError(f"controller.scheme must be 'slaft' or 'perturbed', got {self.scheme!r}")
+            raise SimulationError(
+                f"controller.scheme must be 'slaft' or 'perturbed', got {self.scheme!r}"
+            )
         if self.feedforward not in ("full", "paper", "none"):
             raise SimulationError(
-                f"controller.feedforward must be 'full', 'paper' or 'none', got {self.feedforward!r}"
+                "controller.feedforward must be 'full', 'paper' or 'none', "
+                f"got {self.feedforward!r}"
             )
         if self.heading_feedforward not in ("desired", "paper"):
             raise SimulationError(
@@ -79,7 +82,9 @@ class ControllerConfig:
             if not (np.isfinite(val) and val > 0):
                 raise SimulationError(f"controller.{name} must be a positive number, got {val!r}")
         if not (0 < self.kappa_scale < 1):
-            raise SimulationError(f"controller.kappa_scale must lie in (0, 1), got {self.kappa_scale!r}")
+            raise SimulationError(
+                f"controller.kappa_scale must lie in (0, 1), got {self.kappa_scale!r}"
+            )
         if not (np.isfinite(self.kappa_decay) and self.kappa_decay >= 0):
             raise SimulationError(f"controller.kappa_decay must be ≥ 0, got {self.kappa_decay!r}")
         if not np.isfinite(self.omega_r):

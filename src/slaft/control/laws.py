@@ -37,7 +37,7 @@ FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 
 
 @njit(cache=True)
-def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):  # noqa: ANN001, ANN201
+def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
     ``phat`` (n, d): estimates (leaders' rows = true positions); ``vel`` (n, d): velocities
@@ -63,7 +63,7 @@ def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):  # no
 
 
 @njit(cache=True)
-def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):  # noqa: ANN001, ANN201
+def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
 
     With ``k_v = 0`` and sign flipped this is the position part of eq. 2D_LAF,
@@ -86,7 +86,7 @@ def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):  
 
 
 @njit(cache=True)
-def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):  # noqa: ANN001, ANN201
+def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j)."""
     d = vel.shape[1]
     for k in range(str_i.shape[0]):
@@ -102,7 +102,7 @@ def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):  
 
 
 @njit(cache=True)
-def bearing_mismatch(phat, g, sens_i, sens_j, out):  # noqa: ANN001, ANN201
+def bearing_mismatch(phat, g, sens_i, sens_j, out):
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
     ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ (leaders: true positions); an edge whose two estimates
@@ -129,7 +129,7 @@ def bearing_mismatch(phat, g, sens_i, sens_j, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def kappa(t, d, scale, decay, out):  # noqa: ANN001, ANN201
+def kappa(t, d, scale, decay, out):
     """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0 (DESIGN §3.6).
 
     3-D: c e^{-γt}[√2/2 cos t, √2/2 cos t, sin t]; 2-D: c e^{-γt}[cos t, sin t].
@@ -145,7 +145,7 @@ def kappa(t, d, scale, decay, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def perturbation(vel_err, sigma, kap, eps, out):  # noqa: ANN001, ANN201
+def perturbation(vel_err, sigma, kap, eps, out):
     """ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per, for one agent.
 
     ``eps <= 0`` uses sgn() (sgn(0) = 0); ``eps > 0`` the smooth tanh(x/ε) (DESIGN §3.6).
@@ -160,7 +160,7 @@ def perturbation(vel_err, sigma, kap, eps, out):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def slaft3d_inputs(h, v, u, acc_star, ff_mode):  # noqa: ANN001, ANN201
+def slaft3d_inputs(h, v, u, acc_star, ff_mode):
     """Virtual inputs (τ_i, ω_i) of eq. SLAF_ori for one follower.
 
     ``u`` is the commanded correction -(f_i + ð_i) (ð = 0 for eq. SLAF_ori);
@@ -193,7 +193,7 @@ def slaft3d_inputs(h, v, u, acc_star, ff_mode):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def slaft2d_inputs(theta, q, omega_ff):  # noqa: ANN001, ANN201
+def slaft2d_inputs(theta, q, omega_ff):
     """eq. 2D_LAF for one follower: v = h·q, ω = h^⊥·q + ω_ff.
 
     q = -k_p [Ω̄ p̂]_i + ṗ_i* (- ð_i for the perturbed variant), h = [cos θ, sin θ],

@@ -13,10 +13,7 @@ from .bearing import (
     localize_static,
     projections,
 )
-try:  # TEMP until design.py lands
-    from .design import StressDesign, design_stress, equilibrium_stress_basis
-except ImportError:  # pragma: no cover
-    pass
+from .design import StressDesign, design_stress, equilibrium_stress_basis
 from .examples import circuit_formation, paper_2d_formation, paper_3d_formation
 from .graph import Formation
 from .stress import (

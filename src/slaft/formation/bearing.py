@@ -192,7 +192,7 @@ class BearingLaplacian:
             )
         return cls(formation, bearing_laplacian(pp, formation.sensing_edges))
 
-    def _block(self, rows: NDArray[np.int64], cols: NDArray[np.int64]):  # noqa: ANN202
+    def _block(self, rows: NDArray[np.int64], cols: NDArray[np.int64]):
         d = self.formation.d
         ri, ci = block_index(rows, d), block_index(cols, d)
         if sp.issparse(self.full):

@@ -45,7 +45,7 @@ a ``K x K`` semidefinite cone; it solves ``n = 200`` in seconds. ``"clarabel"`` 
 ``"scs"`` go through cvxpy (Clarabel, retried with more regularisation if it fails, then
 SCS). ``solver=None`` picks ``"ipm"`` (falling back to cvxpy if it does not converge) for
 the stress formulation and ``"clarabel"`` for the null-space one. While a design runs, BLAS
-is limited to one thread if threadpoolctl is installed: on these small dense matrices
+is limited to one thread (threadpoolctl): on these small dense matrices
 threads gain little, and on a shared machine spinning BLAS threads slowed the design 20x.
 
 Normalisation (fixes the scale, which the SDP needs to be bounded):
@@ -65,27 +65,22 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Sequence
-from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
 
-try:  # optional: keeps BLAS single-threaded during a design (see the module notes)
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover - depends on the environment
-    threadpool_limits = None
-
-from .._validate import as_edges, as_finite_array, as_leaders, as_nominal
+from .._validate import as_edges, as_leaders, as_nominal
 from ..errors import FormationError
+from .stress import stress_matrix
 
 __all__ = [
     "StressDesign",
     "design_stress",
     "equilibrium_stress_basis",
-    "stress_matrix",
 ]
 
 Objective = Literal["rank", "follower"]
@@ -142,59 +137,6 @@ def _incidence(edges: NDArray[np.int64], n: int) -> NDArray[np.float64]:
     h[rows, edges[:, 0]] = 1.0
     h[rows, edges[:, 1]] = -1.0
     return h
-
-
-def stress_matrix(stresses: ArrayLike, edges: ArrayLike, n: int) -> NDArray[np.float64]:
-    """Stress matrix ``Ω = Hᵀ diag(ϖ) H`` of a stress on a graph with ``n`` vertices.
-
-    Parameters
-    ----------
-    stresses : (m,) array_like
-        One stress per edge (paper sign convention).
-    edges : (m, 2) array_like of int
-        Undirected edges, 0-based. Repeated edges add up.
-    n : int
-        Number of agents.
-
-    Returns
-    -------
-    (n, n) ndarray
-        ``Ω_ij = Ω_ji = -ϖ_ij`` for each edge and ``Ω_ii = Σ_k ϖ_ik``.
-
-    Examples
-    --------
-    >>> stress_matrix([1.0, 2.0], [[0, 1], [1, 2]], 3)
-    array([[ 1., -1.,  0.],
-           [-1.,  3., -2.],
-           [ 0., -2.,  2.]])
-    """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise FormationError(f"n must be a positive integer, got {n!r}")
-    w = as_finite_array(stresses, "stresses", ndim=1, error=FormationError)
-    e = np.asarray(edges)
-    if e.size == 0 and w.size == 0:
-        return np.zeros((n, n))
-    if e.ndim != 2 or e.shape[1] != 2:
-        raise FormationError(f"edges must be a list of [i, j] pairs, got shape {e.shape}")
-    if not np.issubdtype(e.dtype, np.integer):
-        ef = as_finite_array(e, "edges", ndim=2, error=FormationError)
-        if not np.all(ef == np.round(ef)):
-            raise FormationError("edges: agent indices must be integers")
-        e = ef.astype(np.int64)
-    if e.shape[0] != w.shape[0]:
-        raise FormationError(f"{w.shape[0]} stresses given for {e.shape[0]} edges")
-    if e.min() < 0 or e.max() >= n:
-        raise FormationError(f"edges: agent index out of range 0..{n - 1}")
-    if np.any(e[:, 0] == e[:, 1]):
-        k = int(np.flatnonzero(e[:, 0] == e[:, 1])[0])
-        raise FormationError(f"edges[{k}] = {e[k].tolist()} is a self edge")
-    i, j = e[:, 0], e[:, 1]
-    omega = np.zeros((n, n))
-    np.add.at(omega, (i, j), -w)
-    np.add.at(omega, (j, i), -w)
-    np.add.at(omega, (i, i), w)
-    np.add.at(omega, (j, j), w)
-    return omega
 
 
 def _rigidity_transpose(r: NDArray[np.float64], edges: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -686,8 +628,8 @@ def design_stress(
     [0.     0.     0.     0.788  2.3641 2.3641]
     """
     t_start = time.perf_counter()
-    # One BLAS thread while designing (see the module notes); threadpoolctl is optional.
-    limit = threadpool_limits(1, user_api="blas") if threadpool_limits else nullcontext()
+    # One BLAS thread while designing (see the module notes).
+    limit = threadpool_limits(1, user_api="blas")
     with limit:
         design = _design(
             nominal, edges, leaders, objective, normalization, value, solver, tol, formulation

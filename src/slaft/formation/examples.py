@@ -73,7 +73,6 @@ def paper_3d_formation() -> Formation:
     return Formation(r, edges, [0, 1, 2, 3], w)
 
 
-
 def circuit_formation(
     n: int,
     d: int = 3,

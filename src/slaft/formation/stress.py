@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import as_finite_array
 from ..checks import Check, CheckReport
 from ..errors import FormationError
 from .graph import Formation
@@ -32,16 +33,42 @@ __all__ = [
 ]
 
 
+def _stress_inputs(
+    stresses: ArrayLike, edges: ArrayLike, n: int
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Validate (stresses, edges, n) of :func:`stress_matrix` (repeated edges are allowed)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise FormationError(f"n must be a positive integer, got {n!r}")
+    w = as_finite_array(stresses, "stresses", ndim=1, error=FormationError)
+    e = np.asarray(edges)
+    if e.size == 0 and w.size == 0:
+        return w, np.zeros((0, 2), dtype=np.int64)
+    if e.ndim != 2 or e.shape[1] != 2:
+        raise FormationError(f"edges must be a list of [i, j] pairs, got shape {e.shape}")
+    if not np.issubdtype(e.dtype, np.integer):
+        ef = as_finite_array(e, "edges", ndim=2, error=FormationError)
+        if not np.all(ef == np.round(ef)):
+            raise FormationError("edges: agent indices must be integers")
+        e = ef.astype(np.int64)
+    if e.shape[0] != w.shape[0]:
+        raise FormationError(f"{w.shape[0]} stresses given for {e.shape[0]} edges")
+    if e.min() < 0 or e.max() >= n:
+        raise FormationError(f"edges: agent index out of range 0..{n - 1}")
+    if np.any(e[:, 0] == e[:, 1]):
+        k = int(np.flatnonzero(e[:, 0] == e[:, 1])[0])
+        raise FormationError(f"edges[{k}] = {e[k].tolist()} is a self edge")
+    return w, e.astype(np.int64)
+
+
 def stress_matrix_sparse(stresses: ArrayLike, edges: ArrayLike, n: int) -> sp.csr_array:
-    """Ω = Hᵀ diag(ϖ) H as a sparse matrix (vectorised over edges).
+    """Ω = Hᵀ diag(ϖ) H as a sparse matrix (vectorised over edges; repeated edges add up).
 
     Examples
     --------
     >>> stress_matrix_sparse([1.0], [[0, 1]], 2).toarray().tolist()
     [[1.0, -1.0], [-1.0, 1.0]]
     """
-    w = np.asarray(stresses, dtype=float)
-    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    w, e = _stress_inputs(stresses, edges, n)
     i, j = e[:, 0], e[:, 1]
     rows = np.concatenate([i, j, i, j])
     cols = np.concatenate([j, i, i, j])
@@ -49,8 +76,11 @@ def stress_matrix_sparse(stresses: ArrayLike, edges: ArrayLike, n: int) -> sp.cs
     return sp.csr_array((vals, (rows, cols)), shape=(n, n))
 
 
-def stress_matrix(formation_or_stresses: Formation | ArrayLike, edges: ArrayLike | None = None,
-                  n: int | None = None) -> NDArray[np.float64]:
+def stress_matrix(
+    formation_or_stresses: Formation | ArrayLike,
+    edges: ArrayLike | None = None,
+    n: int | None = None,
+) -> NDArray[np.float64]:
     """Dense stress matrix Ω (n×n), sign convention of Section 2.1.
 
     Call as ``stress_matrix(formation)`` or ``stress_matrix(stresses, edges, n)``.
@@ -272,8 +302,12 @@ def _stress_checks_sparse(formation: Formation, rtol: float) -> list[Check]:
     )
     if not ok_ff:
         detail = "not decided: Ω_ff is not positive definite (sparse check needs it)"
-        return [*out, Check("stress.psd", False, None, detail),
-                Check("stress.rank", False, None, detail), out_ff]
+        return [
+            *out,
+            Check("stress.psd", False, None, detail),
+            Check("stress.rank", False, None, detail),
+            out_ff,
+        ]
     om_fl = om[fol][:, lead].toarray()
     schur = om[lead][:, lead].toarray() - om[lead][:, fol] @ spla.splu(om_ff).solve(om_fl)
     ls = np.linalg.eigvalsh(0.5 * (schur + schur.T))
@@ -296,7 +330,8 @@ def _stress_checks_sparse(formation: Formation, rtol: float) -> list[Check]:
             "stress.rank",
             rank == want,
             float(rank),
-            f"rank Ω = {rank} = n-d-1" if rank == want
+            f"rank Ω = {rank} = n-d-1"
+            if rank == want
             else f"rank Ω = {rank}, but n-d-1 = {want} is required",
         )
     )

@@ -154,7 +154,7 @@ class FormationSpec(_Model):
     )
     stresses: Stresses = Field(
         default="design",
-        description='One stress ϖ_ij per entry of `edges`, in order (paper sign convention '
+        description="One stress ϖ_ij per entry of `edges`, in order (paper sign convention "
         'Ω_ij = -ϖ_ij), or "design" to compute them with the stress SDP (see [design]). '
         'Unit: 1 (a stress is defined up to scale). Default: "design".',
     )
@@ -263,8 +263,7 @@ class ManeuverSpec(_Model):
     )
     cruise_velocity: Vector | None = Field(
         default=None,
-        description="Constant velocity of b(t) [m/s], dim components. Default: 15 m/s along "
-        "+x.",
+        description="Constant velocity of b(t) [m/s], dim components. Default: 15 m/s along +x.",
     )
     stages: list[Stage] = Field(
         default_factory=list,
@@ -324,7 +323,7 @@ class ControllerSpec(_Model):
     )
     omega_r: float = Field(
         default=0.0,
-        description='Constant leader turn rate ω_r of the paper [rad/s] (2-D, with '
+        description="Constant leader turn rate ω_r of the paper [rad/s] (2-D, with "
         'heading_feedforward = "paper"). Default: 0.',
     )
     kappa_scale: float = Field(
@@ -347,8 +346,7 @@ class ControllerSpec(_Model):
     sign_epsilon: float | None = Field(
         default=None,
         gt=0,
-        description="If given, sgn(x) of eq. LAF_per is replaced by tanh(x/ε) [1]. Default: "
-        "sgn.",
+        description="If given, sgn(x) of eq. LAF_per is replaced by tanh(x/ε) [1]. Default: sgn.",
     )
 
 
@@ -504,8 +502,7 @@ class ScenarioConfig(_Model):
 
     dim: Literal[2, 3] | None = Field(
         default=None,
-        description="Space dimension, 2 or 3. Default: the number of columns of "
-        "formation.nominal.",
+        description="Space dimension, 2 or 3. Default: the number of columns of formation.nominal.",
     )
     name: str | None = Field(
         default=None, description="Short name of the scenario. Default: the file name."
@@ -526,9 +523,7 @@ class ScenarioConfig(_Model):
         default_factory=InitialSpec, description="Follower initial conditions."
     )
     sim: SimSpec = Field(default_factory=SimSpec, description="Simulation settings.")
-    outputs: OutputsSpec = Field(
-        default_factory=OutputsSpec, description="Outputs of `slaft run`."
-    )
+    outputs: OutputsSpec = Field(default_factory=OutputsSpec, description="Outputs of `slaft run`.")
 
 
 def scenario_json_schema() -> dict[str, Any]:

@@ -111,7 +111,9 @@ class SimConfig:
         if self.v_min is not None and not np.isfinite(self.v_min):
             raise SimulationError("sim.v_min must be finite")
         if not 0 < self.alpha_max_deg < 90:
-            raise SimulationError(f"sim.alpha_max_deg must lie in (0, 90), got {self.alpha_max_deg}")
+            raise SimulationError(
+                f"sim.alpha_max_deg must lie in (0, 90), got {self.alpha_max_deg}"
+            )
         if self.method not in ("rk4", "solve_ivp"):
             raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
         if self.chunk_steps < 1:
@@ -120,12 +122,12 @@ class SimConfig:
     @property
     def n_steps(self) -> int:
         """Number of RK4 steps."""
-        return int(round(self.t_end / self.dt))
+        return round(self.t_end / self.dt)
 
     @property
     def record_every(self) -> int:
         """Steps between records."""
-        return max(1, int(round(self.record_interval / self.dt)))
+        return max(1, round(self.record_interval / self.dt))
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,8 +413,15 @@ def _run_solve_ivp(
         )  # fmt: skip
         return dX.ravel()
 
-    sol = solve_ivp(fun, (0.0, t_rec[-1]), X0.ravel(), t_eval=t_rec, rtol=sim.rtol,
-                    atol=sim.atol, method="DOP853")
+    sol = solve_ivp(
+        fun,
+        (0.0, t_rec[-1]),
+        X0.ravel(),
+        t_eval=t_rec,
+        rtol=sim.rtol,
+        atol=sim.atol,
+        method="DOP853",
+    )
     R = t_rec.size
     recX = np.full((1, R, *shape), np.nan)
     recU = np.full((1, R, shape[0], 4), np.nan)
@@ -440,7 +449,7 @@ def _run_solve_ivp(
     if not sol.success and status[0] == K.ST_OK:
         status[0], ev_t[0] = K.ST_DIVERGED, float(sol.t[-1])
     if progress is not None:
-        progress(N, N)
+        progress(sim.n_steps, sim.n_steps)
     return t_rec, recX, recU, status, ev_t, ev
 
 
@@ -550,7 +559,7 @@ def _to_dataset(
             dims2, sq(np.linalg.norm(pos - p_star, axis=-1)),
             {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
         ),
-        "stage": (("time",), st.stage, {"long_name": "active maneuver stage (index into stage_names)"}),
+        "stage": (("time",), st.stage, {"long_name": "active stage (index into stage_names)"}),
         "is_leader": (("agent",), f.is_leader.astype(np.int8), {"long_name": "1 for leaders"}),
     }  # fmt: skip
     if mode == K.MODE_UNICYCLE:
@@ -587,7 +596,11 @@ def _to_dataset(
         data["thrust"] = (dims2, sq(T), {"units": "N", "long_name": "thrust T_i"})
         data["lift"] = (dims2, sq(L), {"units": "N", "long_name": "lift L_i"})
         data["bank"] = (dims2, sq(bank), {"units": "rad", "long_name": "bank angle ϱ_i"})
-        data["load_factor"] = (dims2, sq(L / (af.mass * af.g)), {"units": "1", "long_name": "L/(m g)"})
+        data["load_factor"] = (
+            dims2,
+            sq(L / (af.mass * af.g)),
+            {"units": "1", "long_name": "L/(m g)"},
+        )
         data["tau"] = (dims2, sq(tau), {"units": "m/s2", "long_name": "virtual thrust τ_i"})
     q = d * f.n_f
     if q <= MAX_EIG_SIZE:
@@ -636,15 +649,19 @@ def _to_dataset(
     )
     if batched:
         ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
-        ds["event_time"] = (("run",), np.array([np.nan if rp.time is None else rp.time
-                                                for rp in reports]))
+        ds["event_time"] = (
+            ("run",),
+            np.array([np.nan if rp.time is None else rp.time for rp in reports]),
+        )
         ds.attrs["status"] = "ok" if all(rp.status is RunStatus.OK for rp in reports) else "mixed"
     else:
         rp = reports[0]
         ds.attrs.update(status=rp.status.value, status_message=rp.message)
         if rp.time is not None:
             ds.attrs["event_time"] = rp.time
-            ds.attrs["event_agents"] = json.dumps([a for a in (rp.agent, rp.other) if a is not None])
+            ds.attrs["event_agents"] = json.dumps(
+                [a for a in (rp.agent, rp.other) if a is not None]
+            )
             keep = np.isfinite(ds["position"]).all(("agent", "axis")).values
             ds = ds.isel(time=np.flatnonzero(keep))
     return ds

@@ -64,7 +64,7 @@ N_WORK = 7
 
 
 @njit(cache=True)
-def _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, mode, W):  # noqa: ANN001, ANN202
+def _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, mode, W):
     """Fill true positions, velocities, estimates and targets of all agents into W."""
     n, d = r.shape
     for a in range(n):
@@ -100,7 +100,7 @@ def _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, m
 
 
 @njit(cache=True)
-def measure_bearings(p, sens_i, sens_j, g):  # noqa: ANN001, ANN201
+def measure_bearings(p, sens_i, sens_j, g):
     """Sensor model: unit bearings g_ij = (p_j - p_i)/‖p_j - p_i‖ of the sensing edges."""
     d = p.shape[1]
     for k in range(sens_i.shape[0]):
@@ -115,12 +115,34 @@ def measure_bearings(p, sens_i, sens_j, g):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def rhs(  # noqa: ANN201, PLR0913
-    t, X, A, dA, ddA, b, db, ddb, r, is_leader, followers,
-    sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, dX, U,
-):  # noqa: ANN001
+def rhs(
+    t,
+    X,
+    A,
+    dA,
+    ddA,
+    b,
+    db,
+    ddb,
+    r,
+    is_leader,
+    followers,
+    sens_i,
+    sens_j,
+    str_i,
+    str_j,
+    str_w,
+    par,
+    opt,
+    W,
+    g,
+    sig,
+    small,
+    dX,
+    U,
+):
     """Closed-loop right-hand side dX = F(t, X) of one run (all followers)."""
-    n, d = r.shape
+    d = r.shape[1]
     mode = opt[O_MODE]
     perturbed = opt[O_SCHEME] == SCHEME_PERTURBED
     k_delta = par[P_KDELTA]
@@ -181,9 +203,7 @@ def rhs(  # noqa: ANN201, PLR0913
             dX[k, 4] = W[W_EST, a, 1]
         return
     # 3-D: f_i of eq. SLAF_ori, estimator eq. pos_esti / eq. LAF_per
-    stress_feedback(
-        W[W_PHAT], W[W_VEL], str_i, str_j, str_w, is_leader, k_p, par[P_KV], W[W_F]
-    )
+    stress_feedback(W[W_PHAT], W[W_VEL], str_i, str_j, str_w, is_leader, k_p, par[P_KV], W[W_F])
     estimator_rate(W[W_PHAT], W[W_VEL], g, sens_i, sens_j, is_leader, k_delta, W[W_EST])
     if perturbed and opt[O_EXTRA] == 1:
         add_relative_velocity_term(W[W_VEL], str_i, str_j, str_w, is_leader, k_p, W[W_EST])
@@ -213,7 +233,7 @@ def rhs(  # noqa: ANN201, PLR0913
             for c in range(3):
                 q[c] -= dist[c]
         tau, wx, wy, wz = slaft3d_inputs(hv, v, q, W[W_AST, a], opt[O_FF])
-        thrust, lift, bank, ad, bd = virtual_to_real(v, al, be, tau, wx, wy, wz, mass, grav, drag)
+        thrust, lift, bank, _, _ = virtual_to_real(v, al, be, tau, wx, wy, wz, mass, grav, drag)
         U[k, 0] = thrust
         U[k, 1] = lift
         U[k, 2] = bank
@@ -229,7 +249,9 @@ def rhs(  # noqa: ANN201, PLR0913
             dX[k, 6] = r6
             pc = 7
         else:
-            r0, r1, r2, r3, r4, r5 = fixedwing_rates(v, al, be, thrust, lift, bank, mass, grav, drag)
+            r0, r1, r2, r3, r4, r5 = fixedwing_rates(
+                v, al, be, thrust, lift, bank, mass, grav, drag
+            )
             dX[k, 0] = r0
             dX[k, 1] = r1
             dX[k, 2] = r2
@@ -242,7 +264,7 @@ def rhs(  # noqa: ANN201, PLR0913
 
 
 @njit(cache=True)
-def _check_events(X, t, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim, W):  # noqa: ANN001, ANN202
+def _check_events(X, t, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim, W):
     """Status after a step: (code, agent i, agent j). ``lim`` = (safety, v_min, sin α_max)."""
     nf, S = X.shape
     for k in range(nf):
@@ -289,12 +311,40 @@ def _check_events(X, t, A, b, r, is_leader, followers, all_i, all_j, mode, U, li
 
 
 @njit(cache=True, parallel=True)
-def run_chunk(  # noqa: ANN201, PLR0913
-    X, t0, dt, nsteps, rec_first, rec_every, final,
-    A, dA, ddA, b, db, ddb, r, is_leader, followers,
-    sens_i, sens_j, str_i, str_j, str_w, all_i, all_j, par, opt, lim,
-    recX, recU, status, ev_t, ev_i, ev_j,
-):  # noqa: ANN001
+def run_chunk(
+    X,
+    t0,
+    dt,
+    nsteps,
+    rec_first,
+    rec_every,
+    final,
+    A,
+    dA,
+    ddA,
+    b,
+    db,
+    ddb,
+    r,
+    is_leader,
+    followers,
+    sens_i,
+    sens_j,
+    str_i,
+    str_j,
+    str_w,
+    all_i,
+    all_j,
+    par,
+    opt,
+    lim,
+    recX,
+    recU,
+    status,
+    ev_t,
+    ev_i,
+    ev_j,
+):
     """Advance every running run of the batch by ``nsteps`` RK4 steps of size ``dt``.
 
     The maneuver arrays hold A, Ȧ, Ä, b, ḃ, b̈ at the half-step times t0 + k dt/2,
@@ -325,8 +375,32 @@ def run_chunk(  # noqa: ANN201, PLR0913
         for s in range(last):
             t = t0 + s * dt
             i0 = 2 * s
-            rhs(t, Xb, A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, is_leader, followers,
-                sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, k1, U)
+            rhs(
+                t,
+                Xb,
+                A[i0],
+                dA[i0],
+                ddA[i0],
+                b[i0],
+                db[i0],
+                ddb[i0],
+                r,
+                is_leader,
+                followers,
+                sens_i,
+                sens_j,
+                str_i,
+                str_j,
+                str_w,
+                par,
+                opt,
+                W,
+                g,
+                sig,
+                small,
+                k1,
+                U,
+            )
             gs = rec_first + s
             if gs % rec_every == 0 or (final and s == nsteps):
                 slot = (gs + rec_every - 1) // rec_every  # the last step may be off the grid
@@ -338,22 +412,91 @@ def run_chunk(  # noqa: ANN201, PLR0913
                 for c in range(S):
                     tmp[k, c] = Xb[k, c] + 0.5 * dt * k1[k, c]
             i1 = i0 + 1
-            rhs(t + 0.5 * dt, tmp, A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, is_leader,
-                followers, sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, k2,
-                U)
+            rhs(
+                t + 0.5 * dt,
+                tmp,
+                A[i1],
+                dA[i1],
+                ddA[i1],
+                b[i1],
+                db[i1],
+                ddb[i1],
+                r,
+                is_leader,
+                followers,
+                sens_i,
+                sens_j,
+                str_i,
+                str_j,
+                str_w,
+                par,
+                opt,
+                W,
+                g,
+                sig,
+                small,
+                k2,
+                U,
+            )
             for k in range(nf):
                 for c in range(S):
                     tmp[k, c] = Xb[k, c] + 0.5 * dt * k2[k, c]
-            rhs(t + 0.5 * dt, tmp, A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, is_leader,
-                followers, sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, k3,
-                U)
+            rhs(
+                t + 0.5 * dt,
+                tmp,
+                A[i1],
+                dA[i1],
+                ddA[i1],
+                b[i1],
+                db[i1],
+                ddb[i1],
+                r,
+                is_leader,
+                followers,
+                sens_i,
+                sens_j,
+                str_i,
+                str_j,
+                str_w,
+                par,
+                opt,
+                W,
+                g,
+                sig,
+                small,
+                k3,
+                U,
+            )
             for k in range(nf):
                 for c in range(S):
                     tmp[k, c] = Xb[k, c] + dt * k3[k, c]
             i2 = i0 + 2
-            rhs(t + dt, tmp, A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, is_leader,
-                followers, sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small, k4,
-                U)
+            rhs(
+                t + dt,
+                tmp,
+                A[i2],
+                dA[i2],
+                ddA[i2],
+                b[i2],
+                db[i2],
+                ddb[i2],
+                r,
+                is_leader,
+                followers,
+                sens_i,
+                sens_j,
+                str_i,
+                str_j,
+                str_w,
+                par,
+                opt,
+                W,
+                g,
+                sig,
+                small,
+                k4,
+                U,
+            )
             for k in range(nf):
                 for c in range(S):
                     Xb[k, c] += dt / 6.0 * (k1[k, c] + 2.0 * k2[k, c] + 2.0 * k3[k, c] + k4[k, c])
@@ -365,11 +508,35 @@ def run_chunk(  # noqa: ANN201, PLR0913
                         Xb[k, 4] /= nrm
                         Xb[k, 5] /= nrm
             if mode == MODE_UNICYCLE:  # stall test uses the speed command at the new state
-                rhs(t + dt, Xb, A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, is_leader,
-                    followers, sens_i, sens_j, str_i, str_j, str_w, par, opt, W, g, sig, small,
-                    tmp, U)
-            code, ei, ej = _check_events(Xb, t + dt, A[i2], b[i2], r, is_leader, followers,
-                                         all_i, all_j, mode, U, lim, W)
+                rhs(
+                    t + dt,
+                    Xb,
+                    A[i2],
+                    dA[i2],
+                    ddA[i2],
+                    b[i2],
+                    db[i2],
+                    ddb[i2],
+                    r,
+                    is_leader,
+                    followers,
+                    sens_i,
+                    sens_j,
+                    str_i,
+                    str_j,
+                    str_w,
+                    par,
+                    opt,
+                    W,
+                    g,
+                    sig,
+                    small,
+                    tmp,
+                    U,
+                )
+            code, ei, ej = _check_events(
+                Xb, t + dt, A[i2], b[i2], r, is_leader, followers, all_i, all_j, mode, U, lim, W
+            )
             if code != ST_OK:
                 status[bb] = code
                 ev_t[bb] = t + dt
@@ -379,10 +546,26 @@ def run_chunk(  # noqa: ANN201, PLR0913
 
 
 @njit(cache=True)
-def rhs_single(  # noqa: ANN201, PLR0913
-    t, X, A, dA, ddA, b, db, ddb, r, is_leader, followers,
-    sens_i, sens_j, str_i, str_j, str_w, par, opt,
-):  # noqa: ANN001
+def rhs_single(
+    t,
+    X,
+    A,
+    dA,
+    ddA,
+    b,
+    db,
+    ddb,
+    r,
+    is_leader,
+    followers,
+    sens_i,
+    sens_j,
+    str_i,
+    str_j,
+    str_w,
+    par,
+    opt,
+):
     """Allocating wrapper of :func:`rhs` for one state (used with scipy's solve_ivp)."""
     n, d = r.shape
     nf, S = X.shape
@@ -392,6 +575,30 @@ def rhs_single(  # noqa: ANN201, PLR0913
     small = np.zeros((5, 3))
     dX = np.zeros((nf, S))
     U = np.zeros((nf, 4))
-    rhs(t, X, A, dA, ddA, b, db, ddb, r, is_leader, followers, sens_i, sens_j, str_i, str_j,
-        str_w, par, opt, W, g, sig, small, dX, U)
+    rhs(
+        t,
+        X,
+        A,
+        dA,
+        ddA,
+        b,
+        db,
+        ddb,
+        r,
+        is_leader,
+        followers,
+        sens_i,
+        sens_j,
+        str_i,
+        str_j,
+        str_w,
+        par,
+        opt,
+        W,
+        g,
+        sig,
+        small,
+        dX,
+        U,
+    )
     return dX, U

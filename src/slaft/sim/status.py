@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 from . import kernel as K
 
 __all__ = ["RunStatus", "StatusReport"]
 
 
-class RunStatus(str, Enum):
+class RunStatus(StrEnum):
     """Every way a run can end."""
 
     OK = "ok"
