@@ -20,7 +20,7 @@ POS_OFFSET_3D = np.array([[5, -3, 2], [-4, 4, -2], [3, 3, 3], [-3, -5, 1], [2, -
 EST_OFFSET_3D = np.array([[6, -3, 2], [-4, 5, -2], [3, 3, -5], [-3, -5, 4], [5, -2, -4]], float)
 
 
-def worst(ds) -> tuple[float, float]:  # noqa: ANN001
+def worst(ds) -> tuple[float, float]:
     te = ds.track_error.max("agent").values
     k = int(np.argmax(te))
     return float(te[k]), float(ds.time.values[k])
@@ -43,22 +43,29 @@ def main() -> None:
         e, t = worst(ds)
         print(f"  heading_feedforward={hff:8s} max tracking error {e:.3e} m at t = {t:.1f} s")
     print("3-D study from offsets (DESIGN §3.6, §3.7): time until max ‖δ_i‖ < 1e-3 m")
-    ic = InitialConditions.from_target(f3, m3, position_offset=POS_OFFSET_3D,
-                                       estimate_offset=EST_OFFSET_3D)
+    ic = InitialConditions.from_target(
+        f3, m3, position_offset=POS_OFFSET_3D, estimate_offset=EST_OFFSET_3D
+    )
     for label, ctrl in [
         ("slaft", ControllerConfig()),
         ("perturbed, extra term", ControllerConfig(scheme="perturbed")),
-        ("perturbed, no extra term", ControllerConfig(scheme="perturbed",
-                                                      extra_estimator_term=False)),
+        (
+            "perturbed, no extra term",
+            ControllerConfig(scheme="perturbed", extra_estimator_term=False),
+        ),
         ("perturbed, tanh(x/0.05)", ControllerConfig(scheme="perturbed", sign_epsilon=0.05)),
     ]:
         s = summarize(simulate(f3, m3, ic, controller=ctrl, sim=sim3))
-        print(f"  {label:26s} t_localized {s['t_localized']:6.1f} s  t_tracked(1e-2) "
-              f"{s['t_tracked']:6.1f} s  final ‖p̃‖ {s['final_tracking_error']:.1e} m")
+        print(
+            f"  {label:26s} t_localized {s['t_localized']:6.1f} s  t_tracked(1e-2) "
+            f"{s['t_tracked']:6.1f} s  final ‖p̃‖ {s['final_tracking_error']:.1e} m"
+        )
         if label == "slaft":
-            print(f"  {'':26s} PE α({s['pe_window']:g} s) = {s['pe_alpha']:.3f}, "
-                  f"L_BM = {s['l_bm']:.3f}: Theorem 1 bound γ ≥ {s['rate_bound']:.2e} 1/s, "
-                  f"measured {s['measured_rate']:.2f} 1/s")
+            print(
+                f"  {'':26s} PE α({s['pe_window']:g} s) = {s['pe_alpha']:.3f}, "
+                f"L_BM = {s['l_bm']:.3f}: Theorem 1 bound γ ≥ {s['rate_bound']:.2e} 1/s, "
+                f"measured {s['measured_rate']:.2f} 1/s"
+            )
 
 
 if __name__ == "__main__":

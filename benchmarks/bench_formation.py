@@ -1,4 +1,4 @@
-"""Formation benchmarks: the stress-design SDP (and, later, the bearing Laplacian).
+"""Formation benchmarks: the stress-design SDP and the bearing-Laplacian assembly.
 
 Run as ``python benchmarks/bench_formation.py [--threads N] [--quick]``; prints tables.
 
@@ -152,12 +152,34 @@ def bench_stress_sdp(quick: bool) -> None:
     )
 
 
-# =============================================================================
-# SLOT: bearing-Laplacian benchmark -- to be filled in by the bearing-Laplacian owner.
-# =============================================================================
 def bench_bearing_laplacian(quick: bool) -> None:
-    """Bearing-Laplacian benchmark (not written yet)."""
-    print("Bearing Laplacian: (benchmark not implemented yet)")
+    """Sparse bearing-Laplacian assembly L_B = H̄ᵀ Π H̄ for n = 10², 10³, 10⁴ (3-D).
+
+    Graphs: :func:`slaft.formation.circuit_formation` (about 14 edges per agent), generic
+    positions.  Time: best of several assemblies of the sparse L_B (bearings, projections,
+    triplets, CSR).  The log-log
+    slope of assembly time against edges should be about 1 (linear in edges).
+    """
+    from slaft.formation import bearing_laplacian, circuit_formation
+
+    sizes = [100, 1000] if quick else [100, 1000, 10000]
+    print("Bearing Laplacian (3-D, sparse CSR):")
+    print(f"{'n':>7} {'edges':>8} {'dn':>7} {'nnz':>9} | {'assembly s':>10} {'ns/edge':>8}")
+    ms, ts = [], []
+    for n in sizes:
+        f = circuit_formation(n, 3, seed=1)
+        p = f.nominal
+        reps = max(3, int(2e5 // f.m))
+        best = np.inf
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            lb = bearing_laplacian(p, f.sensing_edges, sparse=True)
+            best = min(best, time.perf_counter() - t0)
+        ms.append(f.m)
+        ts.append(best)
+        print(f"{n:7d} {f.m:8d} {3 * n:7d} {lb.nnz:9d} | {best:10.4f} {best / f.m * 1e9:8.0f}")
+    slope = np.polyfit(np.log(ms), np.log(ts), 1)[0]
+    print(f"log-log slope of assembly time vs edges: {slope:.2f} (target: linear, about 1)")
 
 
 def main() -> None:
