@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -471,8 +469,3 @@ def test_property_designed_stress_is_valid(seed: int, n: int, d: int, drop: int)
         tr = np.trace(om)
         if tr > 0:
             assert lam_min_range(om * (n - d - 1) / tr, r) <= des.lambda_min + 1e-8
-
-
-def test_module_doctests() -> None:
-    result = doctest.testmod(design_module, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0

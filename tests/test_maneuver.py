@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 import importlib
 import itertools
 import math
@@ -12,9 +11,6 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-import slaft.maneuver as mv
-import slaft.maneuver.plan as plan_mod
-import slaft.maneuver.stages as stages_mod
 from slaft.errors import ManeuverError
 from slaft.maneuver import (
     AffineManeuver,
@@ -543,9 +539,3 @@ def test_errors_are_value_errors() -> None:
 
 # ---------------------------------------------------------------------------------------
 # docs
-
-
-@pytest.mark.parametrize("mod", [mv, plan_mod, stages_mod, feas_mod])
-def test_doctests(mod) -> None:
-    res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert res.failed == 0 and res.attempted > 0

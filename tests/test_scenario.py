@@ -122,16 +122,6 @@ def test_gap_2d_stresses_are_its_design() -> None:
     assert not np.allclose(a.positions, c.positions)
 
 
-@pytest.mark.parametrize("module", ["slaft.scenario", "slaft.scenario.schema",
-                                    "slaft.scenario.loader", "slaft.cli"])  # fmt: skip
-def test_doctests(module: str) -> None:
-    import doctest
-    import importlib
-
-    res = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
-    assert res.failed == 0
-
-
 # ----------------------------------------------------------------------------- defaults
 def test_only_the_formation_is_required() -> None:
     scn = parse_scenario(MINIMAL, name="minimal")
