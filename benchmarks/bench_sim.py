@@ -7,10 +7,11 @@ numbers are comparable; the machine's load average is printed because other jobs
 a. slaft vs ``naive.py`` on the paper's 2-D (dt 0.01) and 3-D (dt 0.005) studies, 170 s:
    wall times (slaft warm, best of 3; the first call and a cold JIT compile are reported
    separately), speed-up, and the largest position difference over the record.
-b. time per RK4 step vs swarm size for a 3-D formation of 10², 10³, 10⁴ agents (a jittered
-   lattice with a solver-free equilibrium stress that satisfies Assumption 1), timed on the
-   compiled kernel directly; per-edge cost and the log-log slope of time vs edges.
-c. throughput of 256 perturbed 2-D runs as one batch vs 256 single runs one after another.
+b. time per RK4 step vs swarm size for a 3-D formation of 10², 10³, 10⁴ agents
+   (``slaft.formation.circuit_formation``: a solver-free stress that satisfies Assumption 1);
+   per-edge cost and the log-log slope of time vs edges.
+c. throughput of 256 perturbed 2-D runs as one batch vs 256 single runs one after another,
+   with the default record (L_Bff eigenvalues at every record step) and without them.
 """
 
 from __future__ import annotations
@@ -23,19 +24,19 @@ import sys
 import tempfile
 import textwrap
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _studies import Study, perturbed_initial_2d, study_2d, study_3d
 from naive import run_naive
 from slaft.control import ControllerConfig
-from slaft.formation import Formation, check_assumption1
-from slaft.maneuver.plan import AffineManeuver, paper_3d_maneuver
-from slaft.sim import InitialConditions, SimConfig, simulate
+from slaft.formation import circuit_formation
+from slaft.maneuver import AffineManeuver
+from slaft.sim import InitialConditions, SimConfig, engine, simulate
 from slaft.sim import kernel as K
 
 HERE = Path(__file__).resolve().parent
@@ -159,190 +160,50 @@ def bench_vs_naive(quick: bool) -> None:
 
 
 # --------------------------------------------------------------- b. time vs swarm size
-def _pick4(r: np.ndarray, cand: list[int], tol: float) -> list[int] | None:
-    """Four points of ``cand`` (nearest first) that are affinely independent with margin."""
-    sel: list[int] = []
-    for c in cand:
-        trial = [*sel, c]
-        if len(trial) >= 2:
-            sv = np.linalg.svd(r[trial[1:]] - r[trial[0]], compute_uv=False)
-            if sv[-1] <= tol:
-                continue
-        sel = trial
-        if len(sel) == 4:
-            return sel
-    return None
-
-
-def lattice_formation(n: int, seed: int = 0, jitter: float = 0.15) -> Formation:
-    """A 3-D formation of ``n`` agents with a valid sparse stress, no SDP.
-
-    Points: a unit cubic lattice, jittered, ordered by i+j+k.  For 5 points in general
-    position in R³ the affine dependence a (Σ a_k = 0, Σ a_k r_k = 0) gives an equilibrium
-    stress with stress matrix a aᵀ ⪰ 0 (ϖ_kl = -a_k a_l).  Summing such terms keeps Ω ⪰ 0
-    and the equilibrium.  (1) Each point k ≥ 4 gets one term with 4 nearby *earlier* points:
-    a triangular structure, so rank Ω = n - 4 = n-d-1 exactly.  (2) Each point gets one more
-    term with 4 random ones of its 12 nearest neighbours (conditioning: without it λ_min(Ω_ff)
-    falls to ~1e-8 at n = 10³).  Leaders: the points nearest 4 corners of the lattice forming
-    a tetrahedron, so they affinely span R³ and Ω_ff ≻ 0.  Edges connect near neighbours
-    (about 10.6 per agent); all edges carry bearings.
-    """
-    L = int(np.ceil(n ** (1 / 3) - 1e-9))
-    g = np.array(np.meshgrid(*[np.arange(L)] * 3, indexing="ij")).reshape(3, -1).T.astype(float)
-    g = g[np.lexsort((g[:, 2], g[:, 1], g[:, 0], g.sum(1)))][:n]
-    rng = np.random.default_rng(seed)
-    r = g + jitter * rng.uniform(-1, 1, g.shape)
-    tree = cKDTree(r)
-    _, NB = tree.query(r, k=min(n, 60))
-    rows: list[int] = []
-    cols: list[int] = []
-    vals: list[float] = []
-
-    def add(idx: list[int]) -> None:
-        a = np.linalg.svd(np.vstack([r[idx].T, np.ones(5)]))[2][-1]
-        a /= np.linalg.norm(a)
-        for x in range(5):
-            for y in range(x + 1, 5):
-                i, j = idx[x], idx[y]
-                rows.append(min(i, j))
-                cols.append(max(i, j))
-                vals.append(-a[x] * a[y])
-
-    for k in range(4, n):
-        sel = _pick4(r, [int(c) for c in NB[k] if c < k], 0.2)
-        if sel is None:
-            raise RuntimeError(f"no affinely independent earlier neighbours for point {k}")
-        add([*sel, k])
-    for k in range(n):
-        cand = [int(c) for c in NB[k][1:13]]
-        rng.shuffle(cand)
-        sel = _pick4(r, cand, 0.2)
-        if sel is not None:
-            add([*sel, k])
-    key = np.array(rows) * n + np.array(cols)
-    uk, inv = np.unique(key, return_inverse=True)
-    w = np.bincount(inv, weights=vals)
-    corners = np.array([[0, 0, 0], [L - 1, L - 1, 0], [L - 1, 0, L - 1], [0, L - 1, L - 1]], float)
-    leaders = sorted({int(tree.query(c)[1]) for c in corners})
-    return Formation(r, np.c_[uk // n, uk % n], leaders, w)
-
-
-class KernelCase:
-    """The compiled kernel's inputs for one 3-D run, built the way ``engine._prepare`` does
-    (matrix plant, eq. SLAF_ori, full feedforward) but without the Assumption-1 check."""
-
-    def __init__(self, f: Formation, man: AffineManeuver, ic: InitialConditions,
-                 c: ControllerConfig, sim: SimConfig) -> None:  # fmt: skip
-        mode = K.MODE_MATRIX
-        B, nf, _d = ic.positions.shape
-        X0 = np.zeros((B, nf, K.STATE_SIZE[mode]))
-        X0[..., :3] = ic.positions
-        pc = K.PHAT_COL[mode]
-        X0[..., pc : pc + 3] = ic.estimates
-        al, be = ic.headings[..., 0], ic.headings[..., 1]
-        X0[..., 3] = np.cos(al) * np.cos(be)
-        X0[..., 4] = np.cos(al) * np.sin(be)
-        X0[..., 5] = np.sin(al)
-        X0[..., 6] = ic.speeds
-        self.X0 = X0
-        w = f.require_stresses()
-        sens, on = f.sensing_edges, w != 0
-        cont = np.ascontiguousarray
-        self.graph = (
-            cont(f.nominal, dtype=float), f.is_leader.copy(), f.followers.copy(),
-            cont(sens[:, 0]), cont(sens[:, 1]), cont(f.edges[on, 0]), cont(f.edges[on, 1]),
-            cont(w[on], dtype=float), cont(f.edges[:, 0]), cont(f.edges[:, 1]),
-        )  # fmt: skip
-        par = np.zeros(K.N_PAR)
-        par[K.P_KDELTA], par[K.P_KP], par[K.P_KV] = c.k_delta, c.k_p, c.k_v
-        par[K.P_KSCALE], par[K.P_KDECAY] = c.kappa_scale, c.kappa_decay
-        par[K.P_MASS], par[K.P_G], par[K.P_DRAG] = 10.0, 9.81, 0.01  # unused by matrix rates
-        opt = np.zeros(K.N_OPT, dtype=np.int64)
-        opt[K.O_MODE] = mode
-        opt[K.O_SCHEME] = K.SCHEME_SLAFT
-        opt[K.O_FF] = 0  # FF_FULL
-        lim = np.array([sim.safety_distance, 3.0, np.sin(np.deg2rad(sim.alpha_max_deg))])
-        self.par, self.opt, self.lim = par, opt, lim
-        self.dt = sim.dt
-        self.man = man
-
-    def run(self, steps: int) -> tuple[float, np.ndarray]:
-        """Time ``steps`` RK4 steps of the compiled kernel (one chunk, 2 records)."""
-        st = self.man.evaluate(0.5 * self.dt * np.arange(2 * steps + 1))
-        grid = tuple(np.ascontiguousarray(a) for a in (st.A, st.dA, st.ddA, st.b, st.db, st.ddb))
-        X = self.X0.copy()
-        B, nf, S = X.shape
-        recX = np.full((B, 2, nf, S), np.nan)
-        recU = np.full((B, 2, nf, 4), np.nan)
-        status = np.zeros(B, dtype=np.int64)
-        ev_t = np.full(B, np.nan)
-        ev_i = np.full(B, -1, dtype=np.int64)
-        ev_j = np.full(B, -1, dtype=np.int64)
-        t0 = time.perf_counter()
-        K.run_chunk(X, 0.0, self.dt, steps, 0, steps, True, *grid, *self.graph, self.par,
-                    self.opt, self.lim, recX, recU, status, ev_t, ev_i, ev_j)  # fmt: skip
-        wall = time.perf_counter() - t0
-        if status[0] != K.ST_OK or not np.isfinite(X).all():
-            raise RuntimeError(f"kernel run ended with status {status[0]}")
-        return wall, X
-
-
 def bench_scaling(quick: bool) -> None:
+    """Time per RK4 step of the compiled loop vs swarm size (3-D, one run).
+
+    Formations: :func:`slaft.formation.circuit_formation` (valid stresses without an SDP).
+    The set-up (with the Assumption 1 check: dense up to n = 1500, sparse Schur complement
+    above) is the engine's own ``_prepare``; the step time is the engine's runner
+    (``_run_rk4``: maneuver grid + compiled loop) divided by the number of steps.
+    """
     print("== b. time per RK4 step vs swarm size (3-D, matrix plant, eq. SLAF_ori, 1 run)")
     sizes = (100, 1000, 10000)
     dt = 0.005
-    man = paper_3d_maneuver()
+    man = AffineManeuver(3, b0=(0.0, 0.0, 100.0), cruise_velocity=(15.0, 0.0, 0.0))
     ctrl = ControllerConfig(k_v=2.0)
     rows = []
     for n in sizes:
         t0 = time.perf_counter()
-        f = lattice_formation(n)
+        f = circuit_formation(n, 3, seed=1)
         t_build = time.perf_counter() - t0
         ic = InitialConditions.from_target(f, man, position_std=0.3, estimate_std=0.5, seed=1)
-        steps = max(200, int(4e5 // n)) // (2 if quick else 1)
-        sim = SimConfig(t_end=steps * dt, dt=dt, record_interval=steps * dt)
-        case = KernelCase(f, man, ic, ctrl, sim)
+        steps = max(100, int(4e5 // n)) // (2 if quick else 1)
+        sim = SimConfig(t_end=steps * dt, dt=dt, record_interval=steps * dt, chunk_steps=steps)
+        t0 = time.perf_counter()
+        setup = engine._prepare(f, man, "matrix", None, ctrl, ic, sim)
+        t_prep = time.perf_counter() - t0
         reps = 2 if quick else (5 if n <= 1000 else 3)
-        wall, X = min((case.run(steps) for _ in range(reps)), key=lambda x: x[0])
-        t_chk = t_sim = None
-        ok = None
-        if n <= 1000:
-            t_chk, rep = _best(lambda f=f: check_assumption1(f), 3)
-            ok = rep.ok
-            t0 = time.perf_counter()
-            ds = simulate(f, man, ic, plant="matrix", controller=ctrl, sim=sim)
-            t_sim = (time.perf_counter() - t0, float(ds.attrs["wall_time_s"]))
-            xk = X[0, :, :3]
-            xs = ds.position.isel(time=-1).values[f.followers]
-            assert np.abs(xk - xs).max() < 1e-9, "kernel timing run differs from simulate()"
-        rows.append((n, f.m, steps, wall / steps, t_build, ok, t_chk, t_sim))
+        wall, out = _best(lambda setup=setup: engine._run_rk4(setup, None), reps)
+        if not (out[3] == K.ST_OK).all():
+            raise RuntimeError(f"n = {n}: run ended with status {out[3]}")
+        rows.append((n, f.m, steps, wall / steps, t_build, t_prep))
     hdr = (f"{'agents':>7s} {'edges':>7s} {'steps':>6s} {'µs/step':>10s} "
-           f"{'ns/edge/step':>13s} {'Assumption 1':>13s} {'check [s]':>10s} "
-           f"{'simulate() [s]':>15s} {'build [s]':>10s}")  # fmt: skip
+           f"{'ns/edge/step':>13s} {'build [s]':>10s} {'set-up+check [s]':>17s}")  # fmt: skip
     print(hdr)
     print("-" * len(hdr))
-    for n, m, steps, per, tb, ok, tc, ts in rows:
-        okc = "-" if ok is None else ("pass" if ok else "FAIL")
-        tcs = "not run" if tc is None else f"{tc:.3f}"
-        tss = "not run" if ts is None else f"{ts[0]:.2f} ({ts[1]:.2f})"
-        print(f"{n:7d} {m:7d} {steps:6d} {per * 1e6:10.1f} {per / m * 1e9:13.1f} {okc:>13s} "
-              f"{tcs:>10s} {tss:>15s} {tb:10.2f}")  # fmt: skip
+    for n, m, steps, per, tb, tp in rows:
+        print(f"{n:7d} {m:7d} {steps:6d} {per * 1e6:10.1f} {per / m * 1e9:13.1f} {tb:10.2f} "
+              f"{tp:17.2f}")  # fmt: skip
     m = np.array([r[1] for r in rows], float)
     per = np.array([r[3] for r in rows])
     slope = np.polyfit(np.log(m), np.log(per), 1)[0]
     slope_hi = np.log(per[-1] / per[-2]) / np.log(m[-1] / m[-2])
     print(f"log-log slope of time/step vs edges: {slope:.3f} (fit over all 3 sizes), "
           f"{slope_hi:.3f} (10³ -> 10⁴); target ≤ 1.1")  # fmt: skip
-    print("µs/step: best of 5 (10⁴: 3) runs of the compiled kernel (kernel.run_chunk: 4 RHS")
-    print("  evaluations + event checks per step), inputs built as engine._prepare does, maneuver")
-    print("  grid excluded.")
-    print("simulate(): the same steps end to end, once (in parentheses: its runner part, maneuver")
-    print("  grid + compiled loop); it includes the dense Assumption-1 check (check [s]: best of")
-    print("  3 calls alone), which is")
-    tc = rows[1][6]
-    if tc is not None:
-        print(f"  O(n³): {tc:.2f} s at n = 10³, so est. ~{tc * 1000 / 60:.0f} min and an 800 MB "
-              "dense Ω at n = 10⁴ — not run there).")  # fmt: skip
+    print(f"µs/step: best of {reps} runs of the engine's runner (maneuver grid + compiled RK4:")
+    print("  4 right-hand sides + event checks per step); formations from circuit_formation.")
     print()
 
 
@@ -350,44 +211,49 @@ def bench_scaling(quick: bool) -> None:
 def bench_throughput(quick: bool) -> None:
     B = 256
     t_end = 30.0 if quick else 170.0
-    n_single = 16 if quick else B
+    n_single = 16 if quick else 64
     study = study_2d(t_end=t_end)
     ic = perturbed_initial_2d(B, std=2.0, seed=0)
     print(f"== c. throughput: {B} perturbed 2-D runs (positions + N(0, 2 m), seed 0), "
           f"t_end = {t_end:g} s, dt = {study.sim.dt}")  # fmt: skip
     _sim(study, InitialConditions(ic.positions[:2], ic.estimates[:2], ic.headings[:2]))  # warm
-    t0 = time.perf_counter()
-    ds = _sim(study, ic)
-    t_batch = time.perf_counter() - t0
-    loop_batch = float(ds.attrs["wall_time_s"])
-    status = ds["status"].values
-    t0 = time.perf_counter()
-    loop_single = 0.0
-    max_diff = 0.0
-    for b in range(n_single):
-        one = InitialConditions(ic.positions[b], ic.estimates[b], ic.headings[b])
-        dsb = _sim(study, one)
-        loop_single += float(dsb.attrs["wall_time_s"])
-        if dsb.attrs["status"] == "ok" and status[b] == "ok":
-            max_diff = max(
-                max_diff, float(np.abs(dsb.position.values - ds.position.isel(run=b).values).max())
-            )
-    t_single = (time.perf_counter() - t0) * B / n_single
-    loop_single *= B / n_single
-    extra = "" if n_single == B else f" (timed {n_single}, extrapolated to {B})"
-    print(f"{'mode':28s} {'wall [s]':>9s} {'runs/s':>8s} {'loop [s]':>9s} {'other [s]':>10s}")
-    print(f"{'one batch of ' + str(B):28s} {t_batch:9.2f} {B / t_batch:8.1f} {loop_batch:9.2f} "
-          f"{t_batch - loop_batch:10.2f}")  # fmt: skip
-    print(f"{str(B) + ' single runs' + extra:28s} {t_single:9.2f} {B / t_single:8.1f} "
-          f"{loop_single:9.2f} {t_single - loop_single:10.2f}")  # fmt: skip
-    print(f"throughput ratio batch / single: {t_single / t_batch:.1f}x (target ≥ 10x); "
-          f"loop-only ratio {loop_single / loop_batch:.1f}x")  # fmt: skip
+    print(f"{'record':14s} {'mode':24s} {'wall [s]':>9s} {'runs/s':>8s} {'loop [s]':>9s} "
+          f"{'other [s]':>10s}")  # fmt: skip
+    for eig in (True, False):
+        sim = replace(study.sim, record_eigenvalues=eig)
+        t0 = time.perf_counter()
+        ds = _sim(study, ic, sim)
+        t_batch = time.perf_counter() - t0
+        loop_batch = float(ds.attrs["wall_time_s"])
+        status = ds["status"].values
+        t0 = time.perf_counter()
+        loop_single = 0.0
+        max_diff = 0.0
+        for b in range(n_single):
+            one = InitialConditions(ic.positions[b], ic.estimates[b], ic.headings[b])
+            dsb = _sim(study, one, sim)
+            loop_single += float(dsb.attrs["wall_time_s"])
+            if dsb.attrs["status"] == "ok" and status[b] == "ok":
+                diff = np.abs(dsb.position.values - ds.position.isel(run=b).values).max()
+                max_diff = max(max_diff, float(diff))
+        t_single = (time.perf_counter() - t0) * B / n_single
+        loop_single *= B / n_single
+        label = "with eig L_Bff" if eig else "no eig"
+        print(f"{label:14s} {'one batch of ' + str(B):24s} {t_batch:9.2f} {B / t_batch:8.1f} "
+              f"{loop_batch:9.2f} {t_batch - loop_batch:10.2f}")  # fmt: skip
+        print(f"{'':14s} {str(B) + ' single runs':24s} {t_single:9.2f} {B / t_single:8.1f} "
+              f"{loop_single:9.2f} {t_single - loop_single:10.2f}")  # fmt: skip
+        print(f"{'':14s} throughput ratio batch / single: {t_single / t_batch:.1f}x "
+              f"(target ≥ 10x); loop-only {loop_single / loop_batch:.1f}x; "
+              f"max |Δp| batch vs single {max_diff:.1e} m")  # fmt: skip
     vals, counts = np.unique(status, return_counts=True)
-    print("batch run status: " + ", ".join(f"{v} {c}" for v, c in zip(vals, counts, strict=True))
-          + f"; max |Δp| batch vs single runs: {max_diff:.1e} m")  # fmt: skip
-    print("loop = runner time (maneuver grid + compiled RK4, prange over runs on "
-          f"{numba.get_num_threads()} threads); other = set-up + result Dataset (eig L_Bff per run"
-          " and record).")  # fmt: skip
+    print("batch run status: " + ", ".join(f"{v} {c}" for v, c in zip(vals, counts, strict=True)))
+    print(
+        f"single runs: {n_single} timed, extrapolated to {B}.  loop = runner time (maneuver "
+        "grid + compiled RK4, runs innermost"
+    )
+    print(f"  and vectorised, blocks of runs on {numba.get_num_threads()} threads); other = "
+          "set-up + result Dataset.")  # fmt: skip
     print()
 
 

@@ -247,7 +247,7 @@ def test_bearing_laplacian_ff_blocks_follow_follower_order() -> None:
     p = f.nominal * 2
     full = bearing_laplacian(p, f.edges)
     idx = block_index(f.followers, 3)
-    np.testing.assert_allclose(bearing_laplacian_ff(f, p), full[np.ix_(idx, idx)])
+    np.testing.assert_allclose(bearing_laplacian_ff(f, p), full[np.ix_(idx, idx)], atol=1e-12)
 
 
 def test_coincident_neighbours_have_no_bearing() -> None:

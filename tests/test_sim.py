@@ -221,19 +221,38 @@ def test_perturbed_scheme_converges_and_extra_term_breaks_error_equation() -> No
 
 
 # ------------------------------------------------------------------------------ engine paths
-def test_batch_equals_single_runs() -> None:
+@pytest.mark.parametrize("batch", [3, 19])
+def test_batch_equals_single_runs(batch: int) -> None:
+    """Runs are the innermost axis of the compiled loop (blocks of runs, padded): each run
+    of a batch is bit-identical to the same run alone."""
     f, man = paper_2d_formation(), paper_2d_maneuver()
-    batch = InitialConditions.from_target(
-        f, man, position_std=3.0, estimate_std=5.0, seed=1, batch=3
+    ic = InitialConditions.from_target(
+        f, man, position_std=1.0, estimate_std=2.0, seed=1, batch=batch
     )
     cfg = SimConfig(t_end=20, dt=0.01, record_interval=0.5)
-    dsb = simulate(f, man, batch, sim=cfg)
+    dsb = simulate(f, man, ic, sim=cfg)
     assert dsb.position.dims == ("run", "time", "agent", "axis")
-    for k in range(3):
-        ic = InitialConditions(batch.positions[k], batch.estimates[k], batch.headings[k])
-        ds1 = simulate(f, man, ic, sim=cfg)
+    assert list(dsb.status.values) == ["ok"] * batch
+    for k in sorted({0, batch // 2, batch - 1}):
+        one = InitialConditions(ic.positions[k], ic.estimates[k], ic.headings[k])
+        ds1 = simulate(f, man, one, sim=cfg)
         np.testing.assert_array_equal(dsb.position.isel(run=k).values, ds1.position.values)
+        np.testing.assert_array_equal(dsb.eig_LBff.isel(run=k).values, ds1.eig_LBff.values)
     assert not np.allclose(dsb.position.isel(run=0), dsb.position.isel(run=1))
+
+
+def test_batch_run_stops_alone() -> None:
+    """A run of a batch that hits an event stops; the others go on to t_end."""
+    f, man = paper_2d_formation(), paper_2d_maneuver()
+    ic = InitialConditions.from_target(f, man, seed=2, batch=2)
+    pos = ic.positions.copy()
+    # run 1: follower 3 starts 0.3 m from leader 0
+    pos[1, 0] = man.targets(f.nominal[[0]], [0.0])[0][0, 0] + [0.3, 0.0]
+    ic2 = InitialConditions(pos, ic.estimates, ic.headings)
+    ds = simulate(f, man, ic2, sim=SimConfig(t_end=5, dt=0.01, safety_distance=1.0))
+    assert list(ds.status.values) == ["ok", "collision"]
+    assert np.isfinite(ds.position.isel(run=0).values).all()
+    assert np.isnan(ds.position.isel(run=1, time=-1).values).all()
 
 
 def test_solve_ivp_agrees_with_rk4() -> None:

@@ -3,9 +3,13 @@
 Every kernel computes, for each follower i, a sum over the edges at i of quantities that
 agent i has: its bearing measurements g_ij, its own velocity ṗ_i, and the messages of its
 neighbours (their estimates p̂_j — leaders send their true positions — and velocities).
-They are written as loops over edges so that a follower's value is visibly a sum over its
-own edges (a distributed law), compiled with numba.  Arrays hold *all* agents, agent-major
-rows; rows of leaders are ignored.
+They are loops over edges, so that a follower's value is visibly a sum over its own edges
+(a distributed law), compiled with numba.
+
+Array layout: agent-major rows, and a trailing **run axis** of length B (independent runs
+of a batch side by side; B = 1 for a single run), so that the innermost loops run over
+runs and vectorise: ``phat[a, c, b]`` is coordinate c of agent a's estimate in run b.
+Rows of leaders are ignored on output.
 
 Equations
 ---------
@@ -24,6 +28,7 @@ __all__ = [
     "FF_FULL",
     "FF_NONE",
     "FF_PAPER",
+    "add_relative_velocity_term",
     "bearing_mismatch",
     "estimator_rate",
     "kappa",
@@ -35,100 +40,120 @@ __all__ = [
 
 FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 
+# IEEE semantics inside compiled loops: x/0 gives inf/nan (the engine reports it) instead
+# of raising ZeroDivisionError.
+_JIT = {"cache": True, "error_model": "numpy"}
 
-@njit(cache=True)
-def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):
+
+@njit(**_JIT)
+def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out, gd):
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
-    ``phat`` (n, d): estimates (leaders' rows = true positions); ``vel`` (n, d): velocities
-    ṗ_i; ``g`` (m_s, d): measured bearings of the sensing edges (sens_i[k], sens_j[k]).
-    Writes ``out`` (n, d); leaders' rows are left equal to their velocity.
+    ``phat``, ``vel`` (n, d, B): estimates (leaders' rows = true positions) and velocities;
+    ``g`` (m_s, d, B): measured bearings of the sensing edges (sens_i[k], sens_j[k]).
+    Writes ``out`` (n, d, B); ``gd`` (B,) is scratch.
     """
-    n, d = phat.shape
+    n, d, B = phat.shape
     for a in range(n):
         for c in range(d):
-            out[a, c] = vel[a, c]
+            for b in range(B):
+                out[a, c, b] = vel[a, c, b]
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
-        gd = 0.0
+        li = is_leader[i]
+        lj = is_leader[j]
+        for b in range(B):
+            gd[b] = 0.0
         for c in range(d):
-            gd += g[k, c] * (phat[i, c] - phat[j, c])
+            for b in range(B):
+                gd[b] += g[k, c, b] * (phat[i, c, b] - phat[j, c, b])
         for c in range(d):
-            pr = (phat[i, c] - phat[j, c]) - g[k, c] * gd  # π_g (p̂_i - p̂_j)
-            if not is_leader[i]:
-                out[i, c] -= k_delta * pr
-            if not is_leader[j]:
-                out[j, c] += k_delta * pr
+            for b in range(B):
+                pr = k_delta * ((phat[i, c, b] - phat[j, c, b]) - g[k, c, b] * gd[b])
+                if not li:
+                    out[i, c, b] -= pr  # π_g (p̂_i - p̂_j)
+                if not lj:
+                    out[j, c, b] += pr
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
 
-    With ``k_v = 0`` and sign flipped this is the position part of eq. 2D_LAF,
-    -(Ω̄_ff p̂_f + Ω̄_fl p_l).  Writes ``out`` (n, d).
+    With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Writes ``out``
+    (n, d, B).
     """
-    n, d = phat.shape
+    n, d, B = phat.shape
     for a in range(n):
         for c in range(d):
-            out[a, c] = 0.0
+            for b in range(B):
+                out[a, c, b] = 0.0
     for k in range(str_i.shape[0]):
         i = str_i[k]
         j = str_j[k]
-        w = str_w[k]
+        li = is_leader[i]
+        lj = is_leader[j]
+        wp = str_w[k] * k_p
+        wv = str_w[k] * k_v
         for c in range(d):
-            val = w * (k_p * (phat[i, c] - phat[j, c]) + k_v * (vel[i, c] - vel[j, c]))
-            if not is_leader[i]:
-                out[i, c] += val
-            if not is_leader[j]:
-                out[j, c] -= val
+            for b in range(B):
+                val = wp * (phat[i, c, b] - phat[j, c, b]) + wv * (vel[i, c, b] - vel[j, c, b])
+                if not li:
+                    out[i, c, b] += val
+                if not lj:
+                    out[j, c, b] -= val
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j)."""
-    d = vel.shape[1]
+    d, B = vel.shape[1], vel.shape[2]
     for k in range(str_i.shape[0]):
         i = str_i[k]
         j = str_j[k]
+        li = is_leader[i]
+        lj = is_leader[j]
         w = k_p * str_w[k]
         for c in range(d):
-            val = w * (vel[i, c] - vel[j, c])
-            if not is_leader[i]:
-                out[i, c] += val
-            if not is_leader[j]:
-                out[j, c] -= val
+            for b in range(B):
+                val = w * (vel[i, c, b] - vel[j, c, b])
+                if not li:
+                    out[i, c, b] += val
+                if not lj:
+                    out[j, c, b] -= val
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def bearing_mismatch(phat, g, sens_i, sens_j, out):
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
     ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ (leaders: true positions); an edge whose two estimates
-    coincide contributes 0 (ĝ undefined).  Writes ``out`` (n,).
+    coincide contributes 0 (ĝ undefined).  Writes ``out`` (n, B).
     """
-    n, d = phat.shape
+    n, d, B = phat.shape
     for a in range(n):
-        out[a] = 0.0
+        for b in range(B):
+            out[a, b] = 0.0
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
-        nrm = 0.0
-        for c in range(d):
-            nrm += (phat[j, c] - phat[i, c]) ** 2
-        nrm = np.sqrt(nrm)
-        if nrm < 1e-12:
-            continue
-        err = 0.0
-        for c in range(d):
-            err += ((phat[j, c] - phat[i, c]) / nrm - g[k, c]) ** 2
-        err = np.sqrt(err)
-        out[i] += err
-        out[j] += err  # ‖ĝ_ji - g_ji‖ = ‖ĝ_ij - g_ij‖
+        for b in range(B):
+            nrm = 0.0
+            for c in range(d):
+                nrm += (phat[j, c, b] - phat[i, c, b]) ** 2
+            nrm = np.sqrt(nrm)
+            if nrm < 1e-12:
+                continue
+            err = 0.0
+            for c in range(d):
+                err += ((phat[j, c, b] - phat[i, c, b]) / nrm - g[k, c, b]) ** 2
+            err = np.sqrt(err)
+            out[i, b] += err
+            out[j, b] += err  # ‖ĝ_ji - g_ji‖ = ‖ĝ_ij - g_ij‖
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def kappa(t, d, scale, decay, out):
     """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0 (DESIGN §3.6).
 
@@ -144,29 +169,26 @@ def kappa(t, d, scale, decay, out):
         out[1] = amp * np.sin(t)
 
 
-@njit(cache=True)
-def perturbation(vel_err, sigma, kap, eps, out):
-    """ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per, for one agent.
+@njit(**_JIT)
+def perturbation(vel_err, sigma, kap, eps):
+    """One component of ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per.
 
     ``eps <= 0`` uses sgn() (sgn(0) = 0); ``eps > 0`` the smooth tanh(x/ε) (DESIGN §3.6).
     """
-    for c in range(vel_err.shape[0]):
-        x = vel_err[c]
-        if eps > 0.0:
-            s = np.tanh(x / eps)
-        else:
-            s = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-        out[c] = sigma * (s - kap[c])
+    if eps > 0.0:
+        s = np.tanh(vel_err / eps)
+    else:
+        s = 1.0 if vel_err > 0.0 else (-1.0 if vel_err < 0.0 else 0.0)
+    return sigma * (s - kap)
 
 
-@njit(cache=True)
-def slaft3d_inputs(h, v, u, acc_star, ff_mode):
-    """Virtual inputs (τ_i, ω_i) of eq. SLAF_ori for one follower.
+@njit(**_JIT)
+def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
+    """Virtual inputs (τ_i, ω_i) of eq. SLAF_ori for one follower in one run.
 
-    ``u`` is the commanded correction -(f_i + ð_i) (ð = 0 for eq. SLAF_ori);
-    ``acc_star`` = p̈_i*.
+    ``u`` is the commanded correction -(f_i + ð_i) (ð = 0 for eq. SLAF_ori); ``a`` = p̈_i*.
 
-    - ``FF_FULL``: a = p̈_i* + u; τ = h·a; ω = h × a / v  ⇒  p̈_i = a exactly (DESIGN §3.2).
+    - ``FF_FULL``: w = p̈_i* + u; τ = h·w; ω = h × w / v  ⇒  p̈_i = w exactly (DESIGN §3.2).
     - ``FF_PAPER``: τ = h·u (eq. 3D_AffineCtrl1_1); ω = h × u / v + ℵ_i with
       ℵ_i = h × p̈_i* / v, so ℵ_i × h is the part of p̈_i*/v perpendicular to h_i
       (eq. 3D_AffineCtrl1_2).
@@ -174,26 +196,29 @@ def slaft3d_inputs(h, v, u, acc_star, ff_mode):
 
     Returns (τ, ω_x, ω_y, ω_z).
     """
-    ax = u[0]
-    ay = u[1]
-    az = u[2]
+    wx_ = ux
+    wy_ = uy
+    wz_ = uz
     if ff_mode == FF_FULL:
-        ax += acc_star[0]
-        ay += acc_star[1]
-        az += acc_star[2]
-    tau = h[0] * ax + h[1] * ay + h[2] * az
-    wx = (h[1] * az - h[2] * ay) / v
-    wy = (h[2] * ax - h[0] * az) / v
-    wz = (h[0] * ay - h[1] * ax) / v
+        wx_ += ax
+        wy_ += ay
+        wz_ += az
+    tau = hx * wx_ + hy * wy_ + hz * wz_
     if ff_mode == FF_PAPER:
-        wx += (h[1] * acc_star[2] - h[2] * acc_star[1]) / v
-        wy += (h[2] * acc_star[0] - h[0] * acc_star[2]) / v
-        wz += (h[0] * acc_star[1] - h[1] * acc_star[0]) / v
-    return tau, wx, wy, wz
+        wx_ = ux + ax
+        wy_ = uy + ay
+        wz_ = uz + az
+    inv = 1.0 / v
+    return (
+        tau,
+        (hy * wz_ - hz * wy_) * inv,
+        (hz * wx_ - hx * wz_) * inv,
+        (hx * wy_ - hy * wx_) * inv,
+    )
 
 
-@njit(cache=True)
-def slaft2d_inputs(theta, q, omega_ff):
+@njit(**_JIT)
+def slaft2d_inputs(theta, qx, qy, omega_ff):
     """eq. 2D_LAF for one follower: v = h·q, ω = h^⊥·q + ω_ff.
 
     q = -k_p [Ω̄ p̂]_i + ṗ_i* (- ð_i for the perturbed variant), h = [cos θ, sin θ],
@@ -201,4 +226,4 @@ def slaft2d_inputs(theta, q, omega_ff):
     """
     c = np.cos(theta)
     s = np.sin(theta)
-    return c * q[0] + s * q[1], -s * q[0] + c * q[1] + omega_ff
+    return c * qx + s * qy, -s * qx + c * qy + omega_ff

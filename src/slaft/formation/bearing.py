@@ -168,11 +168,37 @@ def bearing_laplacian(
 def bearing_laplacian_ff(formation: Formation, p: ArrayLike) -> NDArray[np.float64]:
     """Follower block L_Bff(p) (dense), for one configuration (n, d) or a stack (T, n, d).
 
-    The follower order is ``formation.followers`` (ascending), agent-major.
+    Assembled directly from the sensing edges that touch a follower (the leader rows of
+    L_B are never formed), vectorised over the stack.  Follower order is
+    ``formation.followers`` (ascending), agent-major.
+
+    Examples
+    --------
+    >>> f = Formation([[0, 0], [1, 0], [0, 1], [1, 1]], [[0, 3], [1, 3], [2, 3], [0, 1], [0, 2]],
+    ...               leaders=[0, 1, 2])
+    >>> bearing_laplacian_ff(f, f.nominal).round(3).tolist()  # π of (1,0), (0,1), diagonal
+    [[1.5, -0.5], [-0.5, 1.5]]
     """
-    lb = bearing_laplacian(p, formation.sensing_edges, sparse=False)
-    idx = block_index(formation.followers, formation.d)
-    return np.asarray(lb)[..., idx[:, None], idx[None, :]]
+    pp = np.asarray(p, dtype=float)
+    single = pp.ndim == 2
+    stack = pp[None] if single else pp.reshape(-1, *pp.shape[-2:])
+    f, d = formation, formation.d
+    e = f.sensing_edges
+    fidx = np.full(f.n, -1)
+    fidx[f.followers] = np.arange(f.n_f)
+    fi, fj = fidx[e[:, 0]], fidx[e[:, 1]]
+    g, _ = bearings(stack, e)
+    proj = np.moveaxis(projections(g), 1, 0)  # (m, T, d, d)
+    # block (i,i) and (j,j) get +P, (i,j) and (j,i) get -P, for follower endpoints only
+    rows = np.concatenate([fi, fj, fi, fj])
+    cols = np.concatenate([fi, fj, fj, fi])
+    sign = np.repeat([1.0, 1.0, -1.0, -1.0], e.shape[0])
+    keep = (rows >= 0) & (cols >= 0)
+    edge = np.tile(np.arange(e.shape[0]), 4)[keep]
+    out = np.zeros((f.n_f, f.n_f, stack.shape[0], d, d))
+    np.add.at(out, (rows[keep], cols[keep]), sign[keep, None, None, None] * proj[edge])
+    lff = out.transpose(2, 0, 3, 1, 4).reshape(stack.shape[0], f.n_f * d, f.n_f * d)
+    return lff[0] if single else lff.reshape(*pp.shape[:-2], f.n_f * d, f.n_f * d)
 
 
 @dataclass(frozen=True)

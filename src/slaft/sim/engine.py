@@ -81,6 +81,9 @@ class SimConfig:
         Tolerances of ``solve_ivp``.
     pe_window : float
         Window T of eq. PECondition used by the summary [s].
+    record_eigenvalues : bool
+        Record the eigenvalues of L_Bff(t) at every record step (variable ``eig_LBff``; only
+        when d·n_f ≤ 300).  Large batches spend most of their post-processing here.
     chunk_steps : int
         Steps per compiled chunk (progress is reported between chunks).
     """
@@ -95,6 +98,7 @@ class SimConfig:
     rtol: float = 1e-9
     atol: float = 1e-9
     pe_window: float = 10.0
+    record_eigenvalues: bool = True
     chunk_steps: int = 5000
 
     def __post_init__(self) -> None:
@@ -357,6 +361,16 @@ def _grid(maneuver: AffineManeuver, t: NDArray[np.float64]) -> tuple[NDArray, ..
     return tuple(np.ascontiguousarray(a) for a in (st.A, st.dA, st.ddA, st.b, st.db, st.ddb))
 
 
+def _blocks(B: int) -> tuple[int, int]:
+    """Blocks of runs for the compiled loop: (number of blocks, runs per block)."""
+    if B == 1:
+        return 1, 1
+    import numba
+
+    nblk = max(1, min(numba.get_num_threads(), B // 8))
+    return nblk, -(-B // nblk)
+
+
 def _run_rk4(
     s: _Setup, progress: Callable[[int, int], None] | None
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
@@ -364,14 +378,20 @@ def _run_rk4(
     N, re = sim.n_steps, sim.record_every
     t_rec = record_times(sim)
     R = t_rec.size
-    X = s.X0.copy()
-    B, nf, S = X.shape
-    recX = np.full((B, R, nf, S), np.nan)
-    recU = np.full((B, R, nf, 4), np.nan)
-    status = np.zeros(B, dtype=np.int64)
-    ev_t = np.full(B, np.nan)
-    ev_i = np.full(B, -1, dtype=np.int64)
-    ev_j = np.full(B, -1, dtype=np.int64)
+    B, nf, S = s.X0.shape
+    nblk, Bb = _blocks(B)
+    pad = nblk * Bb - B
+    X0 = np.concatenate([s.X0, np.repeat(s.X0[-1:], pad, axis=0)]) if pad else s.X0
+    # runs innermost: (blocks, followers, state, runs of the block)
+    X = X0.reshape(nblk, Bb, nf, S).transpose(0, 2, 3, 1).copy()  # C order, never a view
+    recX = np.full((nblk, R, nf, S, Bb), np.nan)
+    recU = np.full((nblk, R, nf, 4, Bb), np.nan)
+    status = np.zeros(nblk * Bb, dtype=np.int64)
+    status[B:] = K.ST_PAD
+    status = status.reshape(nblk, Bb)
+    ev_t = np.full((nblk, Bb), np.nan)
+    ev_i = np.full((nblk, Bb), -1, dtype=np.int64)
+    ev_j = np.full((nblk, Bb), -1, dtype=np.int64)
     a = s.arrays
     done = 0
     while done < N:
@@ -390,7 +410,12 @@ def _run_rk4(
             progress(done, N)
         if (status != K.ST_OK).all():
             break
-    return t_rec, recX, recU, status, ev_t, np.stack([ev_i, ev_j], -1)
+
+    def runs_first(a: NDArray) -> NDArray:  # (blk, R, nf, c, Bb) -> (B, R, nf, c)
+        return a.transpose(0, 4, 1, 2, 3).reshape(nblk * Bb, *a.shape[1:4])[:B]
+
+    ev = np.stack([ev_i.ravel()[:B], ev_j.ravel()[:B]], -1)
+    return t_rec, runs_first(recX), runs_first(recU), status.ravel()[:B], ev_t.ravel()[:B], ev
 
 
 def _run_solve_ivp(
@@ -436,10 +461,9 @@ def _run_solve_ivp(
             a["sens_i"], a["sens_j"], a["str_i"], a["str_j"], a["str_w"], s.par, s.opt,
         )  # fmt: skip
         recU[0, k] = U
-        W = np.zeros((K.N_WORK, *a["r"].shape))
-        code, ei, ej = K._check_events(
-            recX[0, k], t_rec[k], grid[0][0], grid[3][0], a["r"], a["is_leader"], a["followers"],
-            a["all_i"], a["all_j"], s.mode, U, s.lim, W,
+        code, ei, ej = K.events_single(
+            recX[0, k], grid[0][0], grid[3][0], a["r"], a["is_leader"], a["followers"],
+            a["all_i"], a["all_j"], s.mode, U, s.lim,
         )  # fmt: skip
         if code != K.ST_OK:
             status[0], ev_t[0], ev[0] = code, t_rec[k], (ei, ej)
@@ -538,6 +562,10 @@ def _to_dataset(
         al, be = recX[..., 4], recX[..., 5]
         h = np.stack([np.cos(al) * np.cos(be), np.cos(al) * np.sin(be), np.sin(al)], -1)
         vel[:, :, fol] = recX[..., 3:4] * h
+    # a run that stopped at an event has no state afterwards: leaders' rows too
+    stopped = ~np.isfinite(recX).all(axis=(2, 3))  # (B, R)
+    for arr in (pos, est, vel):
+        arr[stopped] = np.nan
     speed = np.linalg.norm(vel, axis=-1)
     axes = ["x", "y", "z"][:d]
     coords: dict[str, object] = {"time": t, "agent": np.arange(n), "axis": axes}
@@ -569,10 +597,13 @@ def _to_dataset(
         sp2 = np.maximum((v_star**2).sum(-1), 1e-300)
         omega[:] = (v_star[..., 0] * a_star[..., 1] - v_star[..., 1] * a_star[..., 0]) / sp2
         omega[:, :, fol] = recU[..., 1]
+        theta[stopped] = np.nan
+        omega[stopped] = np.nan
         data["heading"] = (dims2, sq(theta), {"units": "rad", "long_name": "heading θ_i"})
         data["turn_rate"] = (dims2, sq(omega), {"units": "rad/s", "long_name": "input ω_i"})
         vcmd = speed.copy()
         vcmd[:, :, fol] = recU[..., 0]
+        vcmd[stopped] = np.nan
         data["speed_command"] = (
             dims2, sq(vcmd), {"units": "m/s", "long_name": "input v_i = h_i·q_i (signed)"},
         )  # fmt: skip
@@ -603,12 +634,15 @@ def _to_dataset(
         )
         data["tau"] = (dims2, sq(tau), {"units": "m/s2", "long_name": "virtual thrust τ_i"})
     q = d * f.n_f
-    if q <= MAX_EIG_SIZE:
-        eig = np.full((B, R, q), np.nan)
-        for bb in range(B):
-            ok = np.isfinite(pos[bb]).all(axis=(-1, -2))
-            if ok.any():
-                eig[bb, ok] = np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[bb, ok]))
+    if q <= MAX_EIG_SIZE and s.sim.record_eigenvalues:
+        eig = np.full((B * R, q), np.nan)
+        flat = pos.reshape(B * R, n, d)
+        ok = np.flatnonzero(np.isfinite(flat).all(axis=(-1, -2)))
+        step = max(1, int(2e7 // (d * n) ** 2))  # bound the dense stack of L_B
+        for k0 in range(0, ok.size, step):
+            sel = ok[k0 : k0 + step]
+            eig[sel] = np.linalg.eigvalsh(bearing_laplacian_ff(f, flat[sel]))
+        eig = eig.reshape(B, R, q)
         coords["eig"] = np.arange(q)
         data["eig_LBff"] = (
             (*lead_dims, "time", "eig"), sq(eig),

@@ -3,19 +3,21 @@
 This is the only place where plants, sensors, estimator and controllers meet.  The engine
 (:mod:`slaft.sim.engine`) owns the true state; the controller kernels of
 :mod:`slaft.control.laws` receive only what the agents have (bearings, their own velocity,
-neighbours' messages).  One code path serves one run and a batch of B runs (leading axis).
+neighbours' messages).  One code path serves one run and a batch: runs are the innermost
+array axis (length B; B = 1 for one run), so the inner loops vectorise across runs, and
+blocks of runs are spread over threads.
 
-State of follower k (rows of ``X[b]``, followers in ascending agent order):
+State of follower k (``X[k, :, b]``, followers in ascending agent order):
 
-==========  =====================================================  ==
-mode        columns                                                 S
-==========  =====================================================  ==
-unicycle    x, y, θ, p̂x, p̂y                                          5
+==========  ========================================================  ==
+mode        columns                                                    S
+==========  ========================================================  ==
+unicycle    x, y, θ, p̂x, p̂y                                             5
 matrix      x, y, z, hx, hy, hz, v, p̂x, p̂y, p̂z  (eq. 3D_unicycle_matrix)  10
-sixstate    x, y, z, v, α, β, p̂x, p̂y, p̂z  (eq. 3d_unicycle)              9
-==========  =====================================================  ==
+sixstate    x, y, z, v, α, β, p̂x, p̂y, p̂z  (eq. 3d_unicycle)               9
+==========  ========================================================  ==
 
-Recorded inputs ``U`` per follower: unicycle (v, ω, 0, 0); 3-D (T, L, ϱ, τ).
+Recorded inputs ``U[k, :, b]``: unicycle (v, ω, 0, 0); 3-D (T, L, ϱ, τ).
 Leaders follow p_i*(t) exactly (Section 2.4); their rows come from the maneuver grid.
 """
 
@@ -55,17 +57,21 @@ N_OPT = 5
 SCHEME_SLAFT, SCHEME_PERTURBED = 0, 1
 HFF_DESIRED, HFF_PAPER = 0, 1
 
-# run status codes (see slaft.sim.status)
+# run status codes (see slaft.sim.status); ST_PAD marks padding slots of the last block
 ST_OK, ST_COLLISION, ST_STALL, ST_SINGULAR, ST_DIVERGED = 0, 1, 2, 3, 4
+ST_PAD = -1
 
-# work array slots (W has shape (N_WORK, n, d))
-W_P, W_VEL, W_PHAT, W_EST, W_F, W_VST, W_AST = range(7)
-N_WORK = 7
+# work array slots: W has shape (N_WORK, n, d, B), T (targets) (3, n, d)
+W_P, W_VEL, W_PHAT, W_EST, W_F = range(5)
+N_WORK = 5
+T_P, T_V, T_A = range(3)
+
+_JIT = {"cache": True, "error_model": "numpy"}
 
 
-@njit(cache=True)
-def _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, mode, W):
-    """Fill true positions, velocities, estimates and targets of all agents into W."""
+@njit(**_JIT)
+def targets(A, dA, ddA, b, db, ddb, r, T):
+    """p_i*, ṗ_i*, p̈_i* = (A, Ȧ, Ä) r_i + (b, ḃ, b̈) of every agent (Def. 1), into T."""
     n, d = r.shape
     for a in range(n):
         for c in range(d):
@@ -76,55 +82,64 @@ def _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, m
                 ps += A[c, e] * r[a, e]
                 vs += dA[c, e] * r[a, e]
                 acs += ddA[c, e] * r[a, e]
-            W[W_VST, a, c] = vs
-            W[W_AST, a, c] = acs
-            if is_leader[a]:
-                W[W_P, a, c] = ps
-                W[W_VEL, a, c] = vs
-                W[W_PHAT, a, c] = ps
+            T[T_P, a, c] = ps
+            T[T_V, a, c] = vs
+            T[T_A, a, c] = acs
+
+
+@njit(**_JIT)
+def measure_bearings(p, sens_i, sens_j, g):
+    """Sensor model: unit bearings g_ij = (p_j - p_i)/‖p_j - p_i‖ of the sensing edges."""
+    d, B = p.shape[1], p.shape[2]
+    for k in range(sens_i.shape[0]):
+        i = sens_i[k]
+        j = sens_j[k]
+        for b in range(B):
+            nrm = 0.0
+            for c in range(d):
+                nrm += (p[j, c, b] - p[i, c, b]) ** 2
+            inv = 1.0 / np.sqrt(nrm)
+            for c in range(d):
+                g[k, c, b] = (p[j, c, b] - p[i, c, b]) * inv
+
+
+@njit(**_JIT)
+def _gather(X, T, is_leader, followers, mode, W):
+    """True positions, velocities and estimates of all agents (leaders from the target)."""
+    n, d = T.shape[1], T.shape[2]
+    B = X.shape[2]
+    for a in range(n):
+        if is_leader[a]:
+            for c in range(d):
+                for b in range(B):
+                    W[W_P, a, c, b] = T[T_P, a, c]
+                    W[W_PHAT, a, c, b] = T[T_P, a, c]
+                    W[W_VEL, a, c, b] = T[T_V, a, c]
     pc = 3 if mode == MODE_UNICYCLE else (7 if mode == MODE_MATRIX else 6)
     for k in range(followers.shape[0]):
         a = followers[k]
         for c in range(d):
-            W[W_P, a, c] = X[k, c]
-            W[W_PHAT, a, c] = X[k, pc + c]
+            for b in range(B):
+                W[W_P, a, c, b] = X[k, c, b]
+                W[W_PHAT, a, c, b] = X[k, pc + c, b]
         if mode == MODE_MATRIX:
             for c in range(3):
-                W[W_VEL, a, c] = X[k, 6] * X[k, 3 + c]
+                for b in range(B):
+                    W[W_VEL, a, c, b] = X[k, 6, b] * X[k, 3 + c, b]
         elif mode == MODE_SIXSTATE:
-            hx, hy, hz = heading_from_angles(X[k, 4], X[k, 5])
-            W[W_VEL, a, 0] = X[k, 3] * hx
-            W[W_VEL, a, 1] = X[k, 3] * hy
-            W[W_VEL, a, 2] = X[k, 3] * hz
-        # unicycle: velocity depends on the input v, filled by the controller
+            for b in range(B):
+                hx, hy, hz = heading_from_angles(X[k, 4, b], X[k, 5, b])
+                W[W_VEL, a, 0, b] = X[k, 3, b] * hx
+                W[W_VEL, a, 1, b] = X[k, 3, b] * hy
+                W[W_VEL, a, 2, b] = X[k, 3, b] * hz
+        # unicycle: the velocity depends on the input v, filled by the controller
 
 
-@njit(cache=True)
-def measure_bearings(p, sens_i, sens_j, g):
-    """Sensor model: unit bearings g_ij = (p_j - p_i)/‖p_j - p_i‖ of the sensing edges."""
-    d = p.shape[1]
-    for k in range(sens_i.shape[0]):
-        i = sens_i[k]
-        j = sens_j[k]
-        nrm = 0.0
-        for c in range(d):
-            nrm += (p[j, c] - p[i, c]) ** 2
-        nrm = np.sqrt(nrm)
-        for c in range(d):
-            g[k, c] = (p[j, c] - p[i, c]) / nrm
-
-
-@njit(cache=True)
+@njit(**_JIT)
 def rhs(
     t,
     X,
-    A,
-    dA,
-    ddA,
-    b,
-    db,
-    ddb,
-    r,
+    T,
     is_leader,
     followers,
     sens_i,
@@ -137,180 +152,213 @@ def rhs(
     W,
     g,
     sig,
-    small,
+    gd,
+    kap,
     dX,
     U,
+    want_u,
 ):
-    """Closed-loop right-hand side dX = F(t, X) of one run (all followers)."""
-    d = r.shape[1]
+    """Closed-loop right-hand side dX = F(t, X) of B runs; ``T`` holds the targets at t.
+
+    ``U`` (the real inputs) is written for the unicycle and the 6-state model always, for
+    the matrix model only if ``want_u`` (they are not needed to integrate it).
+    """
+    d = T.shape[2]
+    B = X.shape[2]
     mode = opt[O_MODE]
     perturbed = opt[O_SCHEME] == SCHEME_PERTURBED
     k_delta = par[P_KDELTA]
     k_p = par[P_KP]
-    _targets_and_followers(X, A, dA, ddA, b, db, ddb, r, is_leader, followers, mode, W)
+    eps = par[P_EPS]
+    _gather(X, T, is_leader, followers, mode, W)
     measure_bearings(W[W_P], sens_i, sens_j, g)
     if perturbed:
         bearing_mismatch(W[W_PHAT], g, sens_i, sens_j, sig)
-        kappa(t, d, par[P_KSCALE], par[P_KDECAY], small[0])
-    kap = small[0]
-    q = small[1]
-    derr = small[2]
-    dist = small[3]
+        kappa(t, d, par[P_KSCALE], par[P_KDECAY], kap)
+    F = W[W_F]
+    VEL = W[W_VEL]
+    EST = W[W_EST]
     nf = followers.shape[0]
     if mode == MODE_UNICYCLE:
         # eq. 2D_LAF: q_i = -k_p Σ ϖ_ij (p̂_i - p̂_j) + ṗ_i*  (- ð_i)
-        stress_feedback(W[W_PHAT], W[W_VEL], str_i, str_j, str_w, is_leader, k_p, 0.0, W[W_F])
+        stress_feedback(W[W_PHAT], VEL, str_i, str_j, str_w, is_leader, k_p, 0.0, F)
         for k in range(nf):
             a = followers[k]
-            th = X[k, 2]
-            hx = np.cos(th)
-            hy = np.sin(th)
-            for c in range(2):
-                q[c] = -W[W_F, a, c] + W[W_VST, a, c]
-            if perturbed:
-                # 2-D analogue of ð_i: velocity error of the unperturbed command h hᵀ q
-                hq = hx * q[0] + hy * q[1]
-                derr[0] = hq * hx - W[W_VST, a, 0]
-                derr[1] = hq * hy - W[W_VST, a, 1]
-                perturbation(derr, sig[a], kap, par[P_EPS], dist)
-                q[0] -= dist[0]
-                q[1] -= dist[1]
+            vx = T[T_V, a, 0]
+            vy = T[T_V, a, 1]
             if opt[O_HFF] == HFF_DESIRED:
-                vx = W[W_VST, a, 0]
-                vy = W[W_VST, a, 1]
                 sp2 = vx * vx + vy * vy
-                wff = 0.0
-                if sp2 > 1e-12:
-                    wff = (vx * W[W_AST, a, 1] - vy * W[W_AST, a, 0]) / sp2
+                wff = (vx * T[T_A, a, 1] - vy * T[T_A, a, 0]) / sp2 if sp2 > 1e-12 else 0.0
             else:
                 wff = par[P_OMEGAR]
-            v, om = slaft2d_inputs(th, q, wff)
-            W[W_VEL, a, 0] = v * hx
-            W[W_VEL, a, 1] = v * hy
-            dX[k, 0] = v * hx
-            dX[k, 1] = v * hy
-            dX[k, 2] = om
-            U[k, 0] = v
-            U[k, 1] = om
-            U[k, 2] = 0.0
-            U[k, 3] = 0.0
-        estimator_rate(W[W_PHAT], W[W_VEL], g, sens_i, sens_j, is_leader, k_delta, W[W_EST])
+            for b in range(B):
+                th = X[k, 2, b]
+                hx = np.cos(th)
+                hy = np.sin(th)
+                qx = -F[a, 0, b] + vx
+                qy = -F[a, 1, b] + vy
+                if perturbed:
+                    # 2-D analogue of ð_i: velocity error of the unperturbed command h hᵀ q
+                    hq = hx * qx + hy * qy
+                    qx -= perturbation(hq * hx - vx, sig[a, b], kap[0], eps)
+                    qy -= perturbation(hq * hy - vy, sig[a, b], kap[1], eps)
+                v, om = slaft2d_inputs(th, qx, qy, wff)
+                VEL[a, 0, b] = v * hx
+                VEL[a, 1, b] = v * hy
+                dX[k, 0, b] = v * hx
+                dX[k, 1, b] = v * hy
+                dX[k, 2, b] = om
+                U[k, 0, b] = v
+                U[k, 1, b] = om
+                U[k, 2, b] = 0.0
+                U[k, 3, b] = 0.0
+        estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST, gd)
         if perturbed and opt[O_EXTRA] == 1:
-            add_relative_velocity_term(W[W_VEL], str_i, str_j, str_w, is_leader, k_p, W[W_EST])
+            add_relative_velocity_term(VEL, str_i, str_j, str_w, is_leader, k_p, EST)
         for k in range(nf):
             a = followers[k]
-            dX[k, 3] = W[W_EST, a, 0]
-            dX[k, 4] = W[W_EST, a, 1]
+            for b in range(B):
+                dX[k, 3, b] = EST[a, 0, b]
+                dX[k, 4, b] = EST[a, 1, b]
         return
-    # 3-D: f_i of eq. SLAF_ori, estimator eq. pos_esti / eq. LAF_per
-    stress_feedback(W[W_PHAT], W[W_VEL], str_i, str_j, str_w, is_leader, k_p, par[P_KV], W[W_F])
-    estimator_rate(W[W_PHAT], W[W_VEL], g, sens_i, sens_j, is_leader, k_delta, W[W_EST])
+    # 3-D: f_i of eq. SLAF_ori; estimator eq. pos_esti (+ the extra term of eq. LAF_per)
+    stress_feedback(W[W_PHAT], VEL, str_i, str_j, str_w, is_leader, k_p, par[P_KV], F)
+    estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST, gd)
     if perturbed and opt[O_EXTRA] == 1:
-        add_relative_velocity_term(W[W_VEL], str_i, str_j, str_w, is_leader, k_p, W[W_EST])
+        add_relative_velocity_term(VEL, str_i, str_j, str_w, is_leader, k_p, EST)
     mass = par[P_MASS]
     grav = par[P_G]
     drag = par[P_DRAG]
-    hv = small[4]
+    ff = opt[O_FF]
     for k in range(nf):
         a = followers[k]
-        if mode == MODE_MATRIX:
-            v = X[k, 6]
-            hv[0] = X[k, 3]
-            hv[1] = X[k, 4]
-            hv[2] = X[k, 5]
-            al, be = angles_from_heading(hv[0], hv[1], hv[2])
-        else:
-            v = X[k, 3]
-            al = X[k, 4]
-            be = X[k, 5]
-            hv[0], hv[1], hv[2] = heading_from_angles(al, be)
-        for c in range(3):
-            q[c] = -W[W_F, a, c]
-        if perturbed:
+        ax = T[T_A, a, 0]
+        ay = T[T_A, a, 1]
+        az = T[T_A, a, 2]
+        for b in range(B):
+            ux = -F[a, 0, b]
+            uy = -F[a, 1, b]
+            uz = -F[a, 2, b]
+            if perturbed:
+                ux -= perturbation(VEL[a, 0, b] - T[T_V, a, 0], sig[a, b], kap[0], eps)
+                uy -= perturbation(VEL[a, 1, b] - T[T_V, a, 1], sig[a, b], kap[1], eps)
+                uz -= perturbation(VEL[a, 2, b] - T[T_V, a, 2], sig[a, b], kap[2], eps)
+            if mode == MODE_MATRIX:
+                hx = X[k, 3, b]
+                hy = X[k, 4, b]
+                hz = X[k, 5, b]
+                v = X[k, 6, b]
+                tau, wx, wy, wz = slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff)
+                r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
+                dX[k, 0, b] = r0
+                dX[k, 1, b] = r1
+                dX[k, 2, b] = r2
+                dX[k, 3, b] = r3
+                dX[k, 4, b] = r4
+                dX[k, 5, b] = r5
+                dX[k, 6, b] = r6
+                if want_u:
+                    al, be = angles_from_heading(hx, hy, hz)
+                    thrust, lift, bank, _, _ = virtual_to_real(
+                        v, al, be, tau, wx, wy, wz, mass, grav, drag
+                    )
+                    U[k, 0, b] = thrust
+                    U[k, 1, b] = lift
+                    U[k, 2, b] = bank
+                    U[k, 3, b] = tau
+                pc = 7
+            else:
+                v = X[k, 3, b]
+                al = X[k, 4, b]
+                be = X[k, 5, b]
+                hx, hy, hz = heading_from_angles(al, be)
+                tau, wx, wy, wz = slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff)
+                thrust, lift, bank, _, _ = virtual_to_real(
+                    v, al, be, tau, wx, wy, wz, mass, grav, drag
+                )
+                r0, r1, r2, r3, r4, r5 = fixedwing_rates(
+                    v, al, be, thrust, lift, bank, mass, grav, drag
+                )
+                dX[k, 0, b] = r0
+                dX[k, 1, b] = r1
+                dX[k, 2, b] = r2
+                dX[k, 3, b] = r3
+                dX[k, 4, b] = r4
+                dX[k, 5, b] = r5
+                U[k, 0, b] = thrust
+                U[k, 1, b] = lift
+                U[k, 2, b] = bank
+                U[k, 3, b] = tau
+                pc = 6
             for c in range(3):
-                derr[c] = W[W_VEL, a, c] - W[W_VST, a, c]
-            perturbation(derr, sig[a], kap, par[P_EPS], dist)
-            for c in range(3):
-                q[c] -= dist[c]
-        tau, wx, wy, wz = slaft3d_inputs(hv, v, q, W[W_AST, a], opt[O_FF])
-        thrust, lift, bank, _, _ = virtual_to_real(v, al, be, tau, wx, wy, wz, mass, grav, drag)
-        U[k, 0] = thrust
-        U[k, 1] = lift
-        U[k, 2] = bank
-        U[k, 3] = tau
-        if mode == MODE_MATRIX:
-            r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hv[0], hv[1], hv[2], v, tau, wx, wy, wz)
-            dX[k, 0] = r0
-            dX[k, 1] = r1
-            dX[k, 2] = r2
-            dX[k, 3] = r3
-            dX[k, 4] = r4
-            dX[k, 5] = r5
-            dX[k, 6] = r6
-            pc = 7
-        else:
-            r0, r1, r2, r3, r4, r5 = fixedwing_rates(
-                v, al, be, thrust, lift, bank, mass, grav, drag
-            )
-            dX[k, 0] = r0
-            dX[k, 1] = r1
-            dX[k, 2] = r2
-            dX[k, 3] = r3
-            dX[k, 4] = r4
-            dX[k, 5] = r5
-            pc = 6
-        for c in range(3):
-            dX[k, pc + c] = W[W_EST, a, c]
+                dX[k, pc + c, b] = EST[a, c, b]
 
 
-@njit(cache=True)
-def _check_events(X, t, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim, W):
-    """Status after a step: (code, agent i, agent j). ``lim`` = (safety, v_min, sin α_max)."""
-    nf, S = X.shape
-    for k in range(nf):
-        for c in range(S):
-            if not np.isfinite(X[k, c]):
-                return ST_DIVERGED, followers[k], -1
-    for k in range(nf):
-        if mode == MODE_UNICYCLE:
-            v = U[k, 0]
-        elif mode == MODE_MATRIX:
-            v = X[k, 6]
-        else:
-            v = X[k, 3]
-        if v <= lim[1]:
-            return ST_STALL, followers[k], -1
-        if mode == MODE_MATRIX:
-            if abs(X[k, 5]) >= lim[2]:
-                return ST_SINGULAR, followers[k], -1
-        elif mode == MODE_SIXSTATE:
-            if abs(np.sin(X[k, 4])) >= lim[2]:
-                return ST_SINGULAR, followers[k], -1
+@njit(**_JIT)
+def _events(X, Tn, r, is_leader, followers, all_i, all_j, mode, U, lim, P, active, out):
+    """Per run: 0 or a status code, with the agents involved, into ``out`` (B, 3).
+
+    ``lim`` = (safety distance, v_min, sin α_max).  For the unicycle the speed is the input
+    in ``U`` (of the evaluation at the start of the step); for 3-D it is the state.
+    """
+    nf, S, B = X.shape
     n, d = r.shape
-    p = W[W_P]
+    for b in range(B):
+        out[b, 0] = ST_OK
+        out[b, 1] = -1
+        out[b, 2] = -1
+    for k in range(nf):
+        for b in range(B):
+            if not active[b] or out[b, 0] != ST_OK:
+                continue
+            for c in range(S):
+                if not np.isfinite(X[k, c, b]):
+                    out[b, 0] = ST_DIVERGED
+                    out[b, 1] = followers[k]
+                    break
+            if out[b, 0] != ST_OK:
+                continue
+            if mode == MODE_UNICYCLE:
+                v = U[k, 0, b]
+            elif mode == MODE_MATRIX:
+                v = X[k, 6, b]
+            else:
+                v = X[k, 3, b]
+            if v <= lim[1]:
+                out[b, 0] = ST_STALL
+                out[b, 1] = followers[k]
+            elif mode == MODE_MATRIX and abs(X[k, 5, b]) >= lim[2]:
+                out[b, 0] = ST_SINGULAR
+                out[b, 1] = followers[k]
+            elif mode == MODE_SIXSTATE and abs(np.sin(X[k, 4, b])) >= lim[2]:
+                out[b, 0] = ST_SINGULAR
+                out[b, 1] = followers[k]
     for a in range(n):
         if is_leader[a]:
             for c in range(d):
-                s = b[c]
-                for e in range(d):
-                    s += A[c, e] * r[a, e]
-                p[a, c] = s
+                for b in range(B):
+                    P[a, c, b] = Tn[T_P, a, c]
     for k in range(nf):
         for c in range(d):
-            p[followers[k], c] = X[k, c]
+            for b in range(B):
+                P[followers[k], c, b] = X[k, c, b]
     safety2 = lim[0] * lim[0]
     for e in range(all_i.shape[0]):
         i = all_i[e]
         j = all_j[e]
-        s = 0.0
-        for c in range(d):
-            s += (p[j, c] - p[i, c]) ** 2
-        if s < safety2:
-            return ST_COLLISION, i, j
-    return ST_OK, -1, -1
+        for b in range(B):
+            if not active[b] or out[b, 0] != ST_OK:
+                continue
+            s = 0.0
+            for c in range(d):
+                s += (P[j, c, b] - P[i, c, b]) ** 2
+            if s < safety2:
+                out[b, 0] = ST_COLLISION
+                out[b, 1] = i
+                out[b, 2] = j
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def run_chunk(
     X,
     t0,
@@ -345,46 +393,56 @@ def run_chunk(
     ev_i,
     ev_j,
 ):
-    """Advance every running run of the batch by ``nsteps`` RK4 steps of size ``dt``.
+    """Advance every running run by ``nsteps`` RK4 steps of size ``dt``.
 
-    The maneuver arrays hold A, Ȧ, Ä, b, ḃ, b̈ at the half-step times t0 + k dt/2,
-    k = 0..2·nsteps.  The state is recorded before step s when (rec_first + s) is a multiple
-    of ``rec_every``, into record slot (rec_first + s) // rec_every, and after the last step
-    if ``final`` (into the next slot when the last step is not a multiple of ``rec_every``).
-    A run whose status becomes nonzero stops; its state stays at the event.
+    ``X`` (n_blocks, n_f, S, Bb): blocks of runs, processed in parallel.  The maneuver
+    arrays hold A, Ȧ, Ä, b, ḃ, b̈ at the half-step times t0 + k dt/2, k = 0..2·nsteps.
+    The state is recorded before step s when (rec_first + s) is a multiple of
+    ``rec_every``, into slot (rec_first + s) // rec_every of ``recX`` (n_blocks, R, n_f, S,
+    Bb), and after the last step if ``final`` (into the next slot when the last step is not
+    a multiple of ``rec_every``).  A run whose status becomes nonzero stops; its state stays
+    at the event.
     """
-    B, nf, S = X.shape
+    nblk, nf, S, Bb = X.shape
     n, d = r.shape
     ms = sens_i.shape[0]
     mode = opt[O_MODE]
-    for bb in prange(B):
-        if status[bb] != ST_OK:
-            continue
-        W = np.zeros((N_WORK, n, d))
-        g = np.zeros((ms, d))
-        sig = np.zeros(n)
-        small = np.zeros((5, 3))
-        Xb = X[bb]
-        k1 = np.empty((nf, S))
-        k2 = np.empty((nf, S))
-        k3 = np.empty((nf, S))
-        k4 = np.empty((nf, S))
-        tmp = np.empty((nf, S))
-        U = np.zeros((nf, 4))
+    for blk in prange(nblk):
+        W = np.zeros((N_WORK, n, d, Bb))
+        g = np.zeros((ms, d, Bb))
+        sig = np.zeros((n, Bb))
+        gd = np.zeros(Bb)
+        kap = np.zeros(3)
+        Xb = X[blk]
+        k1 = np.empty((nf, S, Bb))
+        k2 = np.empty((nf, S, Bb))
+        k3 = np.empty((nf, S, Bb))
+        k4 = np.empty((nf, S, Bb))
+        tmp = np.empty((nf, S, Bb))
+        U = np.zeros((nf, 4, Bb))
+        ev = np.zeros((Bb, 3), dtype=np.int64)
+        active = np.empty(Bb, dtype=np.bool_)
+        Ta = np.empty((3, n, d))
+        Tb = np.empty((3, n, d))
+        Tc = np.empty((3, n, d))
+        for bb in range(Bb):
+            active[bb] = status[blk, bb] == ST_OK
         last = nsteps + 1 if final else nsteps
         for s in range(last):
+            n_active = 0
+            for bb in range(Bb):
+                n_active += active[bb]
+            if n_active == 0:
+                break
             t = t0 + s * dt
             i0 = 2 * s
+            gs = rec_first + s
+            record = gs % rec_every == 0 or (final and s == nsteps)
+            targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, Ta)
             rhs(
                 t,
                 Xb,
-                A[i0],
-                dA[i0],
-                ddA[i0],
-                b[i0],
-                db[i0],
-                ddb[i0],
-                r,
+                Ta,
                 is_leader,
                 followers,
                 sens_i,
@@ -397,31 +455,43 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                small,
+                gd,
+                kap,
                 k1,
                 U,
+                record,
             )
-            gs = rec_first + s
-            if gs % rec_every == 0 or (final and s == nsteps):
+            if record:
                 slot = (gs + rec_every - 1) // rec_every  # the last step may be off the grid
-                recX[bb, slot] = Xb
-                recU[bb, slot] = U
+                for k in range(nf):
+                    for c in range(S):
+                        for bb in range(Bb):
+                            if active[bb]:
+                                recX[blk, slot, k, c, bb] = Xb[k, c, bb]
+                    for c in range(4):
+                        for bb in range(Bb):
+                            if active[bb]:
+                                recU[blk, slot, k, c, bb] = U[k, c, bb]
             if s == nsteps:
                 break
+            if mode == MODE_UNICYCLE:  # the unicycle's speed is the input at the step start
+                for k in range(nf):
+                    for bb in range(Bb):
+                        if active[bb] and U[k, 0, bb] <= lim[1]:
+                            status[blk, bb] = ST_STALL
+                            ev_t[blk, bb] = t
+                            ev_i[blk, bb] = followers[k]
+                            active[bb] = False
             for k in range(nf):
                 for c in range(S):
-                    tmp[k, c] = Xb[k, c] + 0.5 * dt * k1[k, c]
+                    for bb in range(Bb):
+                        tmp[k, c, bb] = Xb[k, c, bb] + 0.5 * dt * k1[k, c, bb]
             i1 = i0 + 1
+            targets(A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, Tb)
             rhs(
                 t + 0.5 * dt,
                 tmp,
-                A[i1],
-                dA[i1],
-                ddA[i1],
-                b[i1],
-                db[i1],
-                ddb[i1],
-                r,
+                Tb,
                 is_leader,
                 followers,
                 sens_i,
@@ -434,23 +504,20 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                small,
+                gd,
+                kap,
                 k2,
                 U,
+                False,
             )
             for k in range(nf):
                 for c in range(S):
-                    tmp[k, c] = Xb[k, c] + 0.5 * dt * k2[k, c]
+                    for bb in range(Bb):
+                        tmp[k, c, bb] = Xb[k, c, bb] + 0.5 * dt * k2[k, c, bb]
             rhs(
                 t + 0.5 * dt,
                 tmp,
-                A[i1],
-                dA[i1],
-                ddA[i1],
-                b[i1],
-                db[i1],
-                ddb[i1],
-                r,
+                Tb,
                 is_leader,
                 followers,
                 sens_i,
@@ -463,24 +530,22 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                small,
+                gd,
+                kap,
                 k3,
                 U,
+                False,
             )
             for k in range(nf):
                 for c in range(S):
-                    tmp[k, c] = Xb[k, c] + dt * k3[k, c]
+                    for bb in range(Bb):
+                        tmp[k, c, bb] = Xb[k, c, bb] + dt * k3[k, c, bb]
             i2 = i0 + 2
+            targets(A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, Tc)
             rhs(
                 t + dt,
                 tmp,
-                A[i2],
-                dA[i2],
-                ddA[i2],
-                b[i2],
-                db[i2],
-                ddb[i2],
-                r,
+                Tc,
                 is_leader,
                 followers,
                 sens_i,
@@ -493,59 +558,45 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                small,
+                gd,
+                kap,
                 k4,
                 U,
+                False,
             )
+            h6 = dt / 6.0
             for k in range(nf):
                 for c in range(S):
-                    Xb[k, c] += dt / 6.0 * (k1[k, c] + 2.0 * k2[k, c] + 2.0 * k3[k, c] + k4[k, c])
+                    for bb in range(Bb):
+                        if active[bb]:
+                            Xb[k, c, bb] += h6 * (
+                                k1[k, c, bb]
+                                + 2.0 * k2[k, c, bb]
+                                + 2.0 * k3[k, c, bb]
+                                + k4[k, c, bb]
+                            )
             if mode == MODE_MATRIX:  # keep h on the unit sphere
                 for k in range(nf):
-                    nrm = np.sqrt(Xb[k, 3] ** 2 + Xb[k, 4] ** 2 + Xb[k, 5] ** 2)
-                    if nrm > 0.0:
-                        Xb[k, 3] /= nrm
-                        Xb[k, 4] /= nrm
-                        Xb[k, 5] /= nrm
-            if mode == MODE_UNICYCLE:  # stall test uses the speed command at the new state
-                rhs(
-                    t + dt,
-                    Xb,
-                    A[i2],
-                    dA[i2],
-                    ddA[i2],
-                    b[i2],
-                    db[i2],
-                    ddb[i2],
-                    r,
-                    is_leader,
-                    followers,
-                    sens_i,
-                    sens_j,
-                    str_i,
-                    str_j,
-                    str_w,
-                    par,
-                    opt,
-                    W,
-                    g,
-                    sig,
-                    small,
-                    tmp,
-                    U,
-                )
-            code, ei, ej = _check_events(
-                Xb, t + dt, A[i2], b[i2], r, is_leader, followers, all_i, all_j, mode, U, lim, W
-            )
-            if code != ST_OK:
-                status[bb] = code
-                ev_t[bb] = t + dt
-                ev_i[bb] = ei
-                ev_j[bb] = ej
-                break
+                    for bb in range(Bb):
+                        nrm = np.sqrt(Xb[k, 3, bb] ** 2 + Xb[k, 4, bb] ** 2 + Xb[k, 5, bb] ** 2)
+                        if nrm > 0.0:
+                            Xb[k, 3, bb] /= nrm
+                            Xb[k, 4, bb] /= nrm
+                            Xb[k, 5, bb] /= nrm
+            _events(Xb, Tc, r, is_leader, followers, all_i, all_j, mode, U, lim, W[W_P], active, ev)
+            for bb in range(Bb):
+                code = ev[bb, 0]
+                if mode == MODE_UNICYCLE and code == ST_STALL:
+                    code = ST_OK  # checked at the start of the step, with that step's input
+                if code != ST_OK:
+                    status[blk, bb] = code
+                    ev_t[blk, bb] = t + dt
+                    ev_i[blk, bb] = ev[bb, 1]
+                    ev_j[blk, bb] = ev[bb, 2]
+                    active[bb] = False
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def rhs_single(
     t,
     X,
@@ -566,25 +617,21 @@ def rhs_single(
     par,
     opt,
 ):
-    """Allocating wrapper of :func:`rhs` for one state (used with scipy's solve_ivp)."""
+    """Allocating wrapper of :func:`rhs` for one run (``X`` (n_f, S)), for solve_ivp."""
     n, d = r.shape
     nf, S = X.shape
-    W = np.zeros((N_WORK, n, d))
-    g = np.zeros((sens_i.shape[0], d))
-    sig = np.zeros(n)
-    small = np.zeros((5, 3))
-    dX = np.zeros((nf, S))
-    U = np.zeros((nf, 4))
+    Xb = np.empty((nf, S, 1))
+    Xb[:, :, 0] = X
+    T = np.empty((3, n, d))
+    targets(A, dA, ddA, b, db, ddb, r, T)
+    W = np.zeros((N_WORK, n, d, 1))
+    g = np.zeros((sens_i.shape[0], d, 1))
+    dX = np.zeros((nf, S, 1))
+    U = np.zeros((nf, 4, 1))
     rhs(
         t,
-        X,
-        A,
-        dA,
-        ddA,
-        b,
-        db,
-        ddb,
-        r,
+        Xb,
+        T,
         is_leader,
         followers,
         sens_i,
@@ -596,9 +643,43 @@ def rhs_single(
         opt,
         W,
         g,
-        sig,
-        small,
+        np.zeros((n, 1)),
+        np.zeros(1),
+        np.zeros(3),
         dX,
         U,
+        True,
     )
-    return dX, U
+    return dX[:, :, 0].copy(), U[:, :, 0].copy()
+
+
+@njit(**_JIT)
+def events_single(X, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim):
+    """Status of one run's state ``X`` (n_f, S) with inputs ``U`` (n_f, 4) at targets (A, b)."""
+    n, d = r.shape
+    nf, S = X.shape
+    Xb = np.empty((nf, S, 1))
+    Xb[:, :, 0] = X
+    Ub = np.empty((nf, 4, 1))
+    Ub[:, :, 0] = U
+    T = np.zeros((3, n, d))
+    z = np.zeros((d, d))
+    targets(A, z, z, b, np.zeros(d), np.zeros(d), r, T)
+    out = np.zeros((1, 3), dtype=np.int64)
+    active = np.ones(1, dtype=np.bool_)
+    _events(
+        Xb,
+        T,
+        r,
+        is_leader,
+        followers,
+        all_i,
+        all_j,
+        mode,
+        Ub,
+        lim,
+        np.zeros((n, d, 1)),
+        active,
+        out,
+    )
+    return out[0, 0], out[0, 1], out[0, 2]
