@@ -206,17 +206,7 @@ def check_assumption1(formation: Formation, *, rtol: float = 1e-8) -> CheckRepor
     lam = np.linalg.eigvalsh(om)
     scale = max(float(np.abs(lam).max()), 1e-300)
     resid = float(np.abs(om @ np.c_[r, np.ones(n)]).max() / scale)
-    checks.append(
-        Check(
-            "stress.equilibrium",
-            resid <= 1e-7,
-            resid,
-            f"Σ_j ϖ_ij (r_j - r_i) = 0 and Σ_j ϖ_ij = 0 hold to {resid:.2e} (relative to ‖Ω‖)"
-            if resid <= 1e-7
-            else f"the stresses are not an equilibrium stress of r: ‖Ω [r 1]‖ = {resid:.3e} "
-            "relative to ‖Ω‖",
-        )
-    )
+    checks.append(_equilibrium_check(resid))
     lam_min = float(lam[0])
     psd = lam_min >= -rtol * scale
     checks.append(
@@ -260,6 +250,23 @@ def check_assumption1(formation: Formation, *, rtol: float = 1e-8) -> CheckRepor
     return CheckReport(checks)
 
 
+#: Largest accepted ‖Ω [r 1]‖ relative to ‖Ω‖ for an equilibrium stress.
+EQUILIBRIUM_RTOL = 1e-7
+
+
+def _equilibrium_check(resid: float) -> Check:
+    ok = resid <= EQUILIBRIUM_RTOL
+    return Check(
+        "stress.equilibrium",
+        ok,
+        resid,
+        f"Σ_j ϖ_ij (r_j - r_i) = 0 and Σ_j ϖ_ij = 0 hold to {resid:.2e} (relative to ‖Ω‖)"
+        if ok
+        else f"the stresses are not an equilibrium stress of r: ‖Ω [r 1]‖ = {resid:.3e} "
+        "relative to ‖Ω‖",
+    )
+
+
 def _stress_checks_sparse(formation: Formation, rtol: float) -> list[Check]:
     """Assumption 1 (ii)-(iii) for large n without a dense eigendecomposition.
 
@@ -271,17 +278,7 @@ def _stress_checks_sparse(formation: Formation, rtol: float) -> list[Check]:
     om = stress_matrix_sparse(f.require_stresses(), f.edges, n).tocsr()
     scale = max(float(abs(om).sum(axis=1).max()), 1e-300)  # ≥ ‖Ω‖₂ (Gershgorin)
     resid = float(np.abs(om @ np.c_[r, np.ones(n)]).max() / scale)
-    out = [
-        Check(
-            "stress.equilibrium",
-            resid <= 1e-7,
-            resid,
-            f"Σ_j ϖ_ij (r_j - r_i) = 0 and Σ_j ϖ_ij = 0 hold to {resid:.2e} (relative to ‖Ω‖)"
-            if resid <= 1e-7
-            else f"the stresses are not an equilibrium stress of r: ‖Ω [r 1]‖ = {resid:.3e} "
-            "relative to ‖Ω‖",
-        )
-    ]
+    out = [_equilibrium_check(resid)]
     lead, fol = f.leaders, f.followers
     om_ff = om[fol][:, fol].tocsc()
     try:

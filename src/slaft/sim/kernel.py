@@ -295,6 +295,16 @@ def rhs(
 
 
 @njit(**_JIT)
+def _axpy(out, x, h, k):
+    """out = x + h k (an RK4 stage state)."""
+    nf, S, B = x.shape
+    for i in range(nf):
+        for c in range(S):
+            for b in range(B):
+                out[i, c, b] = x[i, c, b] + h * k[i, c, b]
+
+
+@njit(**_JIT)
 def _events(X, Tn, r, is_leader, followers, all_i, all_j, mode, U, lim, P, active, out):
     """Per run: 0 or a status code, with the agents involved, into ``out`` (B, 3).
 
@@ -482,10 +492,7 @@ def run_chunk(
                             ev_t[blk, bb] = t
                             ev_i[blk, bb] = followers[k]
                             active[bb] = False
-            for k in range(nf):
-                for c in range(S):
-                    for bb in range(Bb):
-                        tmp[k, c, bb] = Xb[k, c, bb] + 0.5 * dt * k1[k, c, bb]
+            _axpy(tmp, Xb, 0.5 * dt, k1)
             i1 = i0 + 1
             targets(A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, Tb)
             rhs(
@@ -510,10 +517,7 @@ def run_chunk(
                 U,
                 False,
             )
-            for k in range(nf):
-                for c in range(S):
-                    for bb in range(Bb):
-                        tmp[k, c, bb] = Xb[k, c, bb] + 0.5 * dt * k2[k, c, bb]
+            _axpy(tmp, Xb, 0.5 * dt, k2)
             rhs(
                 t + 0.5 * dt,
                 tmp,
@@ -536,10 +540,7 @@ def run_chunk(
                 U,
                 False,
             )
-            for k in range(nf):
-                for c in range(S):
-                    for bb in range(Bb):
-                        tmp[k, c, bb] = Xb[k, c, bb] + dt * k3[k, c, bb]
+            _axpy(tmp, Xb, dt, k3)
             i2 = i0 + 2
             targets(A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, Tc)
             rhs(

@@ -21,7 +21,9 @@ from matplotlib.patches import Patch
 from matplotlib.path import Path
 from numpy.typing import NDArray
 
+from ..analysis.summary import formation_from_result
 from ..errors import SlaftError
+from ..formation.graph import Formation
 
 # -- style ------------------------------------------------------------------------------------
 
@@ -132,78 +134,31 @@ def _json(attrs: Mapping[str, Any], key: str) -> Any:
     return np.asarray(v).tolist()
 
 
-@dataclass(frozen=True)
-class Topology:
-    """Nominal configuration and graph, in a form independent of where it came from."""
-
-    nominal: NDArray[np.float64]  # (n, d)
-    edges: NDArray[np.int64]  # (m, 2)
-    leaders: NDArray[np.int64]
-    stresses: NDArray[np.float64] | None  # (m,)
-    sensing: NDArray[np.bool_]  # (m,)
-
-    @property
-    def n(self) -> int:
-        return int(self.nominal.shape[0])
-
-    @property
-    def d(self) -> int:
-        return int(self.nominal.shape[1])
-
-    @property
-    def is_leader(self) -> NDArray[np.bool_]:
-        m = np.zeros(self.n, dtype=bool)
-        m[self.leaders] = True
-        return m
-
-
-def topology_of(source: Any) -> Topology:
-    """Topology from a result Dataset, a :class:`~slaft.formation.Formation`-like object
-    (attributes ``nominal``, ``edges``, ``leaders``, optional ``stresses``, ``sensing``) or a
-    mapping with those keys."""
+def topology_of(source: Any) -> Formation:
+    """The formation to draw: from a result Dataset (its attributes), a
+    :class:`~slaft.formation.Formation`, or a mapping with keys ``nominal``, ``edges``,
+    ``leaders`` and optionally ``stresses``, ``sensing`` (validated by ``Formation``)."""
     if isinstance(source, xr.Dataset):
-        a = source.attrs
-        nominal, edges = _json(a, "nominal"), _json(a, "edges")
-        leaders = _json(a, "leaders")
-        if leaders is None and "is_leader" in source:
-            leaders = np.flatnonzero(np.asarray(source["is_leader"].values)).tolist()
-        stresses, sensing = _json(a, "stresses"), _json(a, "sensing")
-        missing = [k for k, v in (("nominal", nominal), ("edges", edges), ("leaders", leaders))
-                   if v is None]  # fmt: skip
+        missing = [k for k in ("nominal", "edges", "leaders") if k not in source.attrs]
         if missing:
             raise SlaftError(f"the dataset has no {', '.join(missing)} attribute(s)")
-    elif isinstance(source, Mapping):
+        return formation_from_result(source)
+    if isinstance(source, Formation):
+        return source
+    if isinstance(source, Mapping):
         try:
             nominal, edges, leaders = source["nominal"], source["edges"], source["leaders"]
         except KeyError as exc:
             raise SlaftError(f"topology mapping lacks key {exc.args[0]!r}") from None
-        stresses, sensing = source.get("stresses"), source.get("sensing")
-    elif all(hasattr(source, k) for k in ("nominal", "edges", "leaders")):
-        nominal, edges, leaders = source.nominal, source.edges, source.leaders
-        stresses = getattr(source, "stresses", None)
-        sensing = getattr(source, "sensing", None)
-    else:
-        raise SlaftError(
-            "plot_topology needs a result Dataset, a Formation or a mapping with nominal, "
-            f"edges and leaders; got {type(source).__name__}"
-        )
-    r = np.asarray(nominal, dtype=float)
-    if r.ndim != 2 or r.shape[1] not in (2, 3) or not np.isfinite(r).all():
-        raise SlaftError(f"nominal must be a finite (n, 2) or (n, 3) array, got shape {r.shape}")
-    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    if e.size and (e.min() < 0 or e.max() >= r.shape[0]):
-        raise SlaftError(f"edges refer to agents outside 0..{r.shape[0] - 1}")
-    lead = np.unique(np.asarray(leaders, dtype=np.int64).ravel())
-    if lead.size and (lead.min() < 0 or lead.max() >= r.shape[0]):
-        raise SlaftError(f"leaders refer to agents outside 0..{r.shape[0] - 1}")
-    w = None if stresses is None else np.asarray(stresses, dtype=float).ravel()
-    if w is not None and w.shape != (e.shape[0],):
-        raise SlaftError(f"stresses must have one value per edge ({e.shape[0]}), got {w.size}")
-    s = (np.ones(e.shape[0], dtype=bool) if sensing is None
-         else np.asarray(sensing).astype(bool).ravel())  # fmt: skip
-    if s.shape != (e.shape[0],):
-        raise SlaftError(f"sensing must have one flag per edge ({e.shape[0]}), got {s.size}")
-    return Topology(r, e, lead, w, s)
+        sensing = source.get("sensing")
+        return Formation(
+            nominal, edges, leaders, source.get("stresses"),
+            None if sensing is None else np.asarray(sensing, dtype=bool),
+        )  # fmt: skip
+    raise SlaftError(
+        "plot_topology needs a result Dataset, a Formation or a mapping with nominal, "
+        f"edges and leaders; got {type(source).__name__}"
+    )
 
 
 @dataclass(frozen=True)
