@@ -441,7 +441,7 @@ class SimSpec(_Model):
     alpha_max_deg: float = Field(
         default=85.0,
         gt=0,
-        lt=90,
+        le=89,
         description="|Flight-path angle| that ends a 3-D run with status singular [deg]. "
         "Default: 85.",
     )

@@ -114,9 +114,11 @@ class SimConfig:
             )
         if self.v_min is not None and not np.isfinite(self.v_min):
             raise SimulationError("sim.v_min must be finite")
-        if not 0 < self.alpha_max_deg < 90:
+        a_max = float(np.rad2deg(ALPHA_SINGULAR))
+        if not 0 < self.alpha_max_deg <= a_max:
             raise SimulationError(
-                f"sim.alpha_max_deg must lie in (0, 90), got {self.alpha_max_deg}"
+                f"sim.alpha_max_deg must lie in (0, {a_max:g}] (1/cos α in eq. 3d_unicycle), "
+                f"got {self.alpha_max_deg}"
             )
         if self.method not in ("rk4", "solve_ivp"):
             raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
@@ -709,6 +711,3 @@ def _limit(s: _Setup, code: int) -> float | None:
     if code == K.ST_SINGULAR:
         return float(s.sim.alpha_max_deg)
     return None
-
-
-ALPHA_SINGULAR_DEG = float(np.rad2deg(ALPHA_SINGULAR))
