@@ -21,6 +21,7 @@ from slaft.formation import (
     bearings,
     block_index,
     check_assumption1,
+    circuit_formation,
     localize_static,
     paper_2d_formation,
     paper_3d_formation,
@@ -248,6 +249,29 @@ def test_bearing_laplacian_ff_blocks_follow_follower_order() -> None:
     full = bearing_laplacian(p, f.edges)
     idx = block_index(f.followers, 3)
     np.testing.assert_allclose(bearing_laplacian_ff(f, p), full[np.ix_(idx, idx)], atol=1e-12)
+
+
+@settings(max_examples=12, deadline=None)
+@given(n=st.integers(10, 120), d=st.sampled_from([2, 3]), seed=st.integers(0, 1000))
+def test_circuit_formation_satisfies_assumption1(n: int, d: int, seed: int) -> None:
+    """Sums of (d+2)-point circuit stresses: equilibrium, Ω ⪰ 0, rank n-d-1, Ω_ff ≻ 0; the
+    dense and the sparse (Schur complement) checks agree."""
+    import slaft.formation.stress as stress_mod
+
+    f = circuit_formation(n, d, seed=seed)
+    dense = check_assumption1(f)
+    assert dense.ok, str(dense)
+    old = stress_mod.DENSE_LIMIT
+    try:
+        stress_mod.DENSE_LIMIT = 0
+        sparse = check_assumption1(f)
+    finally:
+        stress_mod.DENSE_LIMIT = old
+    assert [c.passed for c in sparse] == [c.passed for c in dense]
+    assert sparse["stress.follower_block"].value == pytest.approx(
+        dense["stress.follower_block"].value, rel=1e-6
+    )
+    assert bearing_localizability(f).passed
 
 
 def test_coincident_neighbours_have_no_bearing() -> None:

@@ -253,11 +253,11 @@ class _Setup:
     controller: ControllerConfig
     sim: SimConfig
     mode: int
-    X0: NDArray[np.float64]
-    arrays: dict[str, NDArray] = field(default_factory=dict)
-    par: NDArray[np.float64] = field(default_factory=lambda: np.zeros(K.N_PAR))
-    opt: NDArray[np.int64] = field(default_factory=lambda: np.zeros(K.N_OPT, np.int64))
-    lim: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    X0: NDArray[np.float64]  # (B, n_f, S)
+    arrays: dict[str, NDArray]  # graph and index arrays of the kernel
+    par: NDArray[np.float64]  # float parameters (kernel.P_*)
+    opt: NDArray[np.int64]  # integer options (kernel.O_*)
+    lim: NDArray[np.float64]  # safety distance, v_min, sin(alpha_max)
 
 
 def _prepare(
