@@ -15,6 +15,7 @@ import xarray as xr
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
+from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = ["formation_from_result", "summarize"]
@@ -110,24 +111,17 @@ def summarize(
         "min_neighbor_distance_pair": [int(e[k_e, 0]), int(e[k_e, 1])],
         "min_neighbor_distance_time": float(t[k_t]),
     }
-    # PE condition and Theorem 1 on the recorded L_Bff(t)
-    if t[-1] - t[0] >= window:
-        if "eig_LBff" in ds:
-            lff = bearing_laplacian_ff(f, pos)
-        else:
-            lff = None
-        if lff is not None:
-            pe = pe_alpha(t, lff, window)
-            out.update(
-                pe_alpha=pe.alpha,
-                pe_window=window,
-                pe_holds=bool(pe.holds),
-                pe_t_worst=pe.t_worst,
-                l_bm=pe.l_bm,
-                rate_bound=rate_bound(
-                    pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]
-                ),
-            )
+    # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams)
+    if t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
+        pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
+        out.update(
+            pe_alpha=pe.alpha,
+            pe_window=window,
+            pe_holds=bool(pe.holds),
+            pe_t_worst=pe.t_worst,
+            l_bm=pe.l_bm,
+            rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]),
+        )
     out.setdefault("pe_alpha", None)
     out.setdefault("pe_window", window)
     out.setdefault("pe_holds", None)

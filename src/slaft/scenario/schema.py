@@ -457,6 +457,11 @@ class SimSpec(_Model):
         gt=0,
         description="Window T of the PE condition (eq. PECondition) [s]. Default: 10.",
     )
+    record_eigenvalues: bool = Field(
+        default=True,
+        description="Record the eigenvalues of L_Bff(t) at every record step (only when "
+        "d·n_f ≤ 300). Default: true.",
+    )
     chunk_steps: int = Field(
         default=5000,
         ge=1,
