@@ -6,9 +6,12 @@ neighbours (their estimates p̂_j — leaders send their true positions — and 
 They are loops over edges, so that a follower's value is visibly a sum over its own edges
 (a distributed law), compiled with numba.
 
-Array layout: agent-major rows, and a trailing **run axis** of length B (independent runs
-of a batch side by side; B = 1 for a single run), so that the innermost loops run over
-runs and vectorise: ``phat[a, c, b]`` is coordinate c of agent a's estimate in run b.
+Array layout: agent-major rows, three coordinates (a 2-D problem carries z ≡ 0, which
+every law preserves exactly: π_g of an in-plane bearing maps in-plane vectors into the
+plane), and a trailing **run axis** of length B (independent runs of a batch side by side;
+B = 1 for a single run), so that the innermost loops run over runs and vectorise:
+``phat[a, c, b]`` is coordinate c of agent a's estimate in run b.  The coordinates are
+written out, not looped over, so that a single run compiles to straight-line code too.
 Rows of leaders are ignored on output.
 
 Equations
@@ -46,16 +49,16 @@ _JIT = {"cache": True, "error_model": "numpy"}
 
 
 @njit(**_JIT)
-def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out, gd):
+def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
-    ``phat``, ``vel`` (n, d, B): estimates (leaders' rows = true positions) and velocities;
-    ``g`` (m_s, d, B): measured bearings of the sensing edges (sens_i[k], sens_j[k]).
-    Writes ``out`` (n, d, B); ``gd`` (B,) is scratch.
+    ``phat``, ``vel`` (n, 3, B): estimates (leaders' rows = true positions) and velocities;
+    ``g`` (m_s, 3, B): measured bearings of the sensing edges (sens_i[k], sens_j[k]).
+    Writes ``out`` (n, 3, B).
     """
-    n, d, B = phat.shape
+    n, _, B = phat.shape
     for a in range(n):
-        for c in range(d):
+        for c in range(3):
             for b in range(B):
                 out[a, c, b] = vel[a, c, b]
     for k in range(sens_i.shape[0]):
@@ -64,17 +67,24 @@ def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out, gd):
         li = is_leader[i]
         lj = is_leader[j]
         for b in range(B):
-            gd[b] = 0.0
-        for c in range(d):
-            for b in range(B):
-                gd[b] += g[k, c, b] * (phat[i, c, b] - phat[j, c, b])
-        for c in range(d):
-            for b in range(B):
-                pr = k_delta * ((phat[i, c, b] - phat[j, c, b]) - g[k, c, b] * gd[b])
-                if not li:
-                    out[i, c, b] -= pr  # π_g (p̂_i - p̂_j)
-                if not lj:
-                    out[j, c, b] += pr
+            dx = phat[i, 0, b] - phat[j, 0, b]
+            dy = phat[i, 1, b] - phat[j, 1, b]
+            dz = phat[i, 2, b] - phat[j, 2, b]
+            gx = g[k, 0, b]
+            gy = g[k, 1, b]
+            gz = g[k, 2, b]
+            gd = gx * dx + gy * dy + gz * dz
+            px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
+            py = k_delta * (dy - gy * gd)
+            pz = k_delta * (dz - gz * gd)
+            if not li:
+                out[i, 0, b] -= px
+                out[i, 1, b] -= py
+                out[i, 2, b] -= pz
+            if not lj:
+                out[j, 0, b] += px
+                out[j, 1, b] += py
+                out[j, 2, b] += pz
 
 
 @njit(**_JIT)
@@ -82,11 +92,11 @@ def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
 
     With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Writes ``out``
-    (n, d, B).
+    (n, 3, B).
     """
-    n, d, B = phat.shape
+    n, _, B = phat.shape
     for a in range(n):
-        for c in range(d):
+        for c in range(3):
             for b in range(B):
                 out[a, c, b] = 0.0
     for k in range(str_i.shape[0]):
@@ -96,32 +106,42 @@ def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
         lj = is_leader[j]
         wp = str_w[k] * k_p
         wv = str_w[k] * k_v
-        for c in range(d):
-            for b in range(B):
-                val = wp * (phat[i, c, b] - phat[j, c, b]) + wv * (vel[i, c, b] - vel[j, c, b])
-                if not li:
-                    out[i, c, b] += val
-                if not lj:
-                    out[j, c, b] -= val
+        for b in range(B):
+            fx = wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
+            fy = wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
+            fz = wp * (phat[i, 2, b] - phat[j, 2, b]) + wv * (vel[i, 2, b] - vel[j, 2, b])
+            if not li:
+                out[i, 0, b] += fx
+                out[i, 1, b] += fy
+                out[i, 2, b] += fz
+            if not lj:
+                out[j, 0, b] -= fx
+                out[j, 1, b] -= fy
+                out[j, 2, b] -= fz
 
 
 @njit(**_JIT)
 def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j)."""
-    d, B = vel.shape[1], vel.shape[2]
+    B = vel.shape[2]
     for k in range(str_i.shape[0]):
         i = str_i[k]
         j = str_j[k]
         li = is_leader[i]
         lj = is_leader[j]
         w = k_p * str_w[k]
-        for c in range(d):
-            for b in range(B):
-                val = w * (vel[i, c, b] - vel[j, c, b])
-                if not li:
-                    out[i, c, b] += val
-                if not lj:
-                    out[j, c, b] -= val
+        for b in range(B):
+            vx = w * (vel[i, 0, b] - vel[j, 0, b])
+            vy = w * (vel[i, 1, b] - vel[j, 1, b])
+            vz = w * (vel[i, 2, b] - vel[j, 2, b])
+            if not li:
+                out[i, 0, b] += vx
+                out[i, 1, b] += vy
+                out[i, 2, b] += vz
+            if not lj:
+                out[j, 0, b] -= vx
+                out[j, 1, b] -= vy
+                out[j, 2, b] -= vz
 
 
 @njit(**_JIT)
@@ -131,7 +151,7 @@ def bearing_mismatch(phat, g, sens_i, sens_j, out):
     ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ (leaders: true positions); an edge whose two estimates
     coincide contributes 0 (ĝ undefined).  Writes ``out`` (n, B).
     """
-    n, d, B = phat.shape
+    n, _, B = phat.shape
     for a in range(n):
         for b in range(B):
             out[a, b] = 0.0
@@ -139,16 +159,17 @@ def bearing_mismatch(phat, g, sens_i, sens_j, out):
         i = sens_i[k]
         j = sens_j[k]
         for b in range(B):
-            nrm = 0.0
-            for c in range(d):
-                nrm += (phat[j, c, b] - phat[i, c, b]) ** 2
-            nrm = np.sqrt(nrm)
+            ex = phat[j, 0, b] - phat[i, 0, b]
+            ey = phat[j, 1, b] - phat[i, 1, b]
+            ez = phat[j, 2, b] - phat[i, 2, b]
+            nrm = np.sqrt(ex * ex + ey * ey + ez * ez)
             if nrm < 1e-12:
                 continue
-            err = 0.0
-            for c in range(d):
-                err += ((phat[j, c, b] - phat[i, c, b]) / nrm - g[k, c, b]) ** 2
-            err = np.sqrt(err)
+            inv = 1.0 / nrm
+            err = np.sqrt(
+                (ex * inv - g[k, 0, b]) ** 2 + (ey * inv - g[k, 1, b]) ** 2
+                + (ez * inv - g[k, 2, b]) ** 2
+            )  # fmt: skip
             out[i, b] += err
             out[j, b] += err  # ‖ĝ_ji - g_ji‖ = ‖ĝ_ij - g_ij‖
 

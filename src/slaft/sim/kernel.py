@@ -61,7 +61,7 @@ HFF_DESIRED, HFF_PAPER = 0, 1
 ST_OK, ST_COLLISION, ST_STALL, ST_SINGULAR, ST_DIVERGED = 0, 1, 2, 3, 4
 ST_PAD = -1
 
-# work array slots: W has shape (N_WORK, n, d, B), T (targets) (3, n, d)
+# work array slots: W has shape (N_WORK, n, 3, B), T (targets) (3, n, 3); 2-D: z = 0
 W_P, W_VEL, W_PHAT, W_EST, W_F = range(5)
 N_WORK = 5
 T_P, T_V, T_A = range(3)
@@ -90,23 +90,28 @@ def targets(A, dA, ddA, b, db, ddb, r, T):
 @njit(**_JIT)
 def measure_bearings(p, sens_i, sens_j, g):
     """Sensor model: unit bearings g_ij = (p_j - p_i)/‖p_j - p_i‖ of the sensing edges."""
-    d, B = p.shape[1], p.shape[2]
+    B = p.shape[2]
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
         for b in range(B):
-            nrm = 0.0
-            for c in range(d):
-                nrm += (p[j, c, b] - p[i, c, b]) ** 2
-            inv = 1.0 / np.sqrt(nrm)
-            for c in range(d):
-                g[k, c, b] = (p[j, c, b] - p[i, c, b]) * inv
+            ex = p[j, 0, b] - p[i, 0, b]
+            ey = p[j, 1, b] - p[i, 1, b]
+            ez = p[j, 2, b] - p[i, 2, b]
+            inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
+            g[k, 0, b] = ex * inv
+            g[k, 1, b] = ey * inv
+            g[k, 2, b] = ez * inv
 
 
 @njit(**_JIT)
 def _gather(X, T, is_leader, followers, mode, W):
-    """True positions, velocities and estimates of all agents (leaders from the target)."""
-    n, d = T.shape[1], T.shape[2]
+    """True positions, velocities and estimates of all agents (leaders from the target).
+
+    Only the first d coordinates are written: a 2-D problem keeps z = 0 in ``W``.
+    """
+    n = T.shape[1]
+    d = 2 if mode == MODE_UNICYCLE else 3
     B = X.shape[2]
     for a in range(n):
         if is_leader[a]:
@@ -152,7 +157,6 @@ def rhs(
     W,
     g,
     sig,
-    gd,
     kap,
     dX,
     U,
@@ -163,9 +167,9 @@ def rhs(
     ``U`` (the real inputs) is written for the unicycle and the 6-state model always, for
     the matrix model only if ``want_u`` (they are not needed to integrate it).
     """
-    d = T.shape[2]
-    B = X.shape[2]
     mode = opt[O_MODE]
+    d = 2 if mode == MODE_UNICYCLE else 3
+    B = X.shape[2]
     perturbed = opt[O_SCHEME] == SCHEME_PERTURBED
     k_delta = par[P_KDELTA]
     k_p = par[P_KP]
@@ -212,7 +216,7 @@ def rhs(
                 U[k, 1, b] = om
                 U[k, 2, b] = 0.0
                 U[k, 3, b] = 0.0
-        estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST, gd)
+        estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST)
         if perturbed and opt[O_EXTRA] == 1:
             add_relative_velocity_term(VEL, str_i, str_j, str_w, is_leader, k_p, EST)
         for k in range(nf):
@@ -223,7 +227,7 @@ def rhs(
         return
     # 3-D: f_i of eq. SLAF_ori; estimator eq. pos_esti (+ the extra term of eq. LAF_per)
     stress_feedback(W[W_PHAT], VEL, str_i, str_j, str_w, is_leader, k_p, par[P_KV], F)
-    estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST, gd)
+    estimator_rate(W[W_PHAT], VEL, g, sens_i, sens_j, is_leader, k_delta, EST)
     if perturbed and opt[O_EXTRA] == 1:
         add_relative_velocity_term(VEL, str_i, str_j, str_w, is_leader, k_p, EST)
     mass = par[P_MASS]
@@ -414,14 +418,13 @@ def run_chunk(
     at the event.
     """
     nblk, nf, S, Bb = X.shape
-    n, d = r.shape
+    n = r.shape[0]
     ms = sens_i.shape[0]
     mode = opt[O_MODE]
     for blk in prange(nblk):
-        W = np.zeros((N_WORK, n, d, Bb))
-        g = np.zeros((ms, d, Bb))
+        W = np.zeros((N_WORK, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
+        g = np.zeros((ms, 3, Bb))
         sig = np.zeros((n, Bb))
-        gd = np.zeros(Bb)
         kap = np.zeros(3)
         Xb = X[blk]
         k1 = np.empty((nf, S, Bb))
@@ -432,9 +435,9 @@ def run_chunk(
         U = np.zeros((nf, 4, Bb))
         ev = np.zeros((Bb, 3), dtype=np.int64)
         active = np.empty(Bb, dtype=np.bool_)
-        Ta = np.empty((3, n, d))
-        Tb = np.empty((3, n, d))
-        Tc = np.empty((3, n, d))
+        Ta = np.zeros((3, n, 3))
+        Tb = np.zeros((3, n, 3))
+        Tc = np.zeros((3, n, 3))
         for bb in range(Bb):
             active[bb] = status[blk, bb] == ST_OK
         last = nsteps + 1 if final else nsteps
@@ -465,7 +468,6 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                gd,
                 kap,
                 k1,
                 U,
@@ -511,7 +513,6 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                gd,
                 kap,
                 k2,
                 U,
@@ -534,7 +535,6 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                gd,
                 kap,
                 k3,
                 U,
@@ -559,7 +559,6 @@ def run_chunk(
                 W,
                 g,
                 sig,
-                gd,
                 kap,
                 k4,
                 U,
@@ -619,14 +618,14 @@ def rhs_single(
     opt,
 ):
     """Allocating wrapper of :func:`rhs` for one run (``X`` (n_f, S)), for solve_ivp."""
-    n, d = r.shape
+    n = r.shape[0]
     nf, S = X.shape
     Xb = np.empty((nf, S, 1))
     Xb[:, :, 0] = X
-    T = np.empty((3, n, d))
+    T = np.zeros((3, n, 3))
     targets(A, dA, ddA, b, db, ddb, r, T)
-    W = np.zeros((N_WORK, n, d, 1))
-    g = np.zeros((sens_i.shape[0], d, 1))
+    W = np.zeros((N_WORK, n, 3, 1))
+    g = np.zeros((sens_i.shape[0], 3, 1))
     dX = np.zeros((nf, S, 1))
     U = np.zeros((nf, 4, 1))
     rhs(
@@ -645,7 +644,6 @@ def rhs_single(
         W,
         g,
         np.zeros((n, 1)),
-        np.zeros(1),
         np.zeros(3),
         dX,
         U,
@@ -663,7 +661,7 @@ def events_single(X, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim):
     Xb[:, :, 0] = X
     Ub = np.empty((nf, 4, 1))
     Ub[:, :, 0] = U
-    T = np.zeros((3, n, d))
+    T = np.zeros((3, n, 3))
     z = np.zeros((d, d))
     targets(A, z, z, b, np.zeros(d), np.zeros(d), r, T)
     out = np.zeros((1, 3), dtype=np.int64)
@@ -679,7 +677,7 @@ def events_single(X, A, b, r, is_leader, followers, all_i, all_j, mode, U, lim):
         mode,
         Ub,
         lim,
-        np.zeros((n, d, 1)),
+        np.zeros((n, 3, 1)),
         active,
         out,
     )
