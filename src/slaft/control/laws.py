@@ -239,12 +239,10 @@ def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
 
 
 @njit(**_JIT)
-def slaft2d_inputs(theta, qx, qy, omega_ff):
+def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
     """eq. 2D_LAF for one follower: v = h·q, ω = h^⊥·q + ω_ff.
 
-    q = -k_p [Ω̄ p̂]_i + ṗ_i* (- ð_i for the perturbed variant), h = [cos θ, sin θ],
+    q = -k_p [Ω̄ p̂]_i + ṗ_i* (- ð_i for the perturbed variant), h = [cos θ, sin θ] = (hx, hy),
     h^⊥ = [-sin θ, cos θ].  Returns (v, ω).
     """
-    c = np.cos(theta)
-    s = np.sin(theta)
-    return c * qx + s * qy, -s * qx + c * qy + omega_ff
+    return hx * qx + hy * qy, -hy * qx + hx * qy + omega_ff

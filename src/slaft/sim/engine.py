@@ -298,7 +298,8 @@ def _prepare(
     X0[..., :d] = initial.positions
     X0[..., K.PHAT_COL[mode] : K.PHAT_COL[mode] + d] = initial.estimates
     if mode == K.MODE_UNICYCLE:
-        X0[..., 2] = initial.headings
+        X0[..., 2] = np.cos(initial.headings)
+        X0[..., 3] = np.sin(initial.headings)
     else:
         al, be = initial.headings[..., 0], initial.headings[..., 1]
         if np.any(np.abs(al) >= np.deg2rad(sim.alpha_max_deg)):
@@ -556,8 +557,7 @@ def _to_dataset(
     pc = K.PHAT_COL[mode]
     est[:, :, fol] = recX[..., pc : pc + d]
     if mode == K.MODE_UNICYCLE:
-        th = recX[..., 2]
-        vel[:, :, fol] = recU[..., 0:1] * np.stack([np.cos(th), np.sin(th)], -1)
+        vel[:, :, fol] = recU[..., 0:1] * recX[..., 2:4]
     elif mode == K.MODE_MATRIX:
         vel[:, :, fol] = recX[..., 6:7] * recX[..., 3:6]
     else:
@@ -594,7 +594,7 @@ def _to_dataset(
     }  # fmt: skip
     if mode == K.MODE_UNICYCLE:
         theta = np.broadcast_to(np.arctan2(v_star[..., 1], v_star[..., 0]), (B, R, n)).copy()
-        theta[:, :, fol] = recX[..., 2]
+        theta[:, :, fol] = np.arctan2(recX[..., 3], recX[..., 2])
         omega = np.zeros((B, R, n))
         sp2 = np.maximum((v_star**2).sum(-1), 1e-300)
         omega[:] = (v_star[..., 0] * a_star[..., 1] - v_star[..., 1] * a_star[..., 0]) / sp2

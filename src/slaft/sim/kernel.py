@@ -12,7 +12,7 @@ State of follower k (``X[k, :, b]``, followers in ascending agent order):
 ==========  ========================================================  ==
 mode        columns                                                    S
 ==========  ========================================================  ==
-unicycle    x, y, θ, p̂x, p̂y                                             5
+unicycle    x, y, hx, hy, p̂x, p̂y  (h = [cos θ, sin θ], Remark rema:2D)   6
 matrix      x, y, z, hx, hy, hz, v, p̂x, p̂y, p̂z  (eq. 3D_unicycle_matrix)  10
 sixstate    x, y, z, v, α, β, p̂x, p̂y, p̂z  (eq. 3d_unicycle)               9
 ==========  ========================================================  ==
@@ -45,8 +45,8 @@ from ..models.fixedwing import (
 )
 
 MODE_UNICYCLE, MODE_MATRIX, MODE_SIXSTATE = 0, 1, 2
-STATE_SIZE = {MODE_UNICYCLE: 5, MODE_MATRIX: 10, MODE_SIXSTATE: 9}
-PHAT_COL = {MODE_UNICYCLE: 3, MODE_MATRIX: 7, MODE_SIXSTATE: 6}
+STATE_SIZE = {MODE_UNICYCLE: 6, MODE_MATRIX: 10, MODE_SIXSTATE: 9}
+PHAT_COL = {MODE_UNICYCLE: 4, MODE_MATRIX: 7, MODE_SIXSTATE: 6}
 
 # par: float parameters
 P_KDELTA, P_KP, P_KV, P_KSCALE, P_KDECAY, P_EPS, P_OMEGAR, P_MASS, P_G, P_DRAG = range(10)
@@ -120,7 +120,7 @@ def _gather(X, T, is_leader, followers, mode, W):
                     W[W_P, a, c, b] = T[T_P, a, c]
                     W[W_PHAT, a, c, b] = T[T_P, a, c]
                     W[W_VEL, a, c, b] = T[T_V, a, c]
-    pc = 3 if mode == MODE_UNICYCLE else (7 if mode == MODE_MATRIX else 6)
+    pc = 4 if mode == MODE_UNICYCLE else (7 if mode == MODE_MATRIX else 6)
     for k in range(followers.shape[0]):
         a = followers[k]
         for c in range(d):
@@ -196,9 +196,8 @@ def rhs(
             else:
                 wff = par[P_OMEGAR]
             for b in range(B):
-                th = X[k, 2, b]
-                hx = np.cos(th)
-                hy = np.sin(th)
+                hx = X[k, 2, b]
+                hy = X[k, 3, b]
                 qx = -F[a, 0, b] + vx
                 qy = -F[a, 1, b] + vy
                 if perturbed:
@@ -206,12 +205,13 @@ def rhs(
                     hq = hx * qx + hy * qy
                     qx -= perturbation(hq * hx - vx, sig[a, b], kap[0], eps)
                     qy -= perturbation(hq * hy - vy, sig[a, b], kap[1], eps)
-                v, om = slaft2d_inputs(th, qx, qy, wff)
+                v, om = slaft2d_inputs(hx, hy, qx, qy, wff)
                 VEL[a, 0, b] = v * hx
                 VEL[a, 1, b] = v * hy
-                dX[k, 0, b] = v * hx
+                dX[k, 0, b] = v * hx  # ṗ = v h
                 dX[k, 1, b] = v * hy
-                dX[k, 2, b] = om
+                dX[k, 2, b] = -om * hy  # ḣ = ω h^⊥  (θ̇ = ω with h = [cos θ, sin θ])
+                dX[k, 3, b] = om * hx
                 U[k, 0, b] = v
                 U[k, 1, b] = om
                 U[k, 2, b] = 0.0
@@ -222,8 +222,8 @@ def rhs(
         for k in range(nf):
             a = followers[k]
             for b in range(B):
-                dX[k, 3, b] = EST[a, 0, b]
-                dX[k, 4, b] = EST[a, 1, b]
+                dX[k, 4, b] = EST[a, 0, b]
+                dX[k, 5, b] = EST[a, 1, b]
         return
     # 3-D: f_i of eq. SLAF_ori; estimator eq. pos_esti (+ the extra term of eq. LAF_per)
     stress_feedback(W[W_PHAT], VEL, str_i, str_j, str_w, is_leader, k_p, par[P_KV], F)
@@ -583,6 +583,13 @@ def run_chunk(
                             Xb[k, 3, bb] /= nrm
                             Xb[k, 4, bb] /= nrm
                             Xb[k, 5, bb] /= nrm
+            elif mode == MODE_UNICYCLE:  # keep h on the unit circle
+                for k in range(nf):
+                    for bb in range(Bb):
+                        nrm = np.sqrt(Xb[k, 2, bb] ** 2 + Xb[k, 3, bb] ** 2)
+                        if nrm > 0.0:
+                            Xb[k, 2, bb] /= nrm
+                            Xb[k, 3, bb] /= nrm
             _events(Xb, Tc, r, is_leader, followers, all_i, all_j, mode, U, lim, W[W_P], active, ev)
             for bb in range(Bb):
                 code = ev[bb, 0]
