@@ -13,13 +13,12 @@ formation, maneuver and initial conditions (the bundled scenario files are not u
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from slaft.control import ControllerConfig
-from slaft.formation import Formation
+from slaft.formation import Formation, paper_2d_formation, paper_3d_formation
 from slaft.maneuver.plan import AffineManeuver, paper_2d_maneuver, paper_3d_maneuver
 from slaft.sim import InitialConditions, SimConfig
 
@@ -49,37 +48,13 @@ EST_OFFSET_3D = np.array([[6, -3, 2], [-4, 5, -2], [3, 3, -5], [-3, -5, 4], [5, 
 
 
 def formation_2d() -> Formation:
-    """Hexagon with the prism stress graph and the two extra sensing edges (DESIGN §4)."""
-    ang = np.deg2rad([60, 0, -60, -120, 180, 120])
-    r = np.c_[np.cos(ang), np.sin(ang)]
-    s = 2.3641 / 6
-    E = [(0, 1, 2), (1, 2, 2), (3, 4, 2), (4, 5, 2), (2, 3, 1), (0, 5, 1), (0, 2, -1),
-         (3, 5, -1), (1, 4, -1)]  # fmt: skip
-    return Formation.from_parts(
-        r, [e[:2] for e in E], [0, 1, 2], [e[2] * s for e in E], sensing_edges=[[0, 3], [2, 5]]
-    )
+    """Hexagon, prism stress graph plus the two extra sensing edges (DESIGN §4)."""
+    return paper_2d_formation()
 
 
 def formation_3d() -> Formation:
     """Cube plus centre, tetrahedron leaders (DESIGN §4)."""
-    c = np.array(list(itertools.product([1, -1], repeat=3)), float)
-    lead = [(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]
-    fol = [tuple(x) for x in c if tuple(x) not in lead]
-    r3 = np.array(lead + fol + [(0, 0, 0)], float)
-    E, W = [], []
-    for i in range(8):
-        for j in range(i + 1, 8):
-            dd = np.abs(r3[i] - r3[j]).sum()
-            if dd == 2:
-                E.append((i, j))
-                W.append(0.25)
-            if dd == 6:
-                E.append((i, j))
-                W.append(-0.375)
-    for i in range(8):
-        E.append((i, 8))
-        W.append(0.25)
-    return Formation(r3, E, [0, 1, 2, 3], W)
+    return paper_3d_formation()
 
 
 def study_2d(t_end: float = 170.0, dt: float = 0.01, record_interval: float = 0.1) -> Study:

@@ -22,7 +22,7 @@ from matplotlib.colors import to_rgb
 from matplotlib.patches import Rectangle
 
 from slaft.errors import SlaftError
-from slaft.formation import Formation
+from slaft.formation import Formation, paper_2d_formation, paper_3d_formation
 from slaft.maneuver.plan import AffineManeuver, paper_2d_maneuver
 from slaft.maneuver.stages import Rotation, Scaling, Translation
 from slaft.sim import InitialConditions, SimConfig, simulate
@@ -50,33 +50,11 @@ DPI = 60  # small files, fast tests
 
 
 def hexagon() -> Formation:
-    ang = np.deg2rad([60, 0, -60, -120, 180, 120])
-    r = np.c_[np.cos(ang), np.sin(ang)]
-    s = 2.3641 / 6
-    E = [(0, 1, 2), (1, 2, 2), (3, 4, 2), (4, 5, 2), (2, 3, 1), (0, 5, 1), (0, 2, -1),
-         (3, 5, -1), (1, 4, -1)]  # fmt: skip
-    return Formation.from_parts(r, [e[:2] for e in E], [0, 1, 2], [e[2] * s for e in E],
-                                sensing_edges=[[0, 3], [2, 5]])  # fmt: skip
+    return paper_2d_formation()
 
 
 def cube() -> Formation:
-    c = np.array(list(itertools.product([1, -1], repeat=3)), float)
-    lead = [(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]
-    r = np.array(lead + [tuple(x) for x in c if tuple(x) not in lead] + [(0, 0, 0)], float)
-    E, W = [], []
-    for i in range(8):
-        for j in range(i + 1, 8):
-            dd = np.abs(r[i] - r[j]).sum()
-            if dd == 2:
-                E.append((i, j))
-                W.append(0.25)
-            if dd == 6:
-                E.append((i, j))
-                W.append(-0.375)
-    for i in range(8):
-        E.append((i, 8))
-        W.append(0.25)
-    return Formation(r, E, [0, 1, 2, 3], W)
+    return paper_3d_formation()
 
 
 def maneuver_2d() -> AffineManeuver:
