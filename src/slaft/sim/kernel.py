@@ -141,32 +141,15 @@ def _gather(X, T, is_leader, followers, mode, W):
 
 
 @njit(**_JIT)
-def rhs(
-    t,
-    X,
-    T,
-    is_leader,
-    followers,
-    sens_i,
-    sens_j,
-    str_i,
-    str_j,
-    str_w,
-    par,
-    opt,
-    W,
-    g,
-    sig,
-    kap,
-    dX,
-    U,
-    want_u,
-):
+def rhs(t, X, T, G, par, opt, W, g, sig, kap, dX, U, want_u):
     """Closed-loop right-hand side dX = F(t, X) of B runs; ``T`` holds the targets at t.
+
+    ``G`` = (is_leader, followers, sens_i, sens_j, str_i, str_j, str_w): the graph.
 
     ``U`` (the real inputs) is written for the unicycle and the 6-state model always, for
     the matrix model only if ``want_u`` (they are not needed to integrate it).
     """
+    is_leader, followers, sens_i, sens_j, str_i, str_j, str_w = G
     mode = opt[O_MODE]
     d = 2 if mode == MODE_UNICYCLE else 3
     B = X.shape[2]
@@ -309,6 +292,21 @@ def _axpy(out, x, h, k):
 
 
 @njit(**_JIT)
+def _normalize(X, c0, nc):
+    """Scale columns c0 .. c0+nc-1 of every follower's state (a heading vector) to norm 1."""
+    nf, _, B = X.shape
+    for k in range(nf):
+        for b in range(B):
+            nrm = 0.0
+            for c in range(c0, c0 + nc):
+                nrm += X[k, c, b] ** 2
+            nrm = np.sqrt(nrm)
+            if nrm > 0.0:
+                for c in range(c0, c0 + nc):
+                    X[k, c, b] /= nrm
+
+
+@njit(**_JIT)
 def _events(X, Tn, r, is_leader, followers, all_i, all_j, mode, U, lim, P, active, out):
     """Per run: 0 or a status code, with the agents involved, into ``out`` (B, 3).
 
@@ -421,6 +419,7 @@ def run_chunk(
     n = r.shape[0]
     ms = sens_i.shape[0]
     mode = opt[O_MODE]
+    G = (is_leader, followers, sens_i, sens_j, str_i, str_j, str_w)
     for blk in prange(nblk):
         W = np.zeros((N_WORK, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
         g = np.zeros((ms, 3, Bb))
@@ -452,27 +451,7 @@ def run_chunk(
             gs = rec_first + s
             record = gs % rec_every == 0 or (final and s == nsteps)
             targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, Ta)
-            rhs(
-                t,
-                Xb,
-                Ta,
-                is_leader,
-                followers,
-                sens_i,
-                sens_j,
-                str_i,
-                str_j,
-                str_w,
-                par,
-                opt,
-                W,
-                g,
-                sig,
-                kap,
-                k1,
-                U,
-                record,
-            )
+            rhs(t, Xb, Ta, G, par, opt, W, g, sig, kap, k1, U, record)
             if record:
                 slot = (gs + rec_every - 1) // rec_every  # the last step may be off the grid
                 for k in range(nf):
@@ -497,73 +476,13 @@ def run_chunk(
             _axpy(tmp, Xb, 0.5 * dt, k1)
             i1 = i0 + 1
             targets(A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, Tb)
-            rhs(
-                t + 0.5 * dt,
-                tmp,
-                Tb,
-                is_leader,
-                followers,
-                sens_i,
-                sens_j,
-                str_i,
-                str_j,
-                str_w,
-                par,
-                opt,
-                W,
-                g,
-                sig,
-                kap,
-                k2,
-                U,
-                False,
-            )
+            rhs(t + 0.5 * dt, tmp, Tb, G, par, opt, W, g, sig, kap, k2, U, False)
             _axpy(tmp, Xb, 0.5 * dt, k2)
-            rhs(
-                t + 0.5 * dt,
-                tmp,
-                Tb,
-                is_leader,
-                followers,
-                sens_i,
-                sens_j,
-                str_i,
-                str_j,
-                str_w,
-                par,
-                opt,
-                W,
-                g,
-                sig,
-                kap,
-                k3,
-                U,
-                False,
-            )
+            rhs(t + 0.5 * dt, tmp, Tb, G, par, opt, W, g, sig, kap, k3, U, False)
             _axpy(tmp, Xb, dt, k3)
             i2 = i0 + 2
             targets(A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, Tc)
-            rhs(
-                t + dt,
-                tmp,
-                Tc,
-                is_leader,
-                followers,
-                sens_i,
-                sens_j,
-                str_i,
-                str_j,
-                str_w,
-                par,
-                opt,
-                W,
-                g,
-                sig,
-                kap,
-                k4,
-                U,
-                False,
-            )
+            rhs(t + dt, tmp, Tc, G, par, opt, W, g, sig, kap, k4, U, False)
             h6 = dt / 6.0
             for k in range(nf):
                 for c in range(S):
@@ -575,21 +494,10 @@ def run_chunk(
                                 + 2.0 * k3[k, c, bb]
                                 + k4[k, c, bb]
                             )
-            if mode == MODE_MATRIX:  # keep h on the unit sphere
-                for k in range(nf):
-                    for bb in range(Bb):
-                        nrm = np.sqrt(Xb[k, 3, bb] ** 2 + Xb[k, 4, bb] ** 2 + Xb[k, 5, bb] ** 2)
-                        if nrm > 0.0:
-                            Xb[k, 3, bb] /= nrm
-                            Xb[k, 4, bb] /= nrm
-                            Xb[k, 5, bb] /= nrm
-            elif mode == MODE_UNICYCLE:  # keep h on the unit circle
-                for k in range(nf):
-                    for bb in range(Bb):
-                        nrm = np.sqrt(Xb[k, 2, bb] ** 2 + Xb[k, 3, bb] ** 2)
-                        if nrm > 0.0:
-                            Xb[k, 2, bb] /= nrm
-                            Xb[k, 3, bb] /= nrm
+            if mode == MODE_MATRIX:  # keep h on the unit sphere (columns hx, hy, hz)
+                _normalize(Xb, 3, 3)
+            elif mode == MODE_UNICYCLE:  # keep h on the unit circle (columns hx, hy)
+                _normalize(Xb, 2, 2)
             _events(Xb, Tc, r, is_leader, followers, all_i, all_j, mode, U, lim, W[W_P], active, ev)
             for bb in range(Bb):
                 code = ev[bb, 0]
@@ -635,27 +543,8 @@ def rhs_single(
     g = np.zeros((sens_i.shape[0], 3, 1))
     dX = np.zeros((nf, S, 1))
     U = np.zeros((nf, 4, 1))
-    rhs(
-        t,
-        Xb,
-        T,
-        is_leader,
-        followers,
-        sens_i,
-        sens_j,
-        str_i,
-        str_j,
-        str_w,
-        par,
-        opt,
-        W,
-        g,
-        np.zeros((n, 1)),
-        np.zeros(3),
-        dX,
-        U,
-        True,
-    )
+    G = (is_leader, followers, sens_i, sens_j, str_i, str_j, str_w)
+    rhs(t, Xb, T, G, par, opt, W, g, np.zeros((n, 1)), np.zeros(3), dX, U, True)
     return dX[:, :, 0].copy(), U[:, :, 0].copy()
 
 
