@@ -7,7 +7,7 @@ Private to :mod:`slaft.viz`.  Everything here works on a Dataset as returned by
 from __future__ import annotations
 
 import json
-import math
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -56,22 +56,46 @@ POS_STRESS_COLOR = "#1f5fb4"  # blue
 NEG_STRESS_COLOR = "#c0392b"  # red
 ZERO_STRESS_COLOR = "0.55"  # grey
 CRUISE_COLOR = "0.45"
+TARGET_COLOR = "0.12"  # target paths and outlines (thin, dashed)
 
-# tab10 without its red, grey and cyan (red and cyan are the leader/follower colours)
-_STAGE_BASE = [mcolors.to_rgb(f"C{k}") for k in (0, 1, 2, 4, 5, 6, 8)]
+#: Colour of each maneuver stage *kind* (the stage's name), the same in every figure and every
+#: scenario: two scaling stages share one colour.  Kinds not listed take one of
+#: ``_EXTRA_KIND_COLORS`` by a stable hash of the name.
+STAGE_KIND_COLORS: dict[str, str] = {
+    "cruise": CRUISE_COLOR,
+    "translation": "#1f77b4",  # blue
+    "shear": "#ff7f0e",  # orange
+    "scaling": "#2ca02c",  # green
+    "rotation": "#9467bd",  # purple
+}
+_EXTRA_KIND_COLORS = ("#8c564b", "#e377c2", "#bcbd22", "#17becf", "#393b79", "#637939")
 
 
-def stage_color(k: int) -> tuple[float, float, float]:
-    """Line colour of maneuver stage ``k`` (0 = cruise → grey); the same in every figure."""
-    if k <= 0:
-        return mcolors.to_rgb(CRUISE_COLOR)
-    return _STAGE_BASE[(k - 1) % len(_STAGE_BASE)]
+def stage_color(kind: str) -> tuple[float, float, float]:
+    """Line colour of a maneuver stage kind (``"cruise"``, ``"rotation"``, ...), fixed
+    across figures and scenarios."""
+    c = STAGE_KIND_COLORS.get(kind)
+    if c is None:
+        c = _EXTRA_KIND_COLORS[zlib.crc32(kind.encode()) % len(_EXTRA_KIND_COLORS)]
+    return mcolors.to_rgb(c)
 
 
-def stage_shade(k: int) -> tuple[float, float, float]:
+def stage_shade(kind: str) -> tuple[float, float, float]:
     """Pastel version of :func:`stage_color` used to shade stage windows on time axes."""
-    c = np.asarray(stage_color(k))
+    c = np.asarray(stage_color(kind))
     return tuple(float(x) for x in 0.32 * c + 0.68)  # type: ignore[return-value]
+
+
+#: Line styles that, cycled with the colours, tell apart followers whose curves coincide
+#: (symmetric formations): every follower gets a (colour, dash, marker) triple.
+AGENT_DASHES: tuple[Any, ...] = ("-", (0, (5, 2)), (0, (1.2, 1.6)), (0, (6, 1.8, 1.2, 1.8)))
+AGENT_MARKERS: tuple[str, ...] = ("", "o", "s", "^", "v", "D", "x", "+")
+
+
+def agent_style(rank: int) -> dict[str, Any]:
+    """Dash pattern and marker of the ``rank``-th follower curve (markers on a sparse grid)."""
+    return {"ls": AGENT_DASHES[rank % len(AGENT_DASHES)],
+            "marker": AGENT_MARKERS[(rank // 1) % len(AGENT_MARKERS)]}  # fmt: skip
 
 
 # Okabe-Ito (without its yellow) and a few more: dark, distinct, print- and colour-blind-safe
@@ -174,6 +198,9 @@ class Run:
     edges: NDArray[np.int64]
     status: str
     event_time: float | None
+    scenario: str
+    scheme: str
+    plant: str
 
     @property
     def n(self) -> int:
@@ -195,11 +222,19 @@ class Run:
         return [(int(st[a]), float(t[a]), float(t[b])) for a, b in zip(starts, stops, strict=True)]
 
     def stage_label(self, k: int) -> str:
+        """Name (= kind) of stage ``k``, an index into ``stage_names``."""
         if 0 <= k < len(self.stage_names):
-            name = self.stage_names[k]
-        else:
-            name = f"stage {k}"
-        return name
+            return self.stage_names[k]
+        return f"stage {k}"
+
+    def stage_color(self, k: int) -> tuple[float, float, float]:
+        """Colour of stage index ``k``: the colour of its kind (:func:`stage_color`)."""
+        return stage_color(self.stage_label(k))
+
+    def header(self) -> str:
+        """Figure header: scenario, scheme and plant, and the agent numbering."""
+        return (f"{self.scenario} — scheme {self.scheme}, plant {self.plant} "
+                f"(agents numbered from 0; the paper's UAV i+1 is agent i here)")  # fmt: skip
 
 
 def as_run(ds: Any, run: int = 0) -> Run:
@@ -241,8 +276,12 @@ def as_run(ds: Any, run: int = 0) -> Run:
     edges = _json(ds.attrs, "edges")
     e = np.zeros((0, 2), dtype=np.int64) if edges is None else np.asarray(edges, int).reshape(-1, 2)
     ev = ds.attrs.get("event_time")
+    ctrl = _json(ds.attrs, "controller") or {}
+    scheme = str(ctrl.get("scheme", "?")) if isinstance(ctrl, dict) else "?"
     return Run(ds, d, t, lead, stage, names, e, str(ds.attrs.get("status", "ok")),
-               None if ev is None else float(ev))  # fmt: skip
+               None if ev is None else float(ev),
+               str(ds.attrs.get("scenario_name", "") or "unnamed run"), scheme,
+               str(ds.attrs.get("plant", "?")))  # fmt: skip
 
 
 # -- time axes --------------------------------------------------------------------------------
@@ -252,23 +291,24 @@ def shade_stages(ax: Axes, run: Run) -> None:
     """Shade the maneuver stages (not the cruise) of a time axis in pastel stage colours."""
     for k, t0, t1 in run.stage_runs():
         if k != 0 and t1 > t0:
-            ax.axvspan(t0, t1, facecolor=stage_shade(k), edgecolor="none", zorder=0,
-                       label="_stage")  # fmt: skip
+            ax.axvspan(t0, t1, facecolor=stage_shade(run.stage_label(k)), edgecolor="none",
+                       zorder=0, label="_stage")  # fmt: skip
 
 
 def stage_handles(run: Run, *, shaded: bool, include_cruise: bool = False) -> list[Any]:
-    """Legend entries for the stages present in the run, in stage order."""
-    present = sorted({k for k, *_ in run.stage_runs()})
-    out: list[Any] = []
-    for k in present:
-        if k == 0 and not include_cruise:
-            continue
-        label = run.stage_label(k)
-        if shaded:
-            out.append(Patch(facecolor=stage_shade(k), edgecolor="none", label=label))
-        else:
-            out.append(Line2D([], [], color=stage_color(k), lw=2.2, label=label))
-    return out
+    """Legend entries for the stage kinds present in the run (one per kind), in order of
+    first appearance."""
+    kinds: list[str] = []
+    for k in sorted({k for k, *_ in run.stage_runs()}):
+        name = run.stage_label(k)
+        if (k != 0 or include_cruise) and name not in kinds:
+            kinds.append(name)
+    if include_cruise and "cruise" in kinds:  # cruise first
+        kinds.remove("cruise")
+        kinds.insert(0, "cruise")
+    if shaded:
+        return [Patch(facecolor=stage_shade(x), edgecolor="none", label=x) for x in kinds]
+    return [Line2D([], [], color=stage_color(x), lw=2.2, label=x) for x in kinds]
 
 
 def finish_time_axis(ax: Axes, run: Run) -> None:
@@ -286,14 +326,3 @@ def stop_note(run: Run) -> str:
         return ""
     at = "" if run.event_time is None else f" at t = {run.event_time:.4g} s"
     return f" — run stopped: {run.status}{at}"
-
-
-def nice_factor(x: float) -> float:
-    """The largest of 1, 2, 5, 10, 20, 50, ... not above ``x`` (at least 1)."""
-    if not x > 1 or not math.isfinite(x):
-        return 1.0
-    e = 10.0 ** math.floor(math.log10(x))
-    for m in (5.0, 2.0, 1.0):
-        if m * e <= x:
-            return m * e
-    return e

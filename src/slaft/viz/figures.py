@@ -30,6 +30,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from ..errors import SlaftError
@@ -42,33 +43,40 @@ from ._common import (
     NEG_STRESS_COLOR,
     POS_STRESS_COLOR,
     STYLE,
+    TARGET_COLOR,
     WEDGE,
     ZERO_STRESS_COLOR,
     Run,
     agent_colors,
+    agent_style,
     as_run,
     finish_time_axis,
     icon_handles,
-    nice_factor,
     shade_stages,
-    stage_color,
     stage_handles,
     stop_note,
     topology_of,
 )
+from ._io import write_bytes_atomic
 
 __all__ = [
     "ERROR_FLOOR",
+    "FIGURE_FORMATS",
+    "figure_bytes",
     "plot_eigenvalues",
     "plot_errors",
     "plot_inputs",
     "plot_topology",
     "plot_trajectories",
+    "roundoff_floor",
     "save_figures",
 ]
 
-#: Errors below this value are drawn at it on log axes (exact zeros have no logarithm).
+#: Smallest floor of the error figure (exact zeros have no logarithm).
 ERROR_FLOOR = 1e-16
+
+#: The round-off floor of the error figure in units of ε·max‖p‖ (see ``roundoff_floor``).
+ROUNDOFF_FACTOR = 8.0
 
 #: Trajectory lines are decimated to at most this many segments per agent.
 _MAX_SEGMENTS = 4000
@@ -203,7 +211,7 @@ def _stage_polylines(
         piece = Xd[a:end]
         if piece.shape[0] >= 2:
             segs.append(piece)
-            cols.append(stage_color(int(st[a])))
+            cols.append(run.stage_color(int(st[a])))
     return segs, cols
 
 
@@ -212,46 +220,112 @@ def _stage_polylines(
 # =============================================================================================
 
 
-def _edge_paths(
-    r: NDArray[np.float64], e: NDArray[np.int64], view: NDArray[np.float64] | None = None
-) -> list[NDArray[np.float64]]:
-    """Polyline of every edge: straight, or a gentle arc where the straight segment would
-    run through another agent (e.g. a cube's body diagonals through its centre).  In 3-D the
-    arc bows across the viewing direction ``view`` so that it shows on screen."""
-    n, d = r.shape
+def _edges_through_agents(
+    r: NDArray[np.float64], e: NDArray[np.int64]
+) -> list[tuple[int, int, int]]:
+    """``(i, j, k)`` for every edge i-j whose straight segment runs through agent k (within
+    4 % of the formation's span), e.g. a cube's body diagonals through its centre."""
     span = float(np.max(r.max(axis=0) - r.min(axis=0))) or 1.0
-    centre = r.mean(axis=0)
-    ts = np.linspace(0.0, 1.0, 25)[:, None]
-    out: list[NDArray[np.float64]] = []
-    for i, j in e:
-        a, b = r[i], r[j]
-        v = b - a
-        L2 = float(v @ v)
-        others = np.delete(np.arange(n), [i, j])
-        if L2 == 0.0 or others.size == 0:
-            out.append(np.stack([a, b]))
-            continue
-        s = (r[others] - a) @ v / L2
-        dist = np.linalg.norm(r[others] - (a + s[:, None] * v), axis=1)
-        if not ((s > 0.02) & (s < 0.98) & (dist < 0.05 * span)).any():
-            out.append(np.stack([a, b]))
-            continue
-        mid = 0.5 * (a + b)
-        off = mid - centre
-        off = off - (off @ v) / L2 * v
-        if view is not None and d == 3:
-            off = np.cross(v, view)
-        if np.linalg.norm(off) < 1e-6 * span:
-            if d == 2:
-                off = np.array([-v[1], v[0]])
+    a, b = r[e[:, 0]], r[e[:, 1]]
+    v = b - a
+    L2 = np.maximum((v * v).sum(axis=1), 1e-300)
+    s = ((r[None, :, :] - a[:, None, :]) * v[:, None, :]).sum(axis=2) / L2[:, None]
+    foot = a[:, None, :] + s[..., None] * v[:, None, :]
+    dist = np.linalg.norm(r[None] - foot, axis=2)
+    hit = (s > 0.02) & (s < 0.98) & (dist < 0.04 * span)
+    hit[np.arange(e.shape[0]), e[:, 0]] = False
+    hit[np.arange(e.shape[0]), e[:, 1]] = False
+    return [(int(e[m, 0]), int(e[m, 1]), int(k)) for m, k in zip(*np.nonzero(hit), strict=True)]
+
+
+def _topology_axes(ax: Axes, topo: Any, *, label_stresses: bool, legend: bool) -> list[Any]:
+    """Draw the straight-edged graph of ``topo`` into ``ax`` (2-D or 3-D); legend handles."""
+    d, n = topo.d, topo.n
+    r = topo.nominal
+    e = topo.edges
+    w = topo.stresses
+    if w is None:
+        sign = np.full(e.shape[0], 2)  # stress unknown
+    else:
+        tol = 1e-9 * max(1.0, float(np.abs(w).max(initial=0.0)))
+        sign = np.where(w > tol, 1, np.where(w < -tol, -1, 0))
+    styles = {
+        1: ("stress > 0", POS_STRESS_COLOR, "-", 2.0),
+        -1: ("stress < 0", NEG_STRESS_COLOR, (0, (5, 2.5)), 2.0),
+        0: ("zero stress (bearing only)", ZERO_STRESS_COLOR, (0, (1.2, 1.8)), 2.0),
+        2: ("edge (no stress designed)", "0.3", "-", 1.6),
+    }
+    handles: list[Any] = []
+    for sg in (1, -1, 0, 2):
+        for sensed in (True, False):
+            sel = (sign == sg) & (topo.sensing == sensed)
+            if not sel.any():
+                continue
+            label, color, ls, lw = styles[sg]
+            alpha = 1.0 if sensed else 0.45
+            if not sensed:
+                label += ", no bearing"
+            segs = np.stack([r[e[sel, 0]], r[e[sel, 1]]], axis=1)
+            if d == 3:
+                from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+                coll = Line3DCollection(segs, colors=color, linestyles=ls, linewidths=lw,
+                                        alpha=alpha, zorder=1)  # fmt: skip
+                ax.add_collection3d(coll)  # type: ignore[attr-defined]
             else:
-                off = np.cross(v, [0.0, 0.0, 1.0])
-                if np.linalg.norm(off) < 1e-9 * span:
-                    off = np.cross(v, [1.0, 0.0, 0.0])
-        off = off / np.linalg.norm(off) * 0.13 * math.sqrt(L2)
-        ctrl = mid + 2.0 * off  # quadratic Bézier through mid + off
-        out.append((1 - ts) ** 2 * a + 2 * ts * (1 - ts) * ctrl + ts**2 * b)
-    return out
+                coll = LineCollection(segs, colors=color, linestyles=ls, linewidths=lw,
+                                      alpha=alpha, zorder=1, capstyle="round")  # fmt: skip
+                ax.add_collection(coll)
+            coll.set_gid(f"edges:{sg}:{int(sensed)}")
+            handles.append(Line2D([], [], color=color, ls=ls, lw=lw, alpha=alpha, label=label))
+    if label_stresses and w is not None:
+        for k in np.flatnonzero(sign != 0):
+            mid = 0.45 * r[e[k, 0]] + 0.55 * r[e[k, 1]]
+            ax.text(*mid, f"{w[k]:.3g}", fontsize=7.5, color="0.15", ha="center",
+                    va="center", zorder=4,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                          "alpha": 0.8})  # fmt: skip
+    lead = topo.is_leader
+    size = float(np.clip(9000.0 / max(n, 1), 40.0, 420.0)) * (0.7 if d == 3 else 1.0)
+    fc = np.where(lead[:, None], np.array(mpl.colors.to_rgb(LEADER_COLOR)),
+                  np.array(mpl.colors.to_rgb(FOLLOWER_COLOR)))  # fmt: skip
+    ec = [LEADER_EDGE if x else FOLLOWER_EDGE for x in lead]
+    if d == 3:
+        ax.scatter(r[:, 0], r[:, 1], r[:, 2], s=size, c=fc, edgecolors=ec, linewidths=1.0,
+                   depthshade=False, zorder=3)  # fmt: skip
+    else:
+        ax.scatter(r[:, 0], r[:, 1], s=size, c=fc, edgecolors=ec, linewidths=1.0, zorder=3)
+    if n <= 60:
+        fs = (10 if n <= 12 else 8 if n <= 30 else 6.5) * (0.85 if d == 3 else 1.0)
+        for i in range(n):
+            ax.text(*r[i], str(i), color="white", fontsize=fs, fontweight="bold",
+                    ha="center", va="center", zorder=5)  # fmt: skip
+    lo, hi = r.min(axis=0), r.max(axis=0)
+    span = float(np.max(hi - lo)) or 1.0
+    pad = 0.12 * span
+    c = 0.5 * (lo + hi)
+    if d == 3:
+        half = 0.5 * span + pad  # equal aspect: a cube of side span + 2 pad
+        for k, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):  # type: ignore[attr-defined]
+            setter(c[k] - half, c[k] + half)
+        ax.set_box_aspect((1.0, 1.0, 1.0))  # type: ignore[arg-type]
+        ax.set_proj_type("ortho")  # type: ignore[attr-defined]
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.set_zlabel("z")  # type: ignore[attr-defined]
+        ax.tick_params(labelsize=7, pad=0)
+    else:
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+    return [
+        Line2D([], [], ls="none", marker="o", ms=10, mfc=LEADER_COLOR, mec=LEADER_EDGE,
+               label="leader"),
+        Line2D([], [], ls="none", marker="o", ms=10, mfc=FOLLOWER_COLOR, mec=FOLLOWER_EDGE,
+               label="follower"),
+        *handles,
+    ]  # fmt: skip
 
 
 def plot_topology(
@@ -261,13 +335,16 @@ def plot_topology(
     run: int = 0,
     label_stresses: bool = False,
     title: str | None = None,
+    views: Sequence[tuple[float, float]] = ((18.0, -62.0), (62.0, 20.0)),
 ) -> Figure:
     """Interaction topology of the nominal configuration (Figs. 2D_Topology / 3D_Topology).
 
-    Leaders are red discs, followers dark cyan ones, labelled with the 1-based agent number.
-    Edges show the sign of their stress: solid blue ϖ_ij > 0, dashed red ϖ_ij < 0, dotted grey
-    ϖ_ij = 0 (bearing-only sensing edges).  Edges without a bearing measurement are drawn
-    faded.
+    Leaders are red discs, followers dark cyan ones, labelled with the 0-based agent index
+    (the paper numbers from 1: its UAV i+1 is agent i).  Edges are straight segments whose
+    style shows the sign of their stress: solid blue ϖ_ij > 0, dashed red ϖ_ij < 0, dotted
+    grey ϖ_ij = 0 (bearing-only sensing edges); edges without a bearing measurement are
+    faded.  An edge whose segment runs through another agent is listed in a note under the
+    graph.  A 3-D formation is drawn in two views (equal aspect, orthographic).
 
     Parameters
     ----------
@@ -276,132 +353,77 @@ def plot_topology(
         ``sensing``), a :class:`slaft.formation.Formation` or any object / mapping with
         ``nominal``, ``edges``, ``leaders`` and optionally ``stresses`` and ``sensing``.
     ax : matplotlib.axes.Axes, optional
-        Axes to draw into (a 3-D axes for a 3-D formation); default a new figure.
+        Axes to draw into (a 3-D axes for a 3-D formation: one view); default a new figure.
     run : int
         Run of a batched Dataset (only the attributes are used, which are shared).
     label_stresses : bool
-        Write the stress value at the middle of every stressed edge.
+        Write the stress value near the middle of every stressed edge.
     title : str, optional
-        Axes title; default ``"Interaction topology (nominal configuration r)"``.
+        Title; default ``"Interaction topology (nominal r)"`` with the scenario and scheme
+        when ``source`` is a result Dataset.
+    views : sequence of (elev, azim)
+        3-D only, new figure: ``view_init`` angles (deg) of the two views.
 
     Returns
     -------
     matplotlib.figure.Figure
-        The figure holding ``ax``.
+        The figure holding the axes.
 
     Raises
     ------
     slaft.errors.SlaftError
         If ``source`` has no usable topology or ``ax`` is 2-D for a 3-D formation.
     """
-    if isinstance(source, xr.Dataset) and "run" in source.dims:
-        source = source.isel(run=run)
+    header = None
+    if isinstance(source, xr.Dataset):
+        if "run" in source.dims:
+            source = source.isel(run=run)
+        header = as_run(source).header()
     topo = topology_of(source)
-    d, n = topo.d, topo.n
+    d = topo.d
     with mpl.rc_context(STYLE):
         if ax is None:
-            fig = _new_figure((5.6, 5.4) if d == 2 else (6.4, 6.2))
             if d == 3:
-                ax = fig.add_subplot(projection="3d", computed_zorder=False)
-                ax.view_init(elev=18, azim=-62)  # type: ignore[attr-defined]
+                fig = _new_figure((10.5, 5.6))
+                axes = []
+                for j, (elev, azim) in enumerate(list(views)[:2]):
+                    a = fig.add_subplot(1, 2, j + 1, projection="3d", computed_zorder=False)
+                    a.view_init(elev=elev, azim=azim)  # type: ignore[attr-defined]
+                    a.set_title(f"({'ab'[j]}) elev {elev:g}°, azim {azim:g}°", fontsize=9)
+                    axes.append(a)
             else:
-                ax = fig.add_subplot()
+                fig = _new_figure((5.6, 5.6))
+                axes = [fig.add_subplot()]
         else:
             fig = _root_figure(ax)
             if d == 3 and not _is_3d(ax):
                 raise SlaftError("a 3-D formation needs a 3-D axes (projection='3d')")
             if d == 2 and _is_3d(ax):
                 raise SlaftError("a 2-D formation needs a 2-D axes")
-        r = topo.nominal
-        e = topo.edges
-        w = topo.stresses
-        if w is None:
-            sign = np.full(e.shape[0], 2)  # stress unknown
+            axes = [ax]
+        for a in axes:
+            handles = _topology_axes(a, topo, label_stresses=label_stresses, legend=True)
+        through = _edges_through_agents(topo.nominal, topo.edges)
+        notes = [f"edge {i}-{j} passes through agent {k}" for i, j, k in through]
+        leg_anchor = axes[0] if len(axes) == 1 else fig
+        kw: dict[str, Any] = {"ncol": 3 if d == 3 else 2, "frameon": False, "handlelength": 2.6}
+        if leg_anchor is fig:
+            fig.legend(handles=handles, loc="outside lower center", **kw)
         else:
-            tol = 1e-9 * max(1.0, float(np.abs(w).max(initial=0.0)))
-            sign = np.where(w > tol, 1, np.where(w < -tol, -1, 0))
-        styles = {
-            1: ("stress > 0", POS_STRESS_COLOR, "-", 2.0),
-            -1: ("stress < 0", NEG_STRESS_COLOR, (0, (5, 2.5)), 2.0),
-            0: ("zero stress (bearing only)", ZERO_STRESS_COLOR, (0, (1.2, 1.8)), 2.0),
-            2: ("edge (no stress designed)", "0.3", "-", 1.6),
-        }
-        view = None
-        if d == 3:
-            el, az = np.deg2rad([ax.elev, ax.azim])  # type: ignore[attr-defined]
-            view = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        paths = _edge_paths(r, e, view)
-        handles: list[Any] = []
-        for sg in (1, -1, 0, 2):
-            for sensed in (True, False):
-                sel = (sign == sg) & (topo.sensing == sensed)
-                if not sel.any():
-                    continue
-                label, color, ls, lw = styles[sg]
-                alpha = 1.0 if sensed else 0.45
-                if not sensed:
-                    label += ", no bearing"
-                segs = [paths[k] for k in np.flatnonzero(sel)]
-                if d == 3:
-                    from mpl_toolkits.mplot3d.art3d import Line3DCollection
-
-                    coll = Line3DCollection(segs, colors=color, linestyles=ls, linewidths=lw,
-                                            alpha=alpha, zorder=1)  # fmt: skip
-                    ax.add_collection3d(coll)
-                else:
-                    coll = LineCollection(segs, colors=color, linestyles=ls, linewidths=lw,
-                                          alpha=alpha, zorder=1, capstyle="round")  # fmt: skip
-                    ax.add_collection(coll)
-                coll.set_gid(f"edges:{sg}:{int(sensed)}")
-                handles.append(Line2D([], [], color=color, ls=ls, lw=lw, alpha=alpha, label=label))
-        if label_stresses and w is not None:
-            for k in np.flatnonzero(sign != 0):
-                mid = 0.5 * (r[e[k, 0]] + r[e[k, 1]])
-                ax.text(*mid, f"{w[k]:.3g}", fontsize=7.5, color="0.15", ha="center",
-                        va="center", zorder=4,
-                        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
-                              "alpha": 0.8})  # fmt: skip
-        lead = topo.is_leader
-        size = float(np.clip(9000.0 / max(n, 1), 40.0, 420.0))
-        fc = np.where(lead[:, None], np.array(mpl.colors.to_rgb(LEADER_COLOR)),
-                      np.array(mpl.colors.to_rgb(FOLLOWER_COLOR)))  # fmt: skip
-        ec = [LEADER_EDGE if x else FOLLOWER_EDGE for x in lead]
-        if d == 3:
-            ax.scatter(r[:, 0], r[:, 1], r[:, 2], s=size, c=fc, edgecolors=ec, linewidths=1.0,
-                       depthshade=False, zorder=3)  # fmt: skip
+            axes[0].legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.02),
+                           **kw)  # fmt: skip
+        if notes:
+            text = "straight edges; " + "; ".join(notes)
+            if len(axes) == 1 and d == 2:
+                axes[0].text(0.5, 1.0, text, transform=axes[0].transAxes, ha="center",
+                             va="bottom", fontsize=8, color="0.3")  # fmt: skip
+            else:
+                fig.text(0.5, 0.0, text, ha="center", va="bottom", fontsize=8, color="0.3")
+        ttl = title if title is not None else "Interaction topology (nominal r)"
+        if ax is None:
+            fig.suptitle(ttl + ("" if header is None else "\n" + header), fontsize=10)
         else:
-            ax.scatter(r[:, 0], r[:, 1], s=size, c=fc, edgecolors=ec, linewidths=1.0, zorder=3)
-        if n <= 60:
-            fs = 10 if n <= 12 else 8 if n <= 30 else 6.5
-            for i in range(n):
-                ax.text(*r[i], str(i + 1), color="white", fontsize=fs, fontweight="bold",
-                        ha="center", va="center", zorder=5)  # fmt: skip
-        handles = [
-            Line2D([], [], ls="none", marker="o", ms=10, mfc=LEADER_COLOR, mec=LEADER_EDGE,
-                   label="leader"),
-            Line2D([], [], ls="none", marker="o", ms=10, mfc=FOLLOWER_COLOR, mec=FOLLOWER_EDGE,
-                   label="follower"),
-            *handles,
-        ]  # fmt: skip
-        lo, hi = r.min(axis=0), r.max(axis=0)
-        span = float(np.max(hi - lo)) or 1.0
-        pad = 0.12 * span
-        if d == 3:
-            for k, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):  # type: ignore[attr-defined]
-                setter(lo[k] - pad, hi[k] + pad)
-            ax.set_box_aspect(tuple(np.maximum(hi - lo + 2 * pad, 0.25 * span)))  # type: ignore[arg-type]
-            ax.set_xlabel("x")
-            ax.set_ylabel("y")
-            ax.set_zlabel("z")  # type: ignore[attr-defined]
-            ax.tick_params(labelsize=8)
-        else:
-            ax.set_xlim(lo[0] - pad, hi[0] + pad)
-            ax.set_ylim(lo[1] - pad, hi[1] + pad)
-            ax.set_aspect("equal")
-            ax.set_axis_off()
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.02 if d == 2
-                  else 0.02), ncol=2, frameon=False, handlelength=2.6)  # fmt: skip
-        ax.set_title(title if title is not None else "Interaction topology (nominal r)")
+            ax.set_title(ttl)
     return fig
 
 
@@ -458,8 +480,15 @@ def _draw_traj_2d(
     label_snaps: NDArray[np.int64],
     label_dy: float,
     xlim: tuple[float, float],
+    target: NDArray[np.float64] | None = None,
 ) -> None:
     n = P.shape[1]
+    if target is not None:
+        di = _decimation(target.shape[0])
+        tg = LineCollection(list(np.swapaxes(target[di], 0, 1)), colors=TARGET_COLOR,
+                            linewidths=1.0, linestyles=(0, (2.0, 1.5)), zorder=1.5)  # fmt: skip
+        tg.set_gid("target")
+        ax.add_collection(tg)
     for i in range(n):
         segs, cols = _stage_polylines(run, P[:, i])
         lc = LineCollection(segs, colors=cols, linewidths=1.7, zorder=2, capstyle="butt",
@@ -504,11 +533,13 @@ def _draw_traj_3d(
     size: float,
     scale: NDArray[np.float64],
     edges: NDArray[np.int64],
+    *,
+    paths: bool = True,
 ) -> None:
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     n = P.shape[1]
-    for i in range(n):
+    for i in range(n if paths else 0):
         segs, cols = _stage_polylines(run, P[:, i])
         lc = Line3DCollection(segs, colors=cols, linewidths=1.5, zorder=2)
         lc.set_gid(f"trajectory:{i}")
@@ -530,15 +561,24 @@ def _draw_traj_3d(
         ax.add_collection3d(pc)  # type: ignore[attr-defined]
 
 
-def _traj_legend(fig: Figure, run: Run) -> None:
+def _traj_legend(fig: Figure, run: Run, title: str) -> None:
     handles = [
         *stage_handles(run, shaded=False, include_cruise=True),
         *icon_handles(),
         Line2D([], [], color=GRAPH_COLOR, lw=1.0, ls=_GRAPH_DASHES, label="graph at snapshot"),
+        Line2D(
+            [],
+            [],
+            color=TARGET_COLOR,
+            lw=1.0,
+            ls=(0, (2.0, 1.5)),
+            label="target path p* (under the path)",
+        ),
     ]
     ncol = len(handles) if len(handles) <= 9 else math.ceil(len(handles) / 2)
     fig.legend(handles=handles, loc="outside upper center", ncol=ncol, frameon=False,
-               handlelength=2.0, columnspacing=1.2, handletextpad=0.5)  # fmt: skip
+               handlelength=2.0, columnspacing=1.2, handletextpad=0.5, title=title,
+               title_fontproperties={"size": 10})  # fmt: skip
 
 
 def plot_trajectories(
@@ -597,12 +637,13 @@ def plot_trajectories(
         V = np.gradient(P, r.t, axis=0)
     else:
         V = np.zeros_like(P)
+    target = np.asarray(r.ds["target"].values, dtype=float) if "target" in r.ds else None
     snaps = _snapshot_indices(r, P, snapshots, max_snapshots)
     with mpl.rc_context(STYLE):
         if r.d == 2:
-            fig = _trajectories_2d(r, P, V, snaps, rows, icon_size)
+            fig = _trajectories_2d(r, P, V, snaps, rows, icon_size, target)
         else:
-            fig = _trajectories_3d(r, P, V, snaps, icon_size, views)
+            fig = _trajectories_3d(r, P, V, snaps, icon_size, views, target)
     return fig
 
 
@@ -629,6 +670,7 @@ def _trajectories_2d(
     snaps: NDArray[np.int64],
     rows: int | Literal["auto"],
     icon_size: float | None,
+    target: NDArray[np.float64] | None,
 ) -> Figure:
     X, Y = P[..., 0], P[..., 1]
     (x0, x1), (y0, y1) = _finite_range(X), _finite_range(Y)
@@ -685,7 +727,7 @@ def _trajectories_2d(
     for j in range(nrows):
         ax = fig.add_subplot(gs[j, 0])
         _draw_traj_2d(ax, r, P, V, snaps, size, 1.0, r.edges, label_snaps=snaps[owner == j],
-                      label_dy=label_dy, xlim=windows[j])  # fmt: skip
+                      label_dy=label_dy, xlim=windows[j], target=target)  # fmt: skip
         ax.set_xlim(*windows[j])
         ax.set_ylim(*ylims[j])
         ax.set_aspect("equal")
@@ -697,8 +739,41 @@ def _trajectories_2d(
         if j == 0 and (nrows > 1 or stop_note(r)):
             note = f"path cut along x into {nrows} consecutive panels" if nrows > 1 else ""
             ax.set_title((note + stop_note(r)).lstrip(" —"), fontsize=9, color="0.3")
-    _traj_legend(fig, r)
+    _traj_legend(fig, r, "Trajectories — " + r.header())
     return fig
+
+
+def _centroid_frame(
+    P: NDArray[np.float64], target: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, str]:
+    """Positions (and target) relative to the centroid of the target formation at each
+    record (of the agents when there is no target): the frame that moves with the
+    formation, in which its shape and the convergence onto it show."""
+    with np.errstate(invalid="ignore"):
+        ref = target if target is not None and np.isfinite(target).any() else P
+        c = np.nanmean(ref, axis=1, keepdims=True)
+    what = "target centroid c*(t)" if ref is target else "agents' centroid c(t)"
+    return P - c, (None if target is None else target - c), what
+
+
+def _cube_limits(X: NDArray[np.float64], pad: float = 0.08) -> NDArray[np.float64]:
+    """Equal-aspect limits (3, 2): a cube around the finite points of X (..., 3)."""
+    pts = X.reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if pts.size == 0:
+        return np.array([[-1.0, 1.0]] * 3)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    half = 0.5 * float(np.max(hi - lo)) * (1.0 + 2.0 * pad) or 1.0
+    c = 0.5 * (lo + hi)
+    return np.stack([c - half, c + half], axis=1)
+
+
+def _set_cube(ax: Axes, lims: NDArray[np.float64]) -> None:
+    ax.set_xlim(*lims[0])
+    ax.set_ylim(*lims[1])
+    ax.set_zlim(*lims[2])  # type: ignore[attr-defined]
+    ax.set_box_aspect((1.0, 1.0, 1.0))  # type: ignore[arg-type]
+    ax.set_proj_type("ortho")  # type: ignore[attr-defined]
 
 
 def _trajectories_3d(
@@ -708,70 +783,87 @@ def _trajectories_3d(
     snaps: NDArray[np.int64],
     icon_size: float | None,
     views: Sequence[tuple[float, float]],
+    target: NDArray[np.float64] | None,
 ) -> Figure:
     from matplotlib.ticker import MaxNLocator
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-    rng = [_finite_range(P[..., k]) for k in range(3)]
-    span = np.array([b - a for a, b in rng])
-    # y and z stretched alike (the y-z cross-section of the formation keeps its shape)
-    ex = nice_factor(span[0] / (2.4 * max(span[1], span[2])))
-    scale3 = np.array([1.0, ex, ex])
-    vis = span * scale3
-    # a fixed fraction of the box: stretched views bring agents close along x, so the
-    # spacing-based cap of the 2-D case would make the icons vanish
-    size = icon_size if icon_size is not None else 0.032 * float(vis.max())
-    pad_vis = max(0.03 * vis.max(), 1.5 * size)
-    lims = [(a - pad_vis / s, b + pad_vis / s) for (a, b), s in zip(rng, scale3, strict=True)]
-    box = np.array([hi - lo for lo, hi in lims]) * scale3
-
-    fig = _new_figure((12.0, 9.0))
-    gs = fig.add_gridspec(2, 2, height_ratios=[1.3, 1.0])
-    titles = ["(a) front view", "(b) back view"]
-    note = "" if ex == 1 else f" (y, z stretched ×{ex:g})"
+    Q, Qt, what = _centroid_frame(P, target)
+    lims = _cube_limits(Q if Qt is None else np.concatenate([Q, Qt], axis=1))
+    side = float(lims[0, 1] - lims[0, 0])
+    size = icon_size if icon_size is not None else 0.045 * side
+    nsnap = int(snaps.size)
+    fig = _new_figure((12.0, 11.5 if nsnap else 8.5))
+    rows = [1.35, 0.75, 0.85] if nsnap else [1.35, 0.75]
+    gs = fig.add_gridspec(len(rows), 2, height_ratios=rows)
+    di = _decimation(P.shape[0])
+    last = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)))
+    k_end = int(last[-1]) if last.size else P.shape[0] - 1
     for j, (elev, azim) in enumerate(list(views)[:2]):
         ax = fig.add_subplot(gs[0, j], projection="3d", computed_zorder=False)
-        _draw_traj_3d(ax, r, P, V, snaps, size, scale3, r.edges)
-        ax.set_xlim(*lims[0])
-        ax.set_ylim(*lims[1])
-        ax.set_zlim(*lims[2])  # type: ignore[attr-defined]
-        ax.set_box_aspect(tuple(box), zoom=1.22)  # type: ignore[arg-type,call-arg]
-        ax.set_proj_type("ortho")  # type: ignore[attr-defined]
+        if Qt is not None:
+            tg = Line3DCollection(list(np.swapaxes(Qt[di], 0, 1)), colors=TARGET_COLOR,
+                                  linewidths=1.0, linestyles=(0, (2.0, 1.5)), zorder=1)  # fmt: skip
+            tg.set_gid("target")
+            ax.add_collection3d(tg)  # type: ignore[attr-defined]
+        _draw_traj_3d(ax, r, Q, V, np.array([k_end]), size, np.ones(3), r.edges)
+        start = Q[0]
+        ax.scatter(start[:, 0], start[:, 1], start[:, 2], s=14, marker="o",  # type: ignore[misc]
+                   facecolors="white", edgecolors="0.2", linewidths=0.8, depthshade=False,
+                   zorder=5)  # fmt: skip
+        _set_cube(ax, lims)
         ax.view_init(elev=elev, azim=azim)  # type: ignore[attr-defined]
-        ax.xaxis.set_major_locator(MaxNLocator(6))
-        ax.yaxis.set_major_locator(MaxNLocator(4))
-        ax.zaxis.set_major_locator(MaxNLocator(4))  # type: ignore[attr-defined]
-        ax.set_xlabel("x (m)", labelpad=6)
-        ax.set_ylabel("y (m)", labelpad=4)
-        ax.set_zlabel("z (m)", labelpad=4)  # type: ignore[attr-defined]
-        ax.tick_params(labelsize=8, pad=1)
-        ax.set_title(titles[j] + note, pad=0)
-    # x-y projection
-    ax = fig.add_subplot(gs[1, :])
-    exy = nice_factor(span[0] / (4.0 * span[1]))
-    ipu = min(11.0 / span[0], 3.0 / (exy * span[1]))  # inches per metre of x, roughly
-    s2 = icon_size if icon_size is not None else 0.10 / ipu  # ~0.1 in long
-    padx = max(0.015 * span[0], 2.0 * s2)
-    pady = padx / exy
-    ppm = 72.0 * ipu  # points per metre of x
-    label_dy = 0.7 * s2 / exy
-    top = max((float(np.nanmax(P[k, :, 1])) + label_dy + 13.0 / ppm / exy for k in snaps),
-              default=rng[1][1])  # fmt: skip
-    xlim = (rng[0][0] - padx, rng[0][1] + padx)
-    _draw_traj_2d(ax, r, P[..., :2], V[..., :2], snaps, s2, exy, r.edges, label_snaps=snaps,
-                  label_dy=label_dy, xlim=xlim)  # fmt: skip
-    ax.set_xlim(*xlim)
-    ax.set_ylim(rng[1][0] - pady, max(rng[1][1], top) + pady)
-    ax.set_aspect(exy)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(True)
-    ax.set_axisbelow(True)
-    ax.set_title(
-        "(c) projection on the x-y plane"
-        + ("" if exy == 1 else f" (y stretched ×{exy:g})")
-        + stop_note(r)
-    )
-    _traj_legend(fig, r)
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # type: ignore[attr-defined]
+            axis.set_major_locator(MaxNLocator(5))
+        ax.set_xlabel("x − c_x (m)", labelpad=2)
+        ax.set_ylabel("y − c_y (m)", labelpad=2)
+        ax.set_zlabel("z − c_z (m)", labelpad=2)  # type: ignore[attr-defined]
+        ax.tick_params(labelsize=7.5, pad=0)
+        ax.set_title(f"({'ab'[j]}) paths relative to the {what}\n(equal axes; elev {elev:g}°, "
+                     f"azim {azim:g}°; ○ start)", fontsize=9, pad=0)  # fmt: skip
+    # altitude and cross-track against time, absolute
+    colors = agent_colors(r.is_leader)
+    for j, (k, lab) in enumerate(((2, "altitude z (m)"), (1, "cross-track y (m)"))):
+        ax = fig.add_subplot(gs[1, j])
+        shade_stages(ax, r)
+        if target is not None:
+            ax.plot(r.t, target[:, :, k], color=TARGET_COLOR, lw=1.0, ls=(0, (2.0, 1.5)),
+                    zorder=1.5)  # fmt: skip
+        for i in range(r.n):
+            ax.plot(r.t, P[:, i, k], color=colors[i], lw=1.2, zorder=2,
+                    ls=(0, (4, 2)) if r.is_leader[i] else "-")  # fmt: skip
+        finish_time_axis(ax, r)
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(lab)
+        ax.set_title(f"({'cd'[j]}) {lab.split(' (')[0]} of every agent (target dashed)"
+                     + (stop_note(r) if j == 0 else ""), fontsize=9)  # fmt: skip
+    if nsnap:
+        sub = gs[2, :].subgridspec(1, nsnap, wspace=0.0)
+        slim = _cube_limits(Q[snaps] if Qt is None else np.concatenate([Q[snaps], Qt[snaps]], 1))
+        ssize = icon_size if icon_size is not None else 0.07 * float(slim[0, 1] - slim[0, 0])
+        elev, azim = next(iter(views))
+        for j, k in enumerate(snaps):
+            ax = fig.add_subplot(sub[0, j], projection="3d", computed_zorder=False)
+            if Qt is not None and r.edges.size:
+                X = Qt[k]
+                outline = Line3DCollection(np.stack([X[r.edges[:, 0]], X[r.edges[:, 1]]], 1),
+                                           colors=TARGET_COLOR, linewidths=0.6,
+                                           linestyles=(0, (1.5, 1.5)), zorder=1)  # fmt: skip
+                outline.set_gid(f"target:{k}")
+                ax.add_collection3d(outline)  # type: ignore[attr-defined]
+            _draw_traj_3d(ax, r, Q, V, np.array([k]), ssize, np.ones(3), r.edges,
+                          paths=False)  # fmt: skip
+            _set_cube(ax, slim)
+            ax.view_init(elev=elev, azim=azim)  # type: ignore[attr-defined]
+            ax.set_xticklabels([])
+            ax.set_yticklabels([])
+            ax.set_zticklabels([])  # type: ignore[attr-defined]
+            ax.set_title(f"t = {r.t[k]:.4g} s\n{r.stage_label(int(r.stage[k]))}", fontsize=8.5,
+                         pad=-2)  # fmt: skip
+        fig.text(0.01, 0.01, f"(e) the formation at {nsnap} instants in the frame of the {what}, "
+                 f"common equal axes (side {float(slim[0, 1] - slim[0, 0]):.3g} m); "
+                 "dotted: the target formation", fontsize=8.5, color="0.25")  # fmt: skip
+    _traj_legend(fig, r, "Trajectories — " + r.header())
     return fig
 
 
@@ -780,11 +872,16 @@ def _trajectories_3d(
 # =============================================================================================
 
 
-def _stage_legend(fig: Figure, run: Run) -> None:
+def _stage_legend(fig: Figure, run: Run, title: str) -> None:
+    """The figure's header (``title``: what, scenario, scheme) over the legend of the stage
+    kinds, at the top of the figure."""
     h = stage_handles(run, shaded=True)
     if h:
         fig.legend(handles=h, loc="outside upper center", ncol=len(h), frameon=False,
-                   title=None, handlelength=1.6)  # fmt: skip
+                   title=title, handlelength=1.6,
+                   title_fontproperties={"size": 10})  # fmt: skip
+    else:
+        fig.suptitle(title, fontsize=10)
 
 
 def plot_eigenvalues(ds: xr.Dataset, *, run: int = 0) -> Figure:
@@ -830,7 +927,7 @@ def plot_eigenvalues(ds: xr.Dataset, *, run: int = 0) -> Figure:
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(r"eigenvalues of $L_{Bff}(t)$")
         ax.set_title(r"Eigenvalues of $L_{Bff}(t)$, ascending" + stop_note(r))
-        _stage_legend(fig, r)
+        _stage_legend(fig, r, "Eigenvalues of L_Bff — " + r.header())
         if q <= 10:
             fig.legend(handles=lines, loc="outside right upper", frameon=False,
                        title="ascending")  # fmt: skip
@@ -874,9 +971,31 @@ def _floor(a: NDArray[np.float64], floor: float) -> tuple[NDArray[np.float64], b
     return out, clipped
 
 
-def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float = ERROR_FLOOR) -> Figure:
+def roundoff_floor(ds: xr.Dataset, factor: float = ROUNDOFF_FACTOR) -> float:
+    """Round-off level of a position error in a result: ``factor · ε · max‖p‖`` (ε the
+    float64 machine epsilon, max over records and agents), at least :data:`ERROR_FLOOR`.
+    A difference of two positions of size ‖p‖ is not known better than ~ε‖p‖."""
+    P = np.asarray(ds["position"].values, dtype=float) if "position" in ds else np.zeros(1)
+    with np.errstate(invalid="ignore"):
+        pmax = float(np.nanmax(np.abs(P))) if np.isfinite(P).any() else 0.0
+    return max(ERROR_FLOOR, factor * float(np.finfo(float).eps) * pmax)
+
+
+def _markevery(T: int, rank: int, count: int = 12) -> tuple[int, int]:
+    step = max(1, T // count)
+    return (int(rank * step // 4) % step, step)
+
+
+def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> Figure:
     """Localization error ‖δ_i‖ and tracking error ‖p̃_i‖ of the followers over time
-    (Figs. 2D/3D_TrackLocalization_Error): two log-scale panels, stage windows shaded.
+    (Figs. 2D/3D_TrackLocalization_Error), stage windows shaded.
+
+    Values below the round-off floor (:func:`roundoff_floor`: 8 ε max‖p‖, where a
+    difference of positions has no more digits) are drawn *at* the floor, which is marked as
+    a grey band: round-off noise shows as a flat floor, not as spikes.  Every follower has a
+    colour, a dash pattern and a marker, so that the coinciding curves of symmetric followers
+    stay distinguishable.  A panel is logarithmic when its values span at least a decade,
+    linear otherwise.
 
     Parameters
     ----------
@@ -884,21 +1003,22 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float = ERROR_FLOOR) -> 
         A result of :func:`slaft.sim.simulate`.
     run : int
         Run of a batched Dataset.
-    floor : float
-        Values below it (exact zeros included) are drawn at it; the axis label says so when
-        that happens.
+    floor : float, optional
+        Floor [m] (> 0); default :func:`roundoff_floor` of the run.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     r = as_run(ds, run)
+    if floor is None:
+        floor = roundoff_floor(r.ds)
     if not floor > 0:
         raise SlaftError(f"floor must be > 0, got {floor!r}")
     fol = r.followers
     colors = agent_colors(r.is_leader)
     with mpl.rc_context(STYLE):
-        fig = _new_figure((12.0, 4.4))
+        fig = _new_figure((12.0, 4.8))
         axes = fig.subplots(1, 2)
         spec = [
             ("loc_error", r"$\|\delta_i\| = \|\hat{p}_i - p_i\|$ (m)",
@@ -913,47 +1033,113 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float = ERROR_FLOOR) -> 
                 vals, clipped = _floor(np.asarray(r.ds[var].values, dtype=float)[:, fol], floor)
             else:
                 vals, clipped = np.full((r.t.size, fol.size), np.nan), False
+            fin = vals[np.isfinite(vals)]
+            log = bool(fin.size and fin.max() >= 10.0 * fin.min())
             lines = []
             for j, i in enumerate(fol):
-                (ln,) = ax.plot(r.t, vals[:, j], color=colors[i], lw=1.4, zorder=2,
-                                label=f"UAV {i + 1}")  # fmt: skip
+                (ln,) = ax.plot(r.t, vals[:, j], color=colors[i], lw=1.3, zorder=2 + 0.01 * j,
+                                label=f"UAV {i}", ms=4.0, mfc="none", mew=0.9,
+                                markevery=_markevery(r.t.size, j), **agent_style(j))  # fmt: skip
                 lines.append(ln)
-            ax.set_yscale("log")
-            _log_ticks(ax, vals)
-            if not np.isfinite(vals).any():
+            if log:
+                ax.set_yscale("log")
+                _log_ticks(ax, vals)
+            if not fin.size:
                 ax.set_ylim(floor, 1.0)
-                ax.text(
-                    0.5,
-                    0.5,
-                    "no followers" if not fol.size else f"no {var}",
-                    transform=ax.transAxes,
-                    ha="center",
-                    va="center",
-                    color="0.4",
-                )
+                ax.set_yscale("log")
+                ax.text(0.5, 0.5, "no followers" if not fol.size else f"no {var}",
+                        transform=ax.transAxes, ha="center", va="center", color="0.4")  # fmt: skip
             if clipped:
-                ylabel += f"\n(values < {floor:.0e} drawn at {floor:.0e})"
+                lo = ax.get_ylim()[0]
+                ax.axhspan(lo if log else min(lo, 0.0), floor, facecolor="0.85", edgecolor="none",
+                           zorder=1, label="_floor")  # fmt: skip
+                ax.axhline(floor, color="0.45", lw=0.7, zorder=1.5)
+                ax.text(0.995, floor, f"round-off floor {floor:.1e} m ",
+                        transform=ax.get_yaxis_transform(), ha="right", va="bottom",
+                        fontsize=7.5, color="0.3", zorder=4)  # fmt: skip
+                ylabel += f"\n(values < {floor:.1e} drawn at it)"
             finish_time_axis(ax, r)
             ax.grid(True, which="major")
             ax.set_xlabel("time t (s)")
             ax.set_ylabel(ylabel)
-            ax.set_title(title)
-        _stage_legend(fig, r)
+            ax.set_title(title + ("" if log or not fin.size else " (linear: < 1 decade)"))
+        _stage_legend(fig, r, "Errors — " + r.header() + stop_note(r))
         if lines:
             fig.legend(handles=lines, loc="outside right upper", frameon=False,
-                       title="follower")  # fmt: skip
-        if stop_note(r):
-            fig.suptitle(stop_note(r).lstrip(" —"), fontsize=9, color="0.3", y=0.0,
-                         va="bottom")  # fmt: skip
+                       title="follower", handlelength=3.0)  # fmt: skip
     return fig
+
+
+#: Fraction of the run (from its start) treated as the initial transient when the y-limits of
+#: the inputs figure are chosen; a transient that leaves these limits is clipped and marked.
+TRANSIENT_FRACTION = 0.06
+
+#: Envelope limits (``saturated_<limit>`` variables) and the input panel they belong to.
+_SATURATION_PANEL = {
+    "thrust": "thrust", "bank": "bank", "load_factor": "lift", "lift": "lift",
+    "speed": "speed", "flight_path": "flight_path_angle", "turn_rate": "turn_rate",
+    "speed_command": "speed_command",
+}  # fmt: skip
+
+
+def _saturation_vars(r: Run) -> dict[str, list[str]]:
+    """``saturated_<limit>`` variables of the Dataset, grouped by the panel they shade."""
+    out: dict[str, list[str]] = {}
+    for name in r.ds.data_vars:
+        name = str(name)
+        if not name.startswith("saturated_") or "time" not in r.ds[name].dims:
+            continue
+        limit = name[len("saturated_") :]
+        panel = next((v for k, v in _SATURATION_PANEL.items() if limit.startswith(k)), "")
+        out.setdefault(panel, []).append(name)
+    return out
+
+
+def _intervals(mask: NDArray[np.bool_], t: NDArray[np.float64]) -> list[tuple[float, float]]:
+    """Time intervals where ``mask`` (per record) holds."""
+    m = np.r_[False, mask, False].astype(np.int8)
+    starts = np.flatnonzero(np.diff(m) == 1)
+    stops = np.flatnonzero(np.diff(m) == -1) - 1
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    return [(float(t[a]) - 0.5 * dt, float(t[b]) + 0.5 * dt)
+            for a, b in zip(starts, stops, strict=True)]  # fmt: skip
+
+
+def _robust_limits(
+    t: NDArray[np.float64], vals: NDArray[np.float64]
+) -> tuple[tuple[float, float] | None, float]:
+    """y-limits that ignore the initial transient, and the time until which the transient
+    leaves them (None when nothing needs clipping)."""
+    fin = np.isfinite(vals)
+    if not fin.any() or t.size < 3:
+        return None, float(t[0])
+    cut = t[0] + TRANSIENT_FRACTION * (t[-1] - t[0])
+    late = vals[t >= cut]
+    late = late[np.isfinite(late)]
+    if late.size == 0:
+        return None, float(t[0])
+    lo, hi = float(late.min()), float(late.max())
+    span = max(hi - lo, 1e-6 * max(1.0, abs(lo), abs(hi)), 1e-9)
+    lo, hi = lo - 0.25 * span, hi + 0.25 * span
+    alo, ahi = float(np.nanmin(vals)), float(np.nanmax(vals))
+    if alo >= lo and ahi <= hi:
+        return None, float(t[0])
+    out = np.flatnonzero(((vals < lo) | (vals > hi)).any(axis=1) & (t < cut))
+    t_end = float(t[out[-1]]) if out.size else float(t[0])
+    return (min(lo, max(alo, lo)), max(hi, min(ahi, hi))), t_end
 
 
 def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
     """Control inputs and flight state of every agent over time, stage windows shaded.
 
     3-D: speed v, flight-path angle α (deg), bank angle ϱ (deg), thrust T and lift L.
-    2-D: signed speed command v, turn rate ω (deg/s) and heading θ (deg).  Leaders are dashed,
-    followers solid; every agent has its own colour (the same as in :func:`plot_errors`).
+    2-D: signed speed command v, turn rate ω (deg/s) and heading θ (deg).  Followers are solid
+    lines; leaders are drawn on top in thinner dashes, so that both stay visible where they
+    coincide.  The y-limits ignore the initial transient (the first
+    :data:`TRANSIENT_FRACTION` of the run); a transient beyond them is clipped, hatched and
+    its range written in the panel.  Negative thrust and negative speed commands are shaded
+    red; intervals where a ``saturated_<limit>`` variable of the Dataset is set (any agent,
+    non-zero) are shaded orange along the top of the panel of that input.
 
     Parameters
     ----------
@@ -988,49 +1174,94 @@ def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
             "speed, flight_path_angle, bank, thrust, lift" if r.d == 3
             else "speed_command, turn_rate, heading"))  # fmt: skip
     colors = agent_colors(r.is_leader)
+    sat = _saturation_vars(r)
+    order = np.r_[r.followers, np.flatnonzero(r.is_leader)]
     with mpl.rc_context(STYLE):
         ncell = len(spec) + 1
         ncol = 2
         nrow = math.ceil(ncell / ncol)
-        fig = _new_figure((11.5, 2.55 * nrow + 0.7))
+        fig = _new_figure((11.5, 2.6 * nrow + 1.0))
         axes = fig.subplots(nrow, ncol, sharex=True, squeeze=False).ravel()
         handles: list[Any] = []
+        extra: dict[str, Any] = {}
         for ax, (var, fac, label, zero) in zip(axes, spec, strict=False):
             shade_stages(ax, r)
             vals = np.asarray(r.ds[var].values, dtype=float) * fac
             if var == "heading":
                 vals = np.rad2deg(np.unwrap(np.deg2rad(vals), axis=0))
             handles = []
-            for i in range(r.n):
-                name = f"UAV {i + 1}" + (" (leader)" if r.is_leader[i] else "")
-                ls = (0, (4, 2)) if r.is_leader[i] else "-"
-                (ln,) = ax.plot(r.t, vals[:, i], color=colors[i], lw=1.2, ls=ls, zorder=2,
+            for i in order:
+                lead = bool(r.is_leader[i])
+                name = f"UAV {i}" + (" (leader)" if lead else "")
+                (ln,) = ax.plot(r.t, vals[:, i], color=colors[i], lw=1.0 if lead else 1.3,
+                                ls=(0, (2.5, 2.0)) if lead else "-", zorder=3 if lead else 2,
                                 label=name)  # fmt: skip
                 handles.append(ln)
             if zero:
                 ax.axhline(0.0, color="0.3", lw=0.7, zorder=1)
+            lims, t_trans = _robust_limits(r.t, vals)
+            if lims is not None:
+                ax.set_ylim(*lims)
+                ax.axvspan(float(r.t[0]), t_trans, facecolor="none", edgecolor="0.6",
+                           hatch="////", lw=0.0, zorder=0.5, label="_transient")  # fmt: skip
+                ax.text(0.01, 0.97, f"transient clipped: {np.nanmin(vals):.3g} … "
+                        f"{np.nanmax(vals):.3g}", transform=ax.transAxes, ha="left", va="top",
+                        fontsize=7.5, color="0.25", zorder=6,
+                        bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1.0})  # fmt: skip
+                extra["transient"] = Patch(facecolor="white", edgecolor="0.6", hatch="////",
+                                           label="initial transient (clipped)")  # fmt: skip
+            if var in ("thrust", "speed_command"):
+                neg = (vals < 0).any(axis=1)
+                if neg.any():
+                    lo = ax.get_ylim()[0]
+                    if lo < 0:
+                        ax.axhspan(lo, 0.0, facecolor=NEG_STRESS_COLOR, alpha=0.08, zorder=0.6)
+                    for a, b in _intervals(neg, r.t):
+                        ax.axvspan(a, b, ymin=0.0, ymax=0.04, facecolor=NEG_STRESS_COLOR,
+                                   zorder=4, label="_negative")  # fmt: skip
+                    extra["negative"] = Patch(facecolor=NEG_STRESS_COLOR, alpha=0.5,
+                                              label=f"{var.replace('_', ' ')} < 0")  # fmt: skip
+            for sv in sat.get(var, []) + (sat.get("", []) if ax is axes[0] else []):
+                m = np.asarray(r.ds[sv].values, dtype=float).reshape(r.t.size, -1)
+                on = np.nan_to_num(m).max(axis=1) > 0
+                for a, b in _intervals(on, r.t):
+                    ax.axvspan(a, b, ymin=0.94, ymax=1.0, facecolor="#ff9900", zorder=4,
+                               label=f"_saturated:{sv}")  # fmt: skip
+                if on.any():
+                    extra["saturated"] = Patch(facecolor="#ff9900", label="saturated (any agent)")
             finish_time_axis(ax, r)
             ax.set_ylabel(label)
         for ax in axes[len(spec) :]:
             ax.set_axis_off()
         leg_ax = axes[len(spec)]
-        leg_ax.legend(handles=handles, loc="center", ncol=2 if r.n > 5 else 1, frameon=False,
-                      title="agent (leaders dashed)")  # fmt: skip
+        leg_ax.legend(handles=handles + list(extra.values()), loc="center",
+                      ncol=2 if r.n > 5 else 1, frameon=False,
+                      title="agent (leaders dashed, on top)")  # fmt: skip
         for ax in axes[: len(spec)]:
             ax.tick_params(labelbottom=True)
         for j in range(len(spec)):
             if j + ncol >= len(spec):
                 axes[j].set_xlabel("time t (s)")
-        _stage_legend(fig, r)
-        if stop_note(r):
-            fig.suptitle(stop_note(r).lstrip(" —"), fontsize=9, color="0.3", y=0.0,
-                         va="bottom")  # fmt: skip
+        _stage_legend(fig, r, "Inputs — " + r.header() + stop_note(r))
     return fig
 
 
 # =============================================================================================
 # all figures
 # =============================================================================================
+
+#: Formats ``save_figures`` writes (PNG always; SVG and PDF on request).
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_bytes(fig: Figure, fmt: str, dpi: int = 150) -> bytes:
+    """The figure encoded as ``fmt`` (one of :data:`FIGURE_FORMATS`)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format=fmt, facecolor="white",
+                metadata={"Software": None} if fmt == "png" else None)  # fmt: skip
+    return buf.getvalue()
 
 
 def save_figures(
@@ -1039,28 +1270,37 @@ def save_figures(
     *,
     run: int = 0,
     dpi: int = 150,
+    formats: Sequence[str] = ("png",),
 ) -> list[pathlib.Path]:
-    """Write the figures of a result as PNG files.
+    """Write the figures of a result as image files.
 
-    ``topology.png``, ``trajectories.png``, ``eigenvalues.png`` (only if the Dataset has
-    ``eig_LBff``), ``errors.png`` and, in 3-D, ``inputs.png``.
+    ``topology``, ``trajectories``, ``eigenvalues`` (only if the Dataset has ``eig_LBff``),
+    ``errors`` and ``inputs``, each in every format of ``formats``.
 
     Parameters
     ----------
     ds : xarray.Dataset
         A result of :func:`slaft.sim.simulate`, possibly read back from NetCDF or cut short.
     outdir : str or pathlib.Path
-        Directory (created if missing).
+        Directory (created if missing).  Every file is written atomically (a temporary
+        file in ``outdir``, then renamed).
     run : int
         Run of a batched Dataset.
     dpi : int
         Resolution of the PNGs.
+    formats : sequence of str
+        Any of ``"png"``, ``"svg"``, ``"pdf"``.
 
     Returns
     -------
     list of pathlib.Path
-        The files written, in the order above.
+        The files written, figure by figure in the order above, formats in the given order.
     """
+    fmts = list(dict.fromkeys(str(f).lower().lstrip(".") for f in formats))
+    bad = [f for f in fmts if f not in FIGURE_FORMATS]
+    if bad or not fmts:
+        raise SlaftError(f"formats: {', '.join(bad) or 'none given'} not one of "
+                         f"{', '.join(FIGURE_FORMATS)}")  # fmt: skip
     r = as_run(ds, run)
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1071,12 +1311,12 @@ def save_figures(
     if "eig_LBff" in r.ds:
         jobs.append(("eigenvalues", lambda: plot_eigenvalues(r.ds)))
     jobs.append(("errors", lambda: plot_errors(r.ds)))
-    if r.d == 3:
-        jobs.append(("inputs", lambda: plot_inputs(r.ds)))
+    jobs.append(("inputs", lambda: plot_inputs(r.ds)))
     paths: list[pathlib.Path] = []
     for name, make in jobs:
         fig = make()
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=dpi, format="png", facecolor="white")
-        paths.append(path)
+        for fmt in fmts:
+            path = out / f"{name}.{fmt}"
+            write_bytes_atomic(path, figure_bytes(fig, fmt, dpi))
+            paths.append(path)
     return paths
