@@ -1,0 +1,225 @@
+"""A video of the formation in its centred frame (MP4 through imageio-ffmpeg, whose wheel
+ships an ffmpeg binary; animated GIF through Pillow as the fallback).
+
+Each frame shows the agents relative to the centroid of the target formation (the frame that
+moves with the formation), the graph, the target outline and the estimates, with the time
+and the active stage stamped in a corner.  See ``docs/cli.md`` (``slaft animate``).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import pathlib
+import tempfile
+from collections.abc import Iterator
+from typing import Any
+
+import matplotlib as mpl
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from ..errors import SlaftError
+from ._common import (
+    FOLLOWER_COLOR,
+    GRAPH_COLOR,
+    LEADER_COLOR,
+    STYLE,
+    TARGET_COLOR,
+    Run,
+    as_run,
+)
+from ._io import write_bytes_atomic
+
+__all__ = ["animation_frames", "write_animation"]
+
+
+def _frame_indices(r: Run, fps: float, speed: float) -> NDArray[np.int64]:
+    """Record indices of the video frames: ``fps`` frames per video second, ``speed``
+    simulated seconds per video second (nearest records)."""
+    P = np.asarray(r.ds["position"].values, dtype=float)
+    ok = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)))
+    if ok.size == 0:
+        raise SlaftError("the dataset has no finite positions to animate")
+    t0, t1 = float(r.t[0]), float(r.t[ok[-1]])
+    count = max(2, math.floor((t1 - t0) * fps / speed) + 1)
+    want = t0 + np.arange(count) * speed / fps
+    want = want[want <= t1 + 1e-9]
+    k = np.clip(np.searchsorted(r.t, want), 0, int(ok[-1]))
+    prev = np.clip(k - 1, 0, None)
+    k = np.where(np.abs(r.t[prev] - want) <= np.abs(r.t[k] - want), prev, k)
+    return k.astype(np.int64)
+
+
+def animation_frames(
+    ds: xr.Dataset,
+    *,
+    run: int = 0,
+    fps: float = 20.0,
+    speed: float = 10.0,
+    size: tuple[int, int] = (960, 720),
+) -> tuple[Iterator[NDArray[np.uint8]], int]:
+    """RGB frames (height, width, 3) of the video and their number.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`slaft.sim.simulate`.
+    run : int
+        Run of a batched Dataset.
+    fps : float
+        Video frames per second.
+    speed : float
+        Simulated seconds per video second.
+    size : (int, int)
+        Width and height in pixels (multiples of 16 encode without resizing).
+
+    Returns
+    -------
+    (iterator of numpy.ndarray, int)
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    for name, v in (("fps", fps), ("speed", speed)):
+        if not (isinstance(v, int | float) and not isinstance(v, bool) and v > 0
+                and math.isfinite(v)):  # fmt: skip
+            raise SlaftError(f"{name} must be a positive number, got {v!r}")
+    r = as_run(ds, run)
+    idx = _frame_indices(r, float(fps), float(speed))
+    d = r.d
+    P = np.asarray(r.ds["position"].values, dtype=float)
+    E = np.asarray(r.ds["estimate"].values, dtype=float) if "estimate" in r.ds else P
+    Tg = np.asarray(r.ds["target"].values, dtype=float) if "target" in r.ds else None
+    with np.errstate(invalid="ignore"):
+        c = np.nanmean(Tg if Tg is not None else P, axis=1, keepdims=True)
+    Q, Qe = P - c, E - c
+    Qt = None if Tg is None else Tg - c
+    pts = np.concatenate([Q[idx]] + ([] if Qt is None else [Qt[idx]]), axis=1).reshape(-1, d)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    half = 0.55 * float(np.max(hi - lo)) or 1.0
+    mid = 0.5 * (lo + hi)
+    e = r.edges
+    lead = r.is_leader
+    fol = r.followers
+    w, h = int(size[0]), int(size[1])
+
+    def frames() -> Iterator[NDArray[np.uint8]]:
+        with mpl.rc_context(STYLE):
+            fig = Figure(figsize=(w / 100.0, h / 100.0), dpi=100)
+            canvas = FigureCanvasAgg(fig)
+            if d == 3:
+                ax = fig.add_axes((0.02, 0.02, 0.96, 0.9), projection="3d")
+            else:
+                ax = fig.add_axes((0.1, 0.08, 0.86, 0.84))
+            stamp = fig.text(0.02, 0.97, "", ha="left", va="top", fontsize=13,
+                             family="monospace")  # fmt: skip
+            fig.text(0.98, 0.97, f"{r.scenario} — scheme {r.scheme}\nframe of the target "
+                     "centroid", ha="right", va="top", fontsize=9, color="0.3")  # fmt: skip
+            # artists made once and updated per frame (a redraw, not a rebuild)
+            empty = np.repeat(mid[None, None, :], 2, axis=1)  # a dot until the first frame
+            if d == 3:
+                from mpl_toolkits.mplot3d.art3d import Line3DCollection as LC
+            else:
+                from matplotlib.collections import LineCollection as LC
+            target_lc = LC(empty, colors=TARGET_COLOR, linewidths=0.8, linestyles=":")
+            graph_lc = LC(empty, colors=GRAPH_COLOR, linewidths=1.0)
+            for coll in (target_lc, graph_lc):
+                if d == 3:
+                    ax.add_collection3d(coll)  # type: ignore[attr-defined]
+                else:
+                    ax.add_collection(coll)
+            kw: dict[str, Any] = {"ls": "none", "marker": "o"}
+            ghost = ax.plot(*([[]] * d), ms=6, color=FOLLOWER_COLOR, alpha=0.3, **kw)[0]
+            dots = [ax.plot(*([[]] * d), ms=8, color=c_, mec="k", mew=0.5, **kw)[0]
+                    for c_ in (LEADER_COLOR, FOLLOWER_COLOR)]  # fmt: skip
+            groups = [np.flatnonzero(lead), fol]
+            for k_ax, a_ in enumerate("xyz"[:d]):
+                getattr(ax, f"set_{a_}lim")(mid[k_ax] - half, mid[k_ax] + half)
+                getattr(ax, f"set_{a_}label")(f"{a_} − c*{a_} (m)")
+            if d == 3:
+                ax.set_box_aspect((1.0, 1.0, 1.0))  # type: ignore[arg-type]
+                ax.view_init(elev=22, azim=-55)  # type: ignore[attr-defined]
+            else:
+                ax.set_aspect("equal")
+                ax.grid(True)
+
+            def put(line: Any, X: NDArray[np.float64]) -> None:
+                if d == 3:
+                    line.set_data_3d(X[:, 0], X[:, 1], X[:, 2])
+                else:
+                    line.set_data(X[:, 0], X[:, 1])
+
+            for k in idx:
+                X = Q[k]
+                if e.size:
+                    graph_lc.set_segments(np.stack([X[e[:, 0]], X[e[:, 1]]], axis=1))
+                    if Qt is not None:
+                        target_lc.set_segments(np.stack([Qt[k][e[:, 0]], Qt[k][e[:, 1]]], 1))
+                put(ghost, Qe[k][fol])
+                for line, g in zip(dots, groups, strict=True):
+                    put(line, X[g])
+                stamp.set_text(f"t = {r.t[k]:7.2f} s  {r.stage_label(int(r.stage[k]))}")
+                canvas.draw()
+                buf = np.asarray(canvas.buffer_rgba())
+                yield np.ascontiguousarray(buf[:h, :w, :3])
+
+    return frames(), int(idx.size)
+
+
+def write_animation(
+    ds: xr.Dataset,
+    path: str | pathlib.Path,
+    *,
+    run: int = 0,
+    fps: float = 20.0,
+    speed: float = 10.0,
+    size: tuple[int, int] = (960, 720),
+) -> tuple[pathlib.Path, int]:
+    """Write the video: MP4 when ``path`` ends in ``.mp4`` and imageio-ffmpeg works, else an
+    animated GIF next to it (same stem, ``.gif``).  Written atomically.
+
+    Returns
+    -------
+    (pathlib.Path, int)
+        The file written and its number of frames.
+    """
+    path = pathlib.Path(path)
+    frames, count = animation_frames(ds, run=run, fps=fps, speed=speed, size=size)
+    if path.suffix.lower() == ".mp4":
+        try:
+            import imageio_ffmpeg
+
+            imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError):
+            path = path.with_suffix(".gif")
+    if path.is_symlink():
+        raise SlaftError(f"{path}: is a symbolic link; refusing to write through it")
+    if path.suffix.lower() == ".mp4":
+        import imageio_ffmpeg
+
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
+        os.close(fd)
+        try:
+            gen = imageio_ffmpeg.write_frames(tmp, size, fps=fps, macro_block_size=16,
+                                              ffmpeg_log_level="error")  # fmt: skip
+            gen.send(None)
+            for f in frames:
+                gen.send(f)
+            gen.close()
+            os.replace(tmp, path)
+        except BaseException:
+            pathlib.Path(tmp).unlink(missing_ok=True)
+            raise
+        return path, count
+    from PIL import Image
+
+    imgs = [Image.fromarray(f) for f in frames]
+    buf = io.BytesIO()
+    imgs[0].save(buf, format="GIF", save_all=True, append_images=imgs[1:],
+                 duration=round(1000.0 / fps), loop=0)  # fmt: skip
+    write_bytes_atomic(path, buf.getvalue())
+    return path, count
