@@ -51,6 +51,8 @@ _SUMMARY_ROWS = (
     ("max_tracking_error", "max tracking error", "m"),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
+    ("localized", "localized (final error < loc_threshold)", ""),
+    ("tracked", "tracked (final error < track_threshold)", ""),
     ("min_neighbor_distance", "min neighbour distance", "m"),
     ("pe_alpha", "PE α", ""),
     ("rate_bound", "Theorem 1 rate bound γ", "1/s"),
@@ -237,7 +239,9 @@ def _simulate(scn: Any, quiet: bool) -> Any:
         return scn.simulate(progress=progress)
 
 
-def _figures(ds: Any, folder: Path) -> tuple[list[Path], str | None]:
+def _figures(
+    ds: Any, folder: Path, formats: tuple[str, ...] = ("png",)
+) -> tuple[list[Path], str | None]:
     """Draw the figures with :func:`slaft.viz.save_figures`; (paths, reason if skipped)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
@@ -245,7 +249,7 @@ def _figures(ds: Any, folder: Path) -> tuple[list[Path], str | None]:
     except ImportError as exc:
         return [], f"slaft.viz.save_figures is not available ({exc})"
     try:
-        paths = save_figures(ds, folder)
+        paths = save_figures(ds, folder, formats=formats)
     except Exception as exc:
         if _STATE["debug"]:
             raise
@@ -253,11 +257,23 @@ def _figures(ds: Any, folder: Path) -> tuple[list[Path], str | None]:
     return [Path(p) for p in paths], None
 
 
+#: Input / state variables copied into ``trajectories.csv`` (variable, column: unit in the name
+#: where it is an angle; otherwise the NetCDF variable's SI unit).
+CSV_INPUTS = (
+    ("speed_command", "speed_command"), ("turn_rate", "turn_rate_rad_s"),
+    ("heading", "heading_rad"), ("flight_path_angle", "flight_path_angle_rad"),
+    ("heading_angle", "heading_angle_rad"), ("thrust", "thrust"), ("lift", "lift"),
+    ("bank", "bank_rad"), ("load_factor", "load_factor"), ("tau", "tau"),
+)  # fmt: skip
+
+
 def write_trajectories_csv(ds: Any, path: Path) -> None:
     """Long-format CSV of a single-run result: one row per (time, agent).
 
-    Columns: ``time, agent, leader, x, y[, z], est_x, est_y[, est_z], target_x, ...,
-    loc_error, track_error, speed`` (SI units: s, m, m/s).
+    Columns: ``time, agent, leader, stage, x, y[, z], est_x, est_y[, est_z], target_x, ...,
+    loc_error, track_error, speed`` and the inputs of the run (:data:`CSV_INPUTS`), in SI
+    units like the NetCDF file; angle columns are in radians and say so (``bank_rad``,
+    ``turn_rate_rad_s``).  ``stage`` indexes the result's ``stage_names``.
     """
     t = ds["time"].values
     n = ds.sizes["agent"]
@@ -267,6 +283,10 @@ def write_trajectories_csv(ds: Any, path: Path) -> None:
     cols = [np.repeat(t, n), np.tile(np.arange(n), T), np.tile(ds["is_leader"].values, T)]
     names = ["time", "agent", "leader"]
     fmts = ["%.10g", "%d", "%d"]
+    if "stage" in ds:
+        cols.append(np.repeat(ds["stage"].values, n))
+        names.append("stage")
+        fmts.append("%d")
     for var, prefix in (("position", ""), ("estimate", "est_"), ("target", "target_")):
         vals = ds[var].values.reshape(T * n, d)
         for k, a in enumerate(axes):
@@ -277,25 +297,60 @@ def write_trajectories_csv(ds: Any, path: Path) -> None:
         cols.append(ds[var].values.reshape(-1))
         names.append(var)
         fmts.append("%.6e")
+    for var, column in CSV_INPUTS:
+        if var in ds:
+            cols.append(ds[var].values.reshape(-1))
+            names.append(column)
+            fmts.append("%.9e")
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names), comments="",
                fmt=fmts)  # fmt: skip
 
 
-def _summary_table(name: str, summary: dict[str, Any]) -> Table:
+def _time_decimals(record_interval: float) -> int:
+    """Decimals that print a record time exactly (0.1 s records: 1 decimal)."""
+    for k in range(10):
+        if abs(round(record_interval * 10**k) - record_interval * 10**k) < 1e-6:
+            return k
+    return 10
+
+
+def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None = None) -> Table:
     table = Table(title=f"slaft run {name}", show_header=False, title_justify="left")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     table.add_column("unit")
+
+    def tfmt(v: Any) -> str:
+        if time_decimals is None or not isinstance(v, float):
+            return _fmt(v)
+        return f"{v:.{time_decimals}f}"
+
     for key, label, unit in _SUMMARY_ROWS:
         v = summary.get(key)
-        text = _fmt(v)
+        text = tfmt(v) if key in ("t_localized", "t_tracked") else _fmt(v)
         if key == "min_neighbor_distance" and v is not None:
             i, j = summary.get("min_neighbor_distance_pair", ("?", "?"))
-            text += f" ({i}-{j}, t = {_fmt(summary.get('min_neighbor_distance_time'))} s)"
+            text += f" ({i}-{j}, t = {tfmt(summary.get('min_neighbor_distance_time'))} s)"
         if key == "pe_alpha" and v is not None:
             text += f" (T = {_fmt(summary.get('pe_window'))} s)"
+        if key in ("localized", "tracked") and v is False:
+            table.add_row(f"[bold red]{label}[/]", "[bold red]NO[/]", unit)
+            continue
         table.add_row(label, escape(text), unit)
     return table
+
+
+def _verdict_failures(summary: dict[str, Any]) -> list[str]:
+    """Sentences for the verdicts of a run that ended ``ok`` but did not localize / track."""
+    out = []
+    if summary.get("localized") is False:
+        out.append(f"not localized: final localization error "
+                   f"{_fmt(summary.get('final_localization_error'))} m ≥ loc_threshold "
+                   f"{_fmt(summary.get('loc_threshold'))} m")  # fmt: skip
+    if summary.get("tracked") is False:
+        out.append(f"not tracked: final tracking error {_fmt(summary.get('final_tracking_error'))}"
+                   f" m ≥ track_threshold {_fmt(summary.get('track_threshold'))} m")  # fmt: skip
+    return out
 
 
 @app.command()
@@ -310,11 +365,16 @@ def run(
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No progress bar and no summary table.")
     ] = False,
+    strict: Annotated[
+        bool,
+        typer.Option("--strict", help="Exit 1 also when the run does not localize or track."),
+    ] = False,
 ) -> None:
     """Simulate a scenario; write result.nc, summary.json, trajectories.csv, figures/.
 
     Exit code 0 if the run reached t_end (status ok), 1 if it ended with an event
-    (collision, stall, singular, diverged), 2 on bad input.
+    (collision, stall, singular, diverged) or, with --strict, did not localize or track;
+    2 on bad input.
     """
     from .analysis import summarize
 
@@ -344,16 +404,18 @@ def run(
     status = summary["status"]
     if not quiet:
         con = _out()
-        con.print(_summary_table(scn.name, summary))
+        con.print(_summary_table(scn.name, summary, _time_decimals(scn.sim.record_interval)))
         if status != "ok":
             con.print(f"[bold red]{escape(summary.get('status_message', status))}[/]")
+        for line in _verdict_failures(summary):
+            con.print(f"[bold red]{escape(line)}[/]", soft_wrap=True)
         files = ", ".join(written)
         if figures:
             files += f", figures/ ({len(figures)} files)"
         con.print(f"wrote {escape(str(outdir))}/: {files}", soft_wrap=True)
     if skipped is not None and opts.figures:
         _err().print(f"figures skipped: {escape(skipped)}")
-    raise typer.Exit(0 if status == "ok" else 1)
+    raise typer.Exit(0 if status == "ok" and not (strict and _verdict_failures(summary)) else 1)
 
 
 # ------------------------------------------------------------------------------- check
@@ -419,6 +481,48 @@ def check(
 
 
 # ------------------------------------------------------------------------------- design
+#: At most this many edges are added by the proposal of a failed ``slaft design``.
+_MAX_PROPOSED_EDGES = 40
+
+
+def _propose_edges(scenario: str, sets: list[str] | None) -> str:
+    """After a failed design: add the shortest non-edges (of the nominal configuration) one
+    at a time until the stress SDP succeeds; the sentence to print, with a ready
+    ``edges = [...]`` line."""
+    import tomllib
+
+    from .formation.design import design_stress
+    from .scenario import ScenarioConfig, apply_overrides, resolve_scenario
+
+    data = tomllib.loads(resolve_scenario(scenario).read_text(encoding="utf-8"))
+    apply_overrides(data, sets or ())
+    cfg = ScenarioConfig.model_validate(data)
+    r = np.asarray(cfg.formation.nominal, dtype=float)
+    edges = [tuple(sorted(map(int, e))) for e in cfg.formation.edges]
+    have = set(edges)
+    n = r.shape[0]
+    cand = sorted((float(np.linalg.norm(r[i] - r[j])), (i, j)) for i in range(n)
+                   for j in range(i + 1, n) if (i, j) not in have)  # fmt: skip
+    opt = cfg.design
+    added: list[tuple[int, int]] = []
+    for _, e in cand[:_MAX_PROPOSED_EDGES]:
+        added.append(e)
+        try:
+            design_stress(r, edges + added, cfg.formation.leaders, objective=opt.objective,
+                          normalization=opt.normalization, value=opt.value, solver=opt.solver,
+                          formulation=opt.formulation)  # fmt: skip
+        except SlaftError:
+            continue
+        new = ", ".join(f"[{i}, {j}]" for i, j in edges + added)
+        return (f"the design succeeds after adding {len(added)} edge(s) "
+                f"{', '.join(f'{i}-{j}' for i, j in added)} (the shortest non-edges, greedily); "
+                f"in [formation]: edges = [{new}]")  # fmt: skip
+    return (
+        f"no design found after adding the {len(added)} shortest non-edges: the nominal "
+        "configuration may be degenerate (check assumption1.nominal.affine_span)"
+    )
+
+
 @app.command()
 @_guard
 def design(
@@ -449,7 +553,12 @@ def design(
 
     if write is not None and write.exists() and not force:
         raise SlaftError(f"{write} exists; use --force to overwrite it")
-    scn = _load(scenario, sets, force_design=True)
+    try:
+        scn = _load(scenario, sets, force_design=True)
+    except SlaftError as exc:
+        if "stress design failed" not in str(exc):
+            raise
+        raise SlaftError(f"{_one_line(exc)}; {_propose_edges(scenario, sets)}") from None
     f, des, opt = scn.formation, scn.design, scn.config.design
     m = len(scn.config.formation.edges)
     edges = f.edges[:m].tolist()
@@ -511,12 +620,33 @@ def plot(
         Path,
         typer.Argument(metavar="DIR", help="A folder written by `slaft run` (or its result.nc)."),
     ],
+    formats: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--format",
+            "-f",
+            metavar="FMT",
+            help="Also write this format: svg or pdf (repeatable); PNG always.",
+        ),
+    ] = None,
 ) -> None:
     """(Re)draw the figures of a saved result into DIR/figures."""
+    ds, run_dir = _open_run(directory)
+    fmts = ("png", *(f.lower() for f in formats or ()))
+    figures, skipped = _figures(ds, run_dir / "figures", tuple(dict.fromkeys(fmts)))
+    if skipped is not None:
+        raise SlaftError(f"cannot draw the figures: {skipped}")
+    con = _out()
+    for p in figures:
+        con.print(escape(str(p)), soft_wrap=True)
+
+
+def _open_run(directory: Path) -> tuple[Any, Path]:
+    """The result Dataset of a run folder (or of its ``result.nc``) and the folder, which is
+    where ``plot``, ``view``, ``export`` and ``animate`` write."""
     import xarray as xr
 
     nc = directory if directory.suffix == ".nc" else directory / "result.nc"
-    folder = nc.parent / "figures"
     if not nc.is_file():
         raise SlaftError(f"{nc}: no such file (write it with `slaft run SCENARIO --out DIR`)")
     try:
@@ -526,12 +656,157 @@ def plot(
         if _STATE["debug"]:
             raise
         raise SlaftError(f"{nc}: cannot read the result ({_one_line(exc)})") from None
-    figures, skipped = _figures(ds, folder)
-    if skipped is not None:
-        raise SlaftError(f"cannot draw the figures: {skipped}")
+    return ds, nc.parent
+
+
+RunDir = Annotated[
+    Path,
+    typer.Argument(metavar="RUN_DIR", help="A folder written by `slaft run` (or its result.nc)."),
+]
+
+
+def _size(path: Path) -> str:
+    return f"{path.stat().st_size / 1e6:.3g} MB"
+
+
+# ------------------------------------------------------------------------------- view
+@app.command()
+@_guard
+def view(
+    directory: RunDir,
+    frame: Annotated[
+        str,
+        typer.Option(
+            "--frame",
+            help="centred: positions relative to the target centroid "
+            "(a camera that follows the formation); world: the inertial frame.",
+        ),
+    ] = "centred",
+    max_frames: Annotated[
+        int, typer.Option("--max-frames", help="At most this many animation frames.")
+    ] = 300,
+) -> None:
+    """Write RUN_DIR/view.html: an interactive, self-contained viewer of the run."""
+    from .viz import view_html
+    from .viz._io import write_bytes_atomic
+
+    ds, run_dir = _open_run(directory)
+    html = view_html(ds, frame=frame, max_frames=max_frames)  # type: ignore[arg-type]
+    path = write_bytes_atomic(run_dir / "view.html", html.encode("utf-8"))
+    _out().print(f"wrote {escape(str(path))} ({_size(path)})", soft_wrap=True)
+
+
+# ------------------------------------------------------------------------------- export
+@app.command()
+@_guard
+def export(
+    directory: RunDir,
+    mcap: Annotated[
+        bool, typer.Option("--mcap", help="Write RUN_DIR/run.mcap (Foxglove recording).")
+    ] = False,
+    every: Annotated[int, typer.Option("--every", help="Keep every N-th record.")] = 1,
+) -> None:
+    """Export the run for other tools: --mcap writes RUN_DIR/run.mcap for Foxglove."""
+    from .viz import mcap_bytes
+    from .viz._io import write_bytes_atomic
+
+    if not mcap:
+        raise SlaftError("choose an export format: --mcap")
+    ds, run_dir = _open_run(directory)
+    path = write_bytes_atomic(run_dir / "run.mcap", mcap_bytes(ds, every=every))
+    _out().print(f"wrote {escape(str(path))} ({_size(path)})", soft_wrap=True)
+
+
+# ------------------------------------------------------------------------------- animate
+@app.command()
+@_guard
+def animate(
+    directory: RunDir,
+    fps: Annotated[float, typer.Option("--fps", help="Video frames per second.")] = 20.0,
+    speed: Annotated[
+        float, typer.Option("--speed", help="Simulated seconds per video second.")
+    ] = 10.0,
+    gif: Annotated[bool, typer.Option("--gif", help="Write an animated GIF, not an MP4.")] = False,
+) -> None:
+    """Write RUN_DIR/formation.mp4 (or .gif): the formation in its centred frame."""
+    from .viz import write_animation
+
+    ds, run_dir = _open_run(directory)
+    target = run_dir / ("formation.gif" if gif else "formation.mp4")
+    path, count = write_animation(ds, target, fps=fps, speed=speed)
+    note = "" if path.suffix == target.suffix else " (no ffmpeg: GIF instead)"
+    _out().print(f"wrote {escape(str(path))}: {count} frames, {count / fps:.3g} s at "
+                 f"{fps:g} fps{note} ({_size(path)})", soft_wrap=True)  # fmt: skip
+
+
+# ------------------------------------------------------------------------------- compare
+#: Summary keys compared side by side by ``slaft compare`` (label, unit).
+_COMPARE_ROWS = (
+    ("scenario", "scenario", ""),
+    ("overrides", "overrides", ""),
+    ("scheme", "scheme", ""),
+    *_SUMMARY_ROWS,
+)
+
+
+@app.command()
+@_guard
+def compare(
+    directories: Annotated[
+        list[Path], typer.Argument(metavar="RUN_DIR...", help="Two or more run folders.")
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="The overlay PNG. Default: compare.png in the first RUN_DIR."
+        ),
+    ] = None,
+) -> None:
+    """Compare runs: their summaries side by side and an overlay of the error curves."""
+    from .analysis import summarize
+    from .viz import figure_bytes, plot_compare
+    from .viz._io import write_bytes_atomic
+
+    if len(directories) < 2:
+        raise SlaftError("compare needs at least two run folders")
+    runs = [_open_run(d) for d in directories]
+    labels = [str(d) for d in directories]
+    summaries = []
+    for (ds, run_dir), _label in zip(runs, labels, strict=True):
+        path = run_dir / "summary.json"
+        if path.is_file():
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        else:
+            summary = {"scenario": ds.attrs.get("scenario_name", "?"),
+                       "overrides": json.loads(ds.attrs.get("scenario_overrides", "[]")),
+                       **summarize(ds)}  # fmt: skip
+        summary.setdefault("localized", summary.get("t_localized") is not None)
+        summary.setdefault("tracked", summary.get("t_tracked") is not None)
+        summary["scheme"] = json.loads(ds.attrs.get("controller", "{}")).get("scheme")
+        summaries.append(summary)
+    table = Table(show_header=True, title="slaft compare", title_justify="left")
+    table.add_column("quantity")
+    for label in labels:
+        table.add_column(escape(label), justify="right")
+    table.add_column("unit")
+    for key, label, unit in _COMPARE_ROWS:
+        vals = [sm.get(key) for sm in summaries]
+        cells = []
+        for v in vals:
+            if isinstance(v, list):
+                text = escape(" ".join(map(str, v)) or "-")
+            elif key in ("localized", "tracked") and v is False:
+                text = "[bold red]NO[/]"
+            else:
+                text = escape(_fmt(v))
+            cells.append(text)
+        table.add_row(label, *cells, unit)
     con = _out()
-    for p in figures:
-        con.print(escape(str(p)), soft_wrap=True)
+    con.print(table)
+    png = out if out is not None else runs[0][1] / "compare.png"
+    fig = plot_compare([ds for ds, _ in runs], labels)
+    path = write_bytes_atomic(png, figure_bytes(fig, "png"))
+    con.print(f"wrote {escape(str(path))}", soft_wrap=True)
 
 
 # ------------------------------------------------------------------------------- list, init

@@ -75,7 +75,8 @@ def summarize(
     dict
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
-        ``t_localized``, ``t_tracked``, ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
+        ``t_localized``, ``t_tracked``, ``localized``, ``tracked`` (the final errors are
+        below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds``, ``l_bm``, ``rate_bound`` (Theorem 1, DESIGN
         §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``, ``steps``, and
         ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``, ``bank_range_deg``,
@@ -107,6 +108,9 @@ def summarize(
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,
         "track_threshold": track_threshold,
+        # verdicts: the run ends below the thresholds (False for paper-2d-prism: 2.8 m)
+        "localized": bool(loc_max[-1] < loc_threshold),
+        "tracked": bool(trk_max[-1] < track_threshold),
         "min_neighbor_distance": float(dist[k_t, k_e]),
         "min_neighbor_distance_pair": [int(e[k_e, 0]), int(e[k_e, 1])],
         "min_neighbor_distance_time": float(t[k_t]),

@@ -743,8 +743,10 @@ def _design(
         raise FormationError(
             f"no positive semidefinite stress of rank n-d-1 = {kk} exists on this graph: the "
             f"equilibrium-stress space has dimension {k}, and the best smallest nonzero "
-            f"eigenvalue achieved is λ_min(QᵀΩQ) = {lam_rank:.3e} (= {t_unit:.3e} x trace Ω, "
-            f"tolerance {tol:g}); the graph is not universally rigid on this configuration"
+            f"eigenvalue is λ_min(QᵀΩQ) = {lam_rank:.3e} = {t_unit:.3e} x trace Ω, which is "
+            f"not above the required {tol:g} x trace Ω (zero to solver precision"
+            f"{', the sign is round-off' if t_unit < 0 else ''}): the graph is not "
+            "universally rigid on this configuration"
         )
     lam_obj = lam_rank
     if objective == "follower":

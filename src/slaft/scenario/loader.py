@@ -582,7 +582,8 @@ class Scenario:
         span of r and of the leaders, equilibrium, Ω ⪰ 0, rank, Ω_ff ≻ 0 = affine
         localizability, which is invariant under the affine target), the neighbours'
         separation at t = 0 (``assumption2.initial_separation``) and along the target
-        (``assumption3.target_separation``, inf ‖e_ij*(t)‖ > 0), bearing localizability at
+        (``assumption3.target_separation``, inf ‖e_ij*(t)‖ > 0) and that separation against
+        ``sim.safety_distance`` (``safety.target_spacing``), bearing localizability at
         the nominal (``bearing.nominal``) and along the target p*(t) sampled every
         ``sim.record_interval`` (``bearing.target``: min λ_min L_Bff), the PE condition on the
         target trajectory (``pe.target``, window ``sim.pe_window``), the fixed-wing
@@ -624,6 +625,18 @@ class Scenario:
                 f"inf_t ‖e_ij*(t)‖ = {rep.min_distance:.4g} m (agents {i} and {j} at "
                 f"t = {rep.min_distance_time:.4g} s): the desired bearings are "
                 f"{'defined' if ok else 'undefined'} along the target",
+            )
+        )
+        ok = bool(rep.min_distance > iota)
+        checks.append(
+            Check(
+                "safety.target_spacing",
+                ok,
+                rep.min_distance,
+                f"the target keeps neighbours {i} and {j} {rep.min_distance:.4g} m apart at "
+                f"t = {rep.min_distance_time:.4g} s, {'above' if ok else 'not above'} the safety "
+                f"distance sim.safety_distance = {iota:g} m"
+                + ("" if ok else ": tracking the target exactly is a collision"),
             )
         )
         b = bearing_localizability(f)

@@ -63,6 +63,7 @@ __all__ = [
     "ERROR_FLOOR",
     "FIGURE_FORMATS",
     "figure_bytes",
+    "plot_compare",
     "plot_eigenvalues",
     "plot_errors",
     "plot_inputs",
@@ -1067,6 +1068,60 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> 
         if lines:
             fig.legend(handles=lines, loc="outside right upper", frameon=False,
                        title="follower", handlelength=3.0)  # fmt: skip
+    return fig
+
+
+def plot_compare(datasets: Sequence[xr.Dataset], labels: Sequence[str]) -> Figure:
+    """Overlay of the error curves of several runs (``slaft compare``): max over followers of
+    ‖δ_i‖ and of ‖p̃_i‖ against time, one line style per run; values below the largest
+    round-off floor of the runs are drawn at it.
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+        Single-run results.
+    labels : sequence of str
+        One legend label per Dataset.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if len(datasets) != len(labels) or not datasets:
+        raise SlaftError("plot_compare needs one label per dataset and at least one dataset")
+    runs = [as_run(ds) for ds in datasets]
+    floor = max(roundoff_floor(x.ds) for x in runs)
+    cmap = ["#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9", "#000000"]
+    with mpl.rc_context(STYLE):
+        fig = _new_figure((12.0, 4.6))
+        axes = fig.subplots(1, 2)
+        for ax, var, title in zip(axes, ("loc_error", "track_error"),
+                                  (r"(a) $\max_i \|\delta_i\|$ (m)",
+                                   r"(b) $\max_i \|\tilde{p}_i\|$ (m)"), strict=True):  # fmt: skip
+            allv = []
+            for j, (r, label) in enumerate(zip(runs, labels, strict=True)):
+                if var not in r.ds or not r.followers.size:
+                    continue
+                v = np.asarray(r.ds[var].values, dtype=float)[:, r.followers]
+                with np.errstate(invalid="ignore"):
+                    m = np.where(np.isfinite(v).any(axis=1), np.nanmax(v, axis=1), np.nan)
+                m, _ = _floor(m, floor)
+                allv.append(m)
+                ax.plot(r.t, m, color=cmap[j % len(cmap)], lw=1.5, label=f"{label} "
+                        f"({r.scenario}, {r.scheme})", **agent_style(j))  # fmt: skip
+            fin = np.concatenate(allv) if allv else np.zeros(0)
+            fin = fin[np.isfinite(fin)]
+            if fin.size and fin.max() >= 10.0 * fin.min():
+                ax.set_yscale("log")
+                _log_ticks(ax, fin)
+            ax.axhline(floor, color="0.45", lw=0.7)
+            ax.grid(True)
+            ax.set_xlabel("time t (s)")
+            ax.set_title(title)
+        handles, lab = axes[0].get_legend_handles_labels()
+        fig.legend(handles, lab, loc="outside upper center", ncol=min(3, len(lab)),
+                   frameon=False,
+                   title=f"errors of {len(runs)} runs (floor {floor:.1e} m)")  # fmt: skip
     return fig
 
 
