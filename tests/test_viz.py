@@ -36,7 +36,8 @@ from slaft.viz import (
     save_figures,
 )
 from slaft.viz._common import stage_color, stage_shade
-from slaft.viz.figures import _edge_paths
+from slaft.viz import roundoff_floor
+from slaft.viz.figures import _edges_through_agents
 
 matplotlib.use("Agg")
 
@@ -110,8 +111,21 @@ def gids(fig, prefix: str, kind=object) -> list:
 
 def test_save_figures_2d(ds2, tmp_path):
     paths = save_figures(ds2, tmp_path / "out", dpi=DPI)
-    check_pngs(paths, ["topology.png", "trajectories.png", "eigenvalues.png", "errors.png"])
+    check_pngs(paths, ["topology.png", "trajectories.png", "eigenvalues.png", "errors.png",
+                       "inputs.png"])  # fmt: skip
     assert all(p.parent == tmp_path / "out" for p in paths)
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]  # no temp
+
+
+def test_save_figures_formats(ds2, tmp_path):
+    paths = save_figures(ds2, tmp_path, dpi=DPI, formats=("png", "pdf", "svg"))
+    assert len(paths) == 15
+    for p in paths:
+        head = p.read_bytes()[:8]
+        want = {".png": PNG_MAGIC, ".pdf": b"%PDF", ".svg": b"<?xml"}[p.suffix]
+        assert head.startswith(want), p
+    with pytest.raises(SlaftError, match="formats"):
+        save_figures(ds2, tmp_path, formats=("jpeg",))
 
 
 def test_save_figures_3d(ds3, tmp_path):
@@ -124,7 +138,7 @@ def test_save_figures_3d(ds3, tmp_path):
 def test_truncated_run(which, request, tmp_path):
     ds = request.getfixturevalue(which).isel(time=slice(0, 20))
     paths = save_figures(ds, tmp_path, dpi=DPI)
-    assert len(paths) == (4 if which == "ds2" else 5)
+    assert len(paths) == 5
     fig = plot_errors(ds)
     for ax in fig.axes[:2]:
         assert ax.get_xlim() == pytest.approx((0.0, float(ds.time[-1])))
@@ -134,15 +148,17 @@ def test_single_record_and_stopped_run(ds2, tmp_path):
     ds = ds2.isel(time=slice(0, 1)).copy()
     ds.attrs.update(status="collision", event_time=0.0)
     paths = save_figures(ds, tmp_path, dpi=DPI)
-    assert len(paths) == 4
+    assert len(paths) == 5
     fig = plot_errors(ds2.assign_attrs(status="stall", event_time=5.0))
-    assert fig.get_suptitle() == "run stopped: stall at t = 5 s"
+    titles = [leg.get_title().get_text() for leg in fig.legends]
+    assert any(t.endswith("run stopped: stall at t = 5 s") for t in titles)
 
 
 def test_without_eigenvalues(ds2, tmp_path):
     ds = ds2.drop_vars("eig_LBff")
     paths = save_figures(ds, tmp_path, dpi=DPI)
-    assert [p.name for p in paths] == ["topology.png", "trajectories.png", "errors.png"]
+    assert [p.name for p in paths] == ["topology.png", "trajectories.png", "errors.png",
+                                       "inputs.png"]  # fmt: skip
     with pytest.raises(SlaftError, match="eig_LBff"):
         plot_eigenvalues(ds)
 
@@ -152,6 +168,7 @@ def test_netcdf_roundtrip(ds2, ds3, tmp_path):
     ds3.to_netcdf(path, engine="h5netcdf")
     with xr.open_dataset(path, engine="h5netcdf") as back:
         assert len(save_figures(back, tmp_path / "f3", dpi=DPI)) == 5
+        assert roundoff_floor(back) == roundoff_floor(ds3)
     path = tmp_path / "r2.nc"
     ds2.to_netcdf(path, engine="h5netcdf")
     with xr.open_dataset(path, engine="h5netcdf") as back:
@@ -167,7 +184,7 @@ def test_batched_dataset(tmp_path):
                                        position_std=1.0, batch=2)  # fmt: skip
     ds = simulate(f, m, ic, sim=SimConfig(t_end=2.0, dt=0.01, record_interval=0.1))
     assert "run" in ds.dims
-    assert len(save_figures(ds, tmp_path, run=1, dpi=DPI)) == 4
+    assert len(save_figures(ds, tmp_path, run=1, dpi=DPI)) == 5
     with pytest.raises(SlaftError, match="out of range"):
         plot_errors(ds, run=5)
 
@@ -199,7 +216,10 @@ def test_trajectories_2d_structure(ds2):
         assert g.get_linestyle()[0][1] is not None  # dashed pattern
     # trajectory pieces coloured by stage: cruise, rotation, cruise, scaling, cruise
     cols = {tuple(np.round(c[:3], 6)) for c in traj[0].get_colors()}
-    assert cols == {tuple(np.round(stage_color(k), 6)) for k in (0, 1, 2)}
+    assert cols == {tuple(np.round(stage_color(k), 6)) for k in ("cruise", "rotation", "scaling")}
+    # the target path is drawn, under the paths
+    (tg,) = gids(fig, "target", LineCollection)
+    assert len(tg.get_segments()) == n and tg.get_zorder() < traj[0].get_zorder()
     assert ax.get_aspect() == 1.0
     # default snapshots: start, middle of each stage, end
     fig = plot_trajectories(ds2, rows=1)
@@ -231,16 +251,27 @@ def test_trajectories_3d_structure(ds3):
     fig = plot_trajectories(ds3, max_snapshots=3)
     axes3d = [ax for ax in fig.axes if ax.name == "3d"]
     ax2d = [ax for ax in fig.axes if ax.name != "3d"]
-    assert len(axes3d) == 2 and len(ax2d) == 1
+    # two views of the paths, three snapshots; altitude and cross-track against time
+    assert len(axes3d) == 5 and len(ax2d) == 2
     assert axes3d[0].azim != axes3d[1].azim
+    assert [ax.get_ylabel() for ax in ax2d] == ["altitude z (m)", "cross-track y (m)"]
     n = ds3.sizes["agent"]
-    for ax in axes3d:
+    for ax in axes3d:  # equal aspect: a cube
+        lims = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
+        assert np.ptp(lims, axis=1) == pytest.approx(np.full(3, np.ptp(lims[0])))
+    for ax in axes3d[:2]:
         assert len([c for c in ax.collections if str(c.get_gid()).startswith("trajectory:")]) == n
+        assert len([c for c in ax.collections if c.get_gid() == "target"]) == 1
+    # paths in the frame of the target centroid: the target's centroid is at the origin
+    (tg,) = [c for c in axes3d[0].collections if c.get_gid() == "target"]
+    segs = np.array(tg._segments3d)  # (agents, points, 3)
+    assert np.abs(segs.mean(axis=0)).max() < 1e-9
+    snaps = axes3d[2:]
+    for ax in snaps:  # no paths in the snapshot panels: they cannot hide them
+        assert not [c for c in ax.collections if str(c.get_gid()).startswith("trajectory:")]
         icons = [c for c in ax.collections if str(c.get_gid()).startswith("icons:")]
-        assert len(icons) == 3
-        assert all(isinstance(c, PolyCollection) for c in icons)
-    icons2d = [c for c in ax2d[0].collections if str(c.get_gid()).startswith("icons:")]
-    assert len(icons2d) == 3 and all(len(c.get_paths()) == n for c in icons2d)
+        assert len(icons) == 1 and isinstance(icons[0], PolyCollection)
+    assert [ax.get_title().split("\n")[0] for ax in snaps] == ["t = 0 s", "t = 7.5 s", "t = 10 s"]
 
 
 def test_eigenvalues(ds2, ds3):
@@ -252,23 +283,55 @@ def test_eigenvalues(ds2, ds3):
     assert len(fig.axes) == 2
 
 
-def test_errors_log_floor_and_labels(ds2):
+def test_errors_floor_styles_and_labels(ds2):
     ds = ds2.copy()
     ds["loc_error"] = ds.loc_error * 0.0  # exact zeros
+    decay = 10.0 ** -np.linspace(0.0, 5.0, ds.sizes["time"])  # five decades
+    ds["track_error"] = ds.track_error * 0.0 + decay[:, None]
     fig = plot_errors(ds)
     ax_loc, ax_trk = fig.axes[:2]
-    assert ax_loc.get_yscale() == "log" and ax_trk.get_yscale() == "log"
-    assert "drawn at" in ax_loc.get_ylabel()
+    floor = roundoff_floor(ds)
+    pmax = float(np.abs(ds.position.values).max())
+    assert floor == pytest.approx(8 * np.finfo(float).eps * pmax)
+    # all at the floor: a flat line, linear axis (< 1 decade); the tracking error spans decades
+    assert ax_loc.get_yscale() == "linear" and ax_trk.get_yscale() == "log"
+    assert "drawn at it" in ax_loc.get_ylabel()
     lines = [ln for ln in ax_loc.get_lines() if ln.get_label().startswith("UAV")]
     fol = np.flatnonzero(ds.is_leader.values == 0)
-    assert [ln.get_label() for ln in lines] == [f"UAV {i + 1}" for i in fol]
-    assert np.all(lines[0].get_ydata() == ERROR_FLOOR)
-    assert ax_loc.get_ylim()[0] > 0
-    # the shading of the stages uses the pastel twin of the trajectory colour
+    assert [ln.get_label() for ln in lines] == [f"UAV {i}" for i in fol]  # 0-based
+    assert np.all(lines[0].get_ydata() == floor)
+    # symmetric followers stay distinguishable: no two share colour, dashes and marker
+    styles = {(ln.get_color(), str(ln.get_linestyle()), ln.get_marker()) for ln in lines}
+    assert len(styles) == len(lines)
+    assert len({(str(ln.get_linestyle()), ln.get_marker()) for ln in lines}) == len(lines)
+    # the shading of the stages uses the pastel twin of the stage kind's colour
     spans = [p for p in ax_trk.patches if isinstance(p, Rectangle) and p.get_label() == "_stage"]
     assert {tuple(np.round(p.get_facecolor()[:3], 6)) for p in spans} == {
-        tuple(np.round(stage_shade(k), 6)) for k in (1, 2)
+        tuple(np.round(stage_shade(k), 6)) for k in ("rotation", "scaling")
     }
+    # values below the floor of real data become the floor, not spikes
+    fig = plot_errors(ds2)
+    y = np.concatenate([ln.get_ydata() for ln in fig.axes[0].get_lines()
+                        if ln.get_label().startswith("UAV")])  # fmt: skip
+    assert np.nanmin(y) >= roundoff_floor(ds2)
+    with pytest.raises(SlaftError, match="floor"):
+        plot_errors(ds2, floor=0.0)
+
+
+def test_stage_colours_by_kind_and_header(ds2):
+    assert stage_color("scaling") == to_rgb("#2ca02c") and stage_color("rotation") == to_rgb(
+        "#9467bd"
+    )
+    assert stage_color("cruise") != stage_color("translation")
+    assert stage_color("my-new-kind") == stage_color("my-new-kind")  # stable for new kinds
+    ds = ds2.assign_attrs(scenario_name="hexagon-test")
+    fig = plot_errors(ds)
+    title = fig.legends[0].get_title().get_text()
+    assert "hexagon-test" in title and "scheme slaft" in title and "numbered from 0" in title
+    # two stages of one kind: one legend entry, one colour
+    ds = ds2.assign_attrs(stage_names=json.dumps(["cruise", "scaling", "scaling"]))
+    fig = plot_errors(ds)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["scaling"]
 
 
 def test_inputs(ds2, ds3):
@@ -278,8 +341,41 @@ def test_inputs(ds2, ds3):
     bank_ax = next(ax for ax in fig.axes if "bank" in ax.get_ylabel())
     y = np.concatenate([ln.get_ydata() for ln in bank_ax.get_lines()[:9]])
     assert np.nanmax(np.abs(y)) == pytest.approx(np.rad2deg(np.abs(ds3.bank.values).max()))
+    # leaders drawn on top of the followers, dashed
+    lines = [ln for ln in bank_ax.get_lines() if ln.get_label().startswith("UAV")]
+    lead = [ln for ln in lines if "leader" in ln.get_label()]
+    fol = [ln for ln in lines if "leader" not in ln.get_label()]
+    assert len(lead) == 4 and min(ln.get_zorder() for ln in lead) > max(
+        ln.get_zorder() for ln in fol
+    )
     fig = plot_inputs(ds2)  # 2-D: speed command, turn rate, heading
     assert len([ax for ax in fig.axes if ax.get_ylabel()]) == 3
+
+
+def test_inputs_transient_negative_thrust_and_saturation(ds3):
+    ds = ds3.copy()
+    thrust = ds.thrust.values.copy()
+    thrust[:3] = -40.0  # a violent initial transient, below zero
+    ds["thrust"] = (ds.thrust.dims, thrust)
+    sat = np.zeros(ds.thrust.shape)
+    sat[50:60, 2] = 1.0
+    ds["saturated_thrust_max"] = (ds.thrust.dims, sat)
+    fig = plot_inputs(ds)
+    ax = next(a for a in fig.axes if "thrust" in a.get_ylabel())
+    late = thrust[ds.time.values >= 0.06 * 10.0]
+    lo, hi = ax.get_ylim()
+    assert lo > -40.0 and lo <= late.min() and hi >= late.max()  # robust to the transient
+    assert any("transient clipped" in t.get_text() for t in ax.texts)
+    assert any(p.get_label() == "_transient" for p in ax.patches)
+    neg = [p for p in ax.patches if p.get_label() == "_negative"]
+    assert neg and neg[0].get_x() <= 0.0
+    sat_p = [p for p in ax.patches if p.get_label() == "_saturated:saturated_thrust_max"]
+    (p,) = sat_p
+    assert p.get_x() == pytest.approx(ds.time.values[50] - 0.05)
+    assert p.get_width() == pytest.approx(1.0)
+    # the shading is absent without the variable
+    ax0 = next(a for a in plot_inputs(ds3).axes if "thrust" in a.get_ylabel())
+    assert not [p for p in ax0.patches if str(p.get_label()).startswith("_saturated")]
 
 
 def test_topology_2d(ds2):
@@ -290,7 +386,7 @@ def test_topology_2d(ds2):
                       "zero stress (bearing only)"]  # fmt: skip
     counts = {c.get_gid(): len(c.get_segments()) for c in ax.collections if c.get_gid()}
     assert counts == {"edges:1:1": 6, "edges:-1:1": 3, "edges:0:1": 2}
-    assert sorted(t.get_text() for t in ax.texts) == [str(k) for k in range(1, 7)]
+    assert sorted(t.get_text() for t in ax.texts) == [str(k) for k in range(6)]  # 0-based
     # a Formation works as well, and gives the same picture
     fig2 = plot_topology(hexagon(), label_stresses=True)
     assert [t.get_text() for t in fig2.axes[0].get_legend().get_texts()] == labels
@@ -301,15 +397,17 @@ def test_topology_2d(ds2):
 def test_topology_3d_and_errors(ds3):
     f = cube()
     fig = plot_topology(ds3)
-    assert fig.axes[0].name == "3d"
-    # body diagonals run through agent 9 (the centre): drawn as arcs around it
-    paths = _edge_paths(f.nominal, f.edges, np.array([1.0, 0.0, 0.0]))
-    diag = [k for k, w in enumerate(f.stresses) if w < 0]
-    for k, p in enumerate(paths):
-        if k in diag:
-            assert p.shape[0] > 2 and np.linalg.norm(p, axis=1).min() > 0.2
-        else:
-            assert p.shape[0] == 2
+    assert [ax.name for ax in fig.axes] == ["3d", "3d"]  # two views
+    assert fig.axes[0].azim != fig.axes[1].azim
+    # straight edges: every edge is one segment of two points
+    for ax in fig.axes:
+        for c in ax.collections:
+            if str(c.get_gid()).startswith("edges:"):
+                assert all(np.asarray(seg).shape == (2, 3) for seg in c._segments3d)
+    # the body diagonals run through agent 8 (the centre): said in a note
+    through = _edges_through_agents(f.nominal, f.edges)
+    assert sorted(through) == [(0, 7, 8), (1, 6, 8), (2, 5, 8), (3, 4, 8)]
+    assert any("edge 0-7 passes through agent 8" in t.get_text() for t in fig.texts)
     fig2 = matplotlib.figure.Figure()
     with pytest.raises(SlaftError, match="3-D axes"):
         plot_topology(f, ax=fig2.add_subplot())
