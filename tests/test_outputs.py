@@ -1,0 +1,316 @@
+"""The viewer (rendered in headless Chromium), the MCAP recording and the video of a run.
+
+Short runs of the 3-D study and of the 2-D gap scenario through ``slaft run``; the outputs
+are written by the commands ``slaft view``, ``slaft export --mcap`` and ``slaft animate`` and
+read back with independent readers (a browser, the ``mcap`` reader, ffmpeg).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from matplotlib.image import imread
+from typer.testing import CliRunner
+
+from slaft.cli import app
+from slaft.errors import SlaftError
+from slaft.viz import MCAP_TOPICS, build_view, mcap_bytes, view_html
+
+runner = CliRunner()
+
+
+def invoke(*args: object):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Path]:
+    out = {}
+    for name, t_end in (("paper-3d", 12), ("gap-2d", 12)):
+        folder = tmp_path_factory.mktemp(name)
+        res = invoke("run", name, "--set", f"sim.t_end={t_end}", "--out", folder, "--quiet",
+                     "--set", "outputs.figures=false")  # fmt: skip
+        assert res.exit_code == 0, res.output
+        out[name] = folder
+    return out
+
+
+def load(folder: Path) -> xr.Dataset:
+    with xr.open_dataset(folder / "result.nc", engine="h5netcdf") as ds:
+        return ds.load()
+
+
+# ---------------------------------------------------------------------------------------------
+# the viewer
+# ---------------------------------------------------------------------------------------------
+
+
+def chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        if exe := shutil.which(name):
+            return exe
+    return None
+
+
+def browse(url_file: Path, *extra: str) -> subprocess.CompletedProcess:
+    exe = chromium()
+    if exe is None:
+        pytest.skip("no Chromium browser installed (Debian: apt-get install chromium): "
+                    "the viewer is not rendered in a browser")  # fmt: skip
+    with tempfile.TemporaryDirectory() as profile:
+        return subprocess.run(
+            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+             "--use-angle=swiftshader", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             "--disable-extensions", f"--user-data-dir={profile}", "--enable-logging=stderr",
+             "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9",
+             "--v=0", "--window-size=1400,900", "--virtual-time-budget=20000", *extra,
+             url_file.resolve().as_uri()],
+            capture_output=True, text=True, timeout=240, check=False,
+        )  # fmt: skip
+
+
+#: Injected into a copy of the viewer: records every error (uncaught, rejected, console.error)
+#: and, after load, jumps to the last frame and reports whether the scene moved there.
+PROBE = r"""<script>
+window.__errs = [];
+window.addEventListener('error', e => __errs.push('uncaught: ' + e.message));
+window.addEventListener('unhandledrejection', e => __errs.push('rejection: ' + e.reason));
+(function () { const ce = console.error;
+  console.error = function (...a) {
+    __errs.push('console.error: ' + a.join(' ')); ce.apply(console, a); };
+})();
+window.addEventListener('load', () => setTimeout(() => {
+  const rep = {errors: __errs};
+  const report = () => { const pre = document.createElement('pre'); pre.id = 'slaft-report';
+    pre.textContent = JSON.stringify(rep); document.body.appendChild(pre); };
+  try {
+    const gd = document.getElementById('slaft-view');
+    const frames = gd._transitionData._frames;
+    const last = frames[frames.length - 1];
+    rep.frames = frames.length; rep.traces = gd.data.length;
+    rep.webgl = document.querySelectorAll('canvas').length;
+    rep.sliders = document.querySelectorAll('.slider-container').length;
+    rep.updatemenus = document.querySelectorAll('.updatemenu-button').length;
+    const k = last.traces[0];
+    rep.before = JSON.stringify(gd.data[k].x);
+    rep.want = JSON.stringify(last.data[0].x);
+    Plotly.animate(gd, [last.name], {frame: {duration: 0, redraw: true},
+                                     transition: {duration: 0}, mode: 'immediate'});
+    setTimeout(() => { rep.after = JSON.stringify(gd.data[k].x); report(); }, 3000);
+  } catch (e) { __errs.push('probe: ' + e); report(); }
+}, 1500));
+</script>"""
+
+
+def probe(html: Path, tmp_path: Path) -> dict:
+    copy = tmp_path / f"probe-{html.parent.name}.html"
+    copy.write_text(html.read_text(encoding="utf-8").replace("<head>", "<head>" + PROBE, 1),
+                    encoding="utf-8")  # fmt: skip
+    proc = browse(copy, "--dump-dom")
+    m = re.search(r'<pre id="slaft-report">(.*?)</pre>', proc.stdout, flags=re.S)
+    assert m, f"no report from the page; stderr: {proc.stderr[-1500:]}"
+    return json.loads(m.group(1).replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">"))
+
+
+def test_the_probe_sees_errors(tmp_path: Path) -> None:
+    # the error detection is not vacuous: a page that fails is reported as failing
+    bad = tmp_path / "bad" / "view.html"
+    bad.parent.mkdir()
+    bad.write_text("<html><head></head><body><div id='slaft-view'></div><script>"
+                   "console.error('bad thing'); throw new Error('boom');</script></body></html>",
+                   encoding="utf-8")  # fmt: skip
+    rep = probe(bad, tmp_path)
+    assert "console.error: bad thing" in rep["errors"]
+    assert any("boom" in e for e in rep["errors"])
+
+
+@pytest.mark.parametrize("name", ["paper-3d", "gap-2d"])
+def test_view_renders_in_chromium(name: str, runs, tmp_path: Path) -> None:
+    folder = runs[name]
+    res = invoke("view", folder)
+    assert res.exit_code == 0, res.output
+    html = folder / "view.html"
+    assert f"wrote {html}" in " ".join(res.stdout.split())
+    text = html.read_text(encoding="utf-8")
+    # self-contained: plotly.js embedded (no external script); the browser runs offline
+    assert re.search(r"<script[^>]+src=", text) is None
+    assert len(text) > 3_000_000  # the library itself is in the file
+    rep = probe(html, tmp_path)
+    assert rep["errors"] == [], rep["errors"]
+    ds = load(folder)
+    assert rep["frames"] == ds.sizes["time"]  # 121 records <= 300 frames: one per record
+    assert rep["sliders"] == 1 and rep["updatemenus"] == 2  # time slider, play and pause
+    assert rep["webgl"] == (1 if name == "paper-3d" else 0)
+    assert rep["before"] != rep["want"] and rep["after"] == rep["want"]  # the scene moves
+    # a screenshot shows the formation: leader red and follower teal pixels in the scene
+    shot = tmp_path / f"{name}.png"
+    proc = browse(html, f"--screenshot={shot}")
+    assert "Uncaught" not in proc.stderr
+    img = imread(shot)[..., :3]
+    scene = img[:, : int(0.6 * img.shape[1])]
+    red = (scene[..., 0] > 0.6) & (scene[..., 1] < 0.35) & (scene[..., 2] < 0.35)
+    teal = (scene[..., 0] < 0.25) & (scene[..., 1] > 0.4) & (scene[..., 2] > 0.4)
+    assert red.sum() > 30 and teal.sum() > 30, (red.sum(), teal.sum())
+    assert scene.std() > 0.05  # not blank
+
+
+def test_view_structure_edges_and_decimation(runs) -> None:
+    ds = load(runs["paper-3d"])
+    fig = build_view(ds, max_frames=50)
+    assert len(fig.frames) == 50
+    names = [tr.name for tr in fig.data]
+    assert {"aircraft", "sensing edge (present)", "sensing edge (absent)",
+            "estimate p̂ (ghost)", "target formation p*"} <= set(names)  # fmt: skip
+    m = len(json.loads(ds.attrs["edges"]))
+    # without edge_present, every sensing edge is present (3 points per segment: a, b, gap)
+    f0 = fig.frames[0]
+    assert len(f0.data[1].x) == 3 * m and len(f0.data[2].x) == 0
+    # with edge_present (per directed measurement), an edge is absent when both directions are
+    present = np.ones((ds.sizes["time"], 2 * m))
+    present[:, 0:2] = 0.0  # edge 0 lost in both directions
+    present[:, 2] = 0.0  # edge 1 lost in one direction only: still drawn present
+    fig = build_view(ds.assign(edge_present=(("time", "dmeas"), present)), max_frames=5)
+    assert len(fig.frames[0].data[1].x) == 3 * (m - 1) and len(fig.frames[0].data[2].x) == 3
+    with pytest.raises(SlaftError, match="edge_present"):
+        build_view(ds.assign(edge_present=(("time", "x"), np.ones((ds.sizes["time"], 5)))))
+    # hover: agent id (0-based), errors and inputs
+    aircraft = next(tr for tr in fig.data if tr.name == "agent")
+    assert "agent %{customdata[0]}" in aircraft.hovertemplate and "T = " in aircraft.hovertemplate
+    assert [row[0] for row in fig.frames[0].data[3].customdata] == list(range(ds.sizes["agent"]))
+    # world frame: positions as recorded
+    fw = build_view(ds, frame="world", max_frames=2)
+    assert fw.frames[-1].data[3].x[0] == pytest.approx(float(ds.position[-1, 0, 0]), abs=1e-3)
+    with pytest.raises(SlaftError, match="frame"):
+        build_view(ds, frame="body")
+
+
+def test_view_size_for_ten_agents_over_300_s() -> None:
+    # a synthetic 10-agent, 300 s result at 0.1 s records: a helix per agent
+    from slaft.formation import Formation
+
+    n, T = 10, 3001
+    t = np.linspace(0.0, 300.0, T)
+    ang = 2 * np.pi * np.arange(n) / n
+    r = np.stack([np.cos(ang), np.sin(ang), 0.3 * np.cos(2 * ang)], axis=1)
+    edges = [[i, (i + 1) % n] for i in range(n)] + [[i, (i + 3) % n] for i in range(n)]
+    f = Formation(r, edges, [0, 1, 2, 5])
+    c = np.stack([15.0 * t, 20 * np.sin(t / 30), 100 + 5 * np.sin(t / 20)], axis=1)
+    P = c[:, None, :] + 10.0 * r[None] * (1 + 0.2 * np.sin(t / 10))[:, None, None]
+    V = np.gradient(P, t, axis=0)
+    err = np.exp(-t / 10)[:, None] * np.ones(n)
+    ds = xr.Dataset(
+        {"position": (("time", "agent", "axis"), P), "estimate": (("time", "agent", "axis"), P),
+         "target": (("time", "agent", "axis"), P), "velocity": (("time", "agent", "axis"), V),
+         "loc_error": (("time", "agent"), err), "track_error": (("time", "agent"), err),
+         "thrust": (("time", "agent"), err), "bank": (("time", "agent"), err),
+         "speed": (("time", "agent"), np.linalg.norm(V, axis=-1)),
+         "stage": ("time", np.zeros(T, int)), "is_leader": ("agent", f.is_leader.astype(int))},
+        coords={"time": t, "agent": np.arange(n), "axis": ["x", "y", "z"]},
+        attrs={"dimension": 3, "nominal": json.dumps(r.tolist()), "edges": json.dumps(edges),
+               "leaders": json.dumps([0, 1, 2, 5]), "stresses": json.dumps([0.0] * len(edges)),
+               "sensing": json.dumps([1] * len(edges)), "stage_names": '["cruise"]',
+               "controller": '{"scheme": "slaft"}', "plant": "matrix", "status": "ok"},
+    )  # fmt: skip
+    html = view_html(ds)
+    assert len(html.encode()) <= 20e6, len(html) / 1e6
+    assert html.count('"name":"') >= 300  # 300 frames
+
+
+# ---------------------------------------------------------------------------------------------
+# MCAP
+# ---------------------------------------------------------------------------------------------
+
+
+def test_export_mcap_reads_back(runs) -> None:
+    from mcap.reader import make_reader
+
+    folder = runs["paper-3d"]
+    res = invoke("export", folder, "--mcap")
+    assert res.exit_code == 0, res.output
+    path = folder / "run.mcap"
+    ds = load(folder)
+    T, n = ds.sizes["time"], ds.sizes["agent"]
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        topics = {ch.id: ch.topic for ch in summary.channels.values()}
+        assert sorted(topics.values()) == sorted(MCAP_TOPICS)
+        counts = {topics[k]: v for k, v in summary.statistics.channel_message_counts.items()}
+        assert counts == dict.fromkeys(MCAP_TOPICS, T)
+        schemas = {summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+        assert schemas == {"foxglove.SceneUpdate", "foxglove.FrameTransforms", "slaft.Errors",
+                           "slaft.Inputs"}  # fmt: skip
+        times: dict[str, list[int]] = {t: [] for t in MCAP_TOPICS}
+        errors = []
+        for _, channel, message in reader.iter_messages():
+            times[channel.topic].append(message.log_time)
+            if channel.topic == "/errors":
+                errors.append(json.loads(message.data))
+    for topic, ts in times.items():
+        assert np.all(np.diff(ts) > 0), topic  # strictly increasing
+        assert ts[0] == 0 and ts[-1] == round(float(ds.time[-1]) * 1e9)
+    # the plottable errors are the recorded ones
+    last = errors[-1]
+    assert last["t"] == pytest.approx(float(ds.time[-1]))
+    assert last["loc_error"] == pytest.approx(ds.loc_error[-1].values.tolist())
+    assert len(last["track_error"]) == n
+    # decimation
+    small = mcap_bytes(ds, every=10)
+    rd = make_reader(io.BytesIO(small)).get_summary()
+    assert set(rd.statistics.channel_message_counts.values()) == {len(range(0, T, 10)) +
+                                                                  ((T - 1) % 10 != 0)}  # fmt: skip
+    with pytest.raises(SlaftError, match="every"):
+        mcap_bytes(ds, every=0)
+
+
+def test_export_needs_a_format_and_a_run(runs, tmp_path: Path) -> None:
+    res = invoke("export", runs["gap-2d"])
+    assert res.exit_code == 2 and "--mcap" in res.stderr
+    res = invoke("export", tmp_path / "nothing", "--mcap")
+    assert res.exit_code == 2 and "result.nc" in res.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# video
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["gap-2d", "paper-3d"])
+def test_animate_mp4_frames_and_duration(name: str, runs) -> None:
+    import imageio_ffmpeg
+
+    folder = runs[name]
+    res = invoke("animate", folder, "--fps", 10, "--speed", 2)
+    assert res.exit_code == 0, res.output
+    path = folder / "formation.mp4"
+    frames, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
+    # 12 s simulated at 2 s per video second, 10 fps: 6 s, 61 frames (t = 0, 0.2, ..., 12)
+    assert frames == 61 and secs == pytest.approx(6.1, abs=0.11)
+    assert "61 frames" in res.stdout
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = reader.__next__()
+    assert meta["size"] == (960, 720) and meta["fps"] == pytest.approx(10.0)
+    first = np.frombuffer(next(reader), np.uint8).reshape(720, 960, 3)
+    assert first.std() > 5  # a drawn frame, not a blank one
+
+
+def test_animate_gif(runs) -> None:
+    from PIL import Image
+
+    folder = runs["gap-2d"]
+    res = invoke("animate", folder, "--gif", "--fps", 5, "--speed", 4)
+    assert res.exit_code == 0, res.output
+    with Image.open(folder / "formation.gif") as im:
+        assert im.n_frames == 16  # 12 s at 4 s per second, 5 fps: t = 0, 0.8, ..., 12
+        assert im.info["duration"] == 200
+    assert invoke("animate", folder, "--fps", 0).exit_code == 2
