@@ -65,13 +65,31 @@ def test_run_bundled(name: str, tmp_path: Path) -> None:
         assert float(ds.time[-1]) == pytest.approx(SHORT[name])
         n, T, d = ds.sizes["agent"], ds.sizes["time"], ds.sizes["axis"]
         final = float(ds.track_error.isel(time=-1).max())
+        ref = ds.load()
     assert summary["final_tracking_error"] == pytest.approx(final, abs=1e-12)
     with open(out / "trajectories.csv", newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     axes = ["x", "y", "z"][:d]
-    assert rows[0][: 3 + d] == ["time", "agent", "leader", *axes]
+    assert rows[0][: 4 + d] == ["time", "agent", "leader", "stage", *axes]
     assert {"loc_error", "track_error", *(f"est_{a}" for a in axes)} <= set(rows[0])
     assert len(rows) == 1 + n * T
+    # inputs and stage in the CSV, in the NetCDF's units (angle columns say radians)
+    col = {name: k for k, name in enumerate(rows[0])}
+    data = np.array(rows[1:], dtype=float)
+    np.testing.assert_array_equal(data[:, col["stage"]].reshape(T, n)[:, 0], ref.stage.values)
+    angle = "bank" if d == 3 else "turn_rate"
+    column = "bank_rad" if d == 3 else "turn_rate_rad_s"
+    assert ref[angle].attrs["units"] == ("rad" if d == 3 else "rad/s")
+    np.testing.assert_allclose(data[:, col[column]].reshape(T, n), ref[angle].values, rtol=1e-8,
+                               atol=1e-12)  # fmt: skip
+    if d == 3:
+        assert "thrust" in col and "flight_path_angle_rad" in col
+        lo, hi = np.rad2deg([ref.bank.values.min(), ref.bank.values.max()])
+        assert summary["bank_range_deg"] == pytest.approx([lo, hi])
+    else:
+        assert "speed_command" in col and "heading_rad" in col
+    assert summary["localized"] == (summary["final_localization_error"] < 1e-3)
+    assert summary["tracked"] == (summary["final_tracking_error"] < 1e-2)
     figures = sorted((out / "figures").glob("*.png")) if (out / "figures").is_dir() else []
     if viz_available():
         assert figures and summary["figures"] and summary["figures_skipped"] is None
@@ -271,14 +289,14 @@ def test_check_exit_codes_and_output(tmp_path: Path) -> None:
     lines = res.stdout.splitlines()
     assert lines[0].startswith("slaft check paper-3d: 3-D, 9 agents (4 leaders), 24 edges")
     body = [x for x in lines if x[:4] in ("PASS", "FAIL", "WARN")]
-    assert len(body) == 13 and all(x.startswith(("PASS", "WARN")) for x in body)
+    assert len(body) == 14 and all(x.startswith(("PASS", "WARN")) for x in body)
     assert any(x.startswith("WARN  proposition1") for x in body)  # advisory only
-    assert lines[-1].startswith("ok: all 12 required checks pass")
+    assert lines[-1].startswith("ok: all 13 required checks pass")
     res = invoke("check", "paper-2d-prism")
     assert res.exit_code == 1, res.output
     fails = [x.split()[1] for x in res.stdout.splitlines() if x.startswith("FAIL")]
     assert fails == ["bearing.nominal", "bearing.target", "pe.target"]
-    assert "failed: 3 of 12 required checks fail" in res.stdout
+    assert "failed: 3 of 13 required checks fail" in res.stdout
     path = tmp_path / "bad.toml"
     path.write_text(BAD["disconnected"][0], encoding="utf-8")
     assert invoke("check", path).exit_code == 2
@@ -301,7 +319,41 @@ def test_check_json() -> None:
     assert res.exit_code == 0 and json.loads(res.stdout)["ok"] is True
 
 
+def test_check_target_spacing_against_the_safety_distance() -> None:
+    # gap-2d squeezes neighbours 3 and 4 to 4.8 m: fine for 2 m, a collision for 5 m
+    res = invoke("check", "gap-2d", "--json")
+    spacing = next(c for c in json.loads(res.stdout)["checks"]
+                   if c["name"] == "safety.target_spacing")  # fmt: skip
+    assert res.exit_code == 0 and spacing["passed"] and spacing["advisory"] is False
+    assert spacing["value"] == pytest.approx(4.8, abs=1e-6)
+    res = invoke("check", "gap-2d", "--set", "sim.safety_distance=5")
+    assert res.exit_code == 1
+    fails = [x.split()[1] for x in res.stdout.splitlines() if x.startswith("FAIL")]
+    assert fails == ["safety.target_spacing"]
+    assert "neighbours 3 and 4 4.8 m apart" in " ".join(res.stdout.split())
+
+
 # ----------------------------------------------------------------------------- design
+def test_design_failure_proposes_edges_to_add(tmp_path: Path) -> None:
+    # gap-2d without its last four edges has a 1-dimensional stress space and no PSD stress
+    edges = "[[0,3],[0,4],[3,4],[1,3],[2,4],[1,5],[2,6],[5,6],[3,5],[4,6],[1,2]]"
+    sets = ("--set", f"formation.edges={edges}", "--set", 'formation.stresses="design"')
+    res = invoke("design", "gap-2d", *sets)
+    assert res.exit_code == 2
+    err = " ".join(res.stderr.split())
+    assert "no positive semidefinite stress of rank n-d-1 = 4" in err
+    assert "not above the required" in err and "tolerance" not in err
+    m = re.search(r"edges = (\[\[.*\]\])$", err)
+    assert m, err
+    proposed = json.loads(m.group(1))
+    assert proposed[:11] == json.loads(edges) and len(proposed) > 11
+    # the proposed line works: the design succeeds with it
+    res = invoke("design", "gap-2d", "--set", f"formation.edges={m.group(1)}", "--set",
+                 'formation.stresses="design"', "--json")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["edges"] == proposed
+
+
 def test_design_json_reproduces_the_printed_2d_spectra() -> None:
     res = invoke("design", "paper-2d", "--json")
     assert res.exit_code == 0, res.output
@@ -341,7 +393,67 @@ def test_design_with_the_papers_normalisation_and_write(tmp_path: Path) -> None:
     assert isinstance(load_scenario(filled).config.formation.stresses, list)
 
 
+# ----------------------------------------------------------------------------- verdicts
+def test_verdicts_strict_and_record_precision(tmp_path: Path) -> None:
+    # paper-2d-prism ends ok but cannot localize (its L_Bff is singular): 2.8 m at the end
+    res = invoke("run", "paper-2d-prism", "--set", "sim.t_end=12", "--out", tmp_path / "a",
+                 "--set", "outputs.figures=false")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["status"] == "ok" and summary["localized"] is False
+    assert summary["tracked"] is False
+    row = next(x for x in res.stdout.splitlines() if "verdict: localized" in x)
+    assert row.split("│")[2].strip() == "NO"
+    assert "not localized: final localization error" in " ".join(res.stdout.split())
+    res = invoke("run", "paper-2d-prism", "--set", "sim.t_end=12", "--out", tmp_path / "b",
+                 "--set", "outputs.figures=false", "--strict", "--quiet")  # fmt: skip
+    assert res.exit_code == 1
+    # a run that localizes: yes, and t_localized at the record's precision (0.1 s: 1 decimal)
+    res = invoke("run", "paper-3d", "--set", "sim.t_end=30", "--out", tmp_path / "c",
+                 "--set", "outputs.figures=false", "--strict")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["localized"] is True
+    t_loc = summary["t_localized"]
+    row = next(x for x in res.stdout.splitlines() if "localized (error < loc_threshold)" in x)
+    assert f" {t_loc:.1f} " in row
+
+
+def test_compare_two_runs(tmp_path: Path) -> None:
+    for name, sets in (("a", ()), ("b", ("--set", "controller.scheme=perturbed"))):
+        res = invoke("run", "paper-3d", "--set", "sim.t_end=12", "--out", tmp_path / name,
+                     "--quiet", "--set", "outputs.figures=false", *sets)  # fmt: skip
+        assert res.exit_code == 0, res.output
+    res = invoke("compare", tmp_path / "a", tmp_path / "b")
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert f"run 1 = {tmp_path / 'a'}" in " ".join(out.split())
+    scheme = next(x for x in out.splitlines() if x.startswith("│ scheme"))
+    assert [c.strip() for c in scheme.split("│")[2:4]] == ["slaft", "perturbed"]
+    for key in ("final localization error", "localized", "min neighbour distance"):
+        assert key in out
+    png = tmp_path / "a" / "compare.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert invoke("compare", tmp_path / "a").exit_code == 2
+
+
 # ----------------------------------------------------------------------------- plot
+def test_plot_pdf_and_run_dir_only(tmp_path: Path) -> None:
+    res = invoke("run", "gap-2d", "--set", "sim.t_end=2", "--out", tmp_path, "--quiet",
+                 "--set", "outputs.figures=false")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    before = {p for p in tmp_path.parent.iterdir()}
+    res = invoke("plot", tmp_path, "--format", "pdf")
+    assert res.exit_code == 0, res.output
+    pdfs = sorted((tmp_path / "figures").glob("*.pdf"))
+    assert [p.stem for p in pdfs] == ["eigenvalues", "errors", "inputs", "topology",
+                                      "trajectories"]  # fmt: skip
+    assert all(p.read_bytes()[:4] == b"%PDF" for p in pdfs)
+    assert len(list((tmp_path / "figures").glob("*.png"))) == 5  # PNG always
+    assert {p for p in tmp_path.parent.iterdir()} == before  # nothing outside the run dir
+    assert invoke("plot", tmp_path, "--format", "bmp").exit_code == 2
+
+
 def test_plot_redraws_the_figures(tmp_path: Path) -> None:
     res = invoke("run", "paper-3d", "--set", "sim.t_end=2", "--out", tmp_path, "--quiet",
                  "--set", "outputs.figures=false")  # fmt: skip

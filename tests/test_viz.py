@@ -33,10 +33,10 @@ from slaft.viz import (
     plot_inputs,
     plot_topology,
     plot_trajectories,
+    roundoff_floor,
     save_figures,
 )
 from slaft.viz._common import stage_color, stage_shade
-from slaft.viz import roundoff_floor
 from slaft.viz.figures import _edges_through_agents
 
 matplotlib.use("Agg")

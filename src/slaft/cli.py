@@ -51,8 +51,8 @@ _SUMMARY_ROWS = (
     ("max_tracking_error", "max tracking error", "m"),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
-    ("localized", "localized (final error < loc_threshold)", ""),
-    ("tracked", "tracked (final error < track_threshold)", ""),
+    ("localized", "verdict: localized (final error < loc_thr.)", ""),
+    ("tracked", "verdict: tracked (final error < track_thr.)", ""),
     ("min_neighbor_distance", "min neighbour distance", "m"),
     ("pe_alpha", "PE α", ""),
     ("rate_bound", "Theorem 1 rate bound γ", "1/s"),
@@ -784,10 +784,15 @@ def compare(
         summary.setdefault("tracked", summary.get("t_tracked") is not None)
         summary["scheme"] = json.loads(ds.attrs.get("controller", "{}")).get("scheme")
         summaries.append(summary)
+    con = _out()
+    if not con.is_terminal:  # a file or a pipe: full rows, no wrapping at 80 columns
+        con = Console(highlight=False, width=60 + 16 * len(labels))
+    for k, label in enumerate(labels, start=1):
+        con.print(f"run {k} = {escape(label)}", soft_wrap=True)
     table = Table(show_header=True, title="slaft compare", title_justify="left")
     table.add_column("quantity")
-    for label in labels:
-        table.add_column(escape(label), justify="right")
+    for k in range(1, len(labels) + 1):
+        table.add_column(f"run {k}", justify="right")
     table.add_column("unit")
     for key, label, unit in _COMPARE_ROWS:
         vals = [sm.get(key) for sm in summaries]
@@ -801,7 +806,6 @@ def compare(
                 text = escape(_fmt(v))
             cells.append(text)
         table.add_row(label, *cells, unit)
-    con = _out()
     con.print(table)
     png = out if out is not None else runs[0][1] / "compare.png"
     fig = plot_compare([ds for ds, _ in runs], labels)
