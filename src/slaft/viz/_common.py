@@ -231,10 +231,12 @@ class Run:
         """Colour of stage index ``k``: the colour of its kind (:func:`stage_color`)."""
         return stage_color(self.stage_label(k))
 
-    def header(self) -> str:
-        """Figure header: scenario, scheme and plant, and the agent numbering."""
-        return (f"{self.scenario} — scheme {self.scheme}, plant {self.plant} "
-                f"(agents numbered from 0; the paper's UAV i+1 is agent i here)")  # fmt: skip
+    def header(self, wrap: bool = False) -> str:
+        """Figure header: scenario, scheme and plant, and the agent numbering (on a second
+        line with ``wrap``, for narrow figures)."""
+        return (f"{self.scenario} — scheme {self.scheme}, plant {self.plant}"
+                + ("\n" if wrap else " ")
+                + "(agents numbered from 0; the paper's UAV i+1 is agent i here)")  # fmt: skip
 
 
 def as_run(ds: Any, run: int = 0) -> Run:

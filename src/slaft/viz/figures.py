@@ -379,7 +379,7 @@ def plot_topology(
     if isinstance(source, xr.Dataset):
         if "run" in source.dims:
             source = source.isel(run=run)
-        header = as_run(source).header()
+        header = as_run(source).header(wrap=True)
     topo = topology_of(source)
     d = topo.d
     with mpl.rc_context(STYLE):
@@ -795,7 +795,7 @@ def _trajectories_3d(
     size = icon_size if icon_size is not None else 0.045 * side
     nsnap = int(snaps.size)
     fig = _new_figure((12.0, 11.5 if nsnap else 8.5))
-    rows = [1.35, 0.75, 0.85] if nsnap else [1.35, 0.75]
+    rows = [1.35, 0.75, 0.95] if nsnap else [1.35, 0.75]
     gs = fig.add_gridspec(len(rows), 2, height_ratios=rows)
     di = _decimation(P.shape[0])
     last = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)))
@@ -855,6 +855,7 @@ def _trajectories_3d(
             _draw_traj_3d(ax, r, Q, V, np.array([k]), ssize, np.ones(3), r.edges,
                           paths=False)  # fmt: skip
             _set_cube(ax, slim)
+            ax.set_box_aspect((1.0, 1.0, 1.0), zoom=1.3)  # type: ignore[arg-type,call-arg]
             ax.view_init(elev=elev, azim=azim)  # type: ignore[attr-defined]
             ax.set_xticklabels([])
             ax.set_yticklabels([])
