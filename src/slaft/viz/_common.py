@@ -186,6 +186,37 @@ def topology_of(source: Any) -> Formation:
 
 
 @dataclass(frozen=True)
+class Arrays:
+    """The trajectories of a run (see :meth:`Run.arrays`)."""
+
+    position: NDArray[np.float64]
+    estimate: NDArray[np.float64]
+    target: NDArray[np.float64] | None
+    velocity: NDArray[np.float64]
+
+    def centroid(self) -> tuple[NDArray[np.float64], str]:
+        """(T, 1, d) centroid of the target formation at each record (of the agents when there
+        is no target) and its name: the frame that moves with the formation, in which its
+        shape and the convergence onto it show."""
+        tg = self.target
+        ref = tg if tg is not None and np.isfinite(tg).any() else self.position
+        with np.errstate(invalid="ignore"):
+            c = np.nanmean(ref, axis=1, keepdims=True)
+        return c, ("target centroid c*(t)" if ref is tg else "agents' centroid c(t)")
+
+
+def unit_rows(v: NDArray[np.float64], fallback: NDArray[np.float64] | None = None
+              ) -> NDArray[np.float64]:  # fmt: skip
+    """Row-wise unit vectors; zero / non-finite rows become ``fallback`` (default NaN)."""
+    nrm = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = v / nrm
+    bad = ~np.isfinite(u).all(axis=-1) | (nrm[..., 0] <= 0)
+    u[bad] = np.nan if fallback is None else fallback
+    return u
+
+
+@dataclass(frozen=True)
 class Run:
     """The parts of one result Dataset the figures use, as numpy arrays."""
 
@@ -230,6 +261,20 @@ class Run:
     def stage_color(self, k: int) -> tuple[float, float, float]:
         """Colour of stage index ``k``: the colour of its kind (:func:`stage_color`)."""
         return stage_color(self.stage_label(k))
+
+    def arrays(self) -> Arrays:
+        """Positions, estimates (the positions where absent), target (None where absent) and
+        velocities (differentiated positions where absent) as float arrays (T, n, d)."""
+        P = np.asarray(self.ds["position"].values, dtype=float)
+        E = np.asarray(self.ds["estimate"].values, dtype=float) if "estimate" in self.ds else P
+        Tg = np.asarray(self.ds["target"].values, dtype=float) if "target" in self.ds else None
+        if "velocity" in self.ds:
+            V = np.asarray(self.ds["velocity"].values, dtype=float)
+        elif self.t.size > 1:
+            V = np.gradient(P, self.t, axis=0)
+        else:
+            V = np.zeros_like(P)
+        return Arrays(P, E, Tg, V)
 
     def header(self, wrap: bool = False) -> str:
         """Figure header: scenario, scheme and plant, and the agent numbering (on a second

@@ -90,11 +90,9 @@ def animation_frames(
     r = as_run(ds, run)
     idx = _frame_indices(r, float(fps), float(speed))
     d = r.d
-    P = np.asarray(r.ds["position"].values, dtype=float)
-    E = np.asarray(r.ds["estimate"].values, dtype=float) if "estimate" in r.ds else P
-    Tg = np.asarray(r.ds["target"].values, dtype=float) if "target" in r.ds else None
-    with np.errstate(invalid="ignore"):
-        c = np.nanmean(Tg if Tg is not None else P, axis=1, keepdims=True)
+    arr = r.arrays()
+    P, E, Tg = arr.position, arr.estimate, arr.target
+    c = arr.centroid()[0]
     Q, Qe = P - c, E - c
     Qt = None if Tg is None else Tg - c
     pts = np.concatenate([Q[idx]] + ([] if Qt is None else [Qt[idx]]), axis=1).reshape(-1, d)

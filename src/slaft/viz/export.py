@@ -35,7 +35,7 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from ..errors import SlaftError
-from ._common import Run, as_run, topology_of
+from ._common import Run, as_run, topology_of, unit_rows
 
 __all__ = ["MCAP_TOPICS", "mcap_bytes"]
 
@@ -114,14 +114,10 @@ def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
     idx = np.arange(0, int(ok[-1]) + 1, every)
     if idx[-1] != ok[-1]:
         idx = np.r_[idx, ok[-1]]
-    P3 = _pad3(P)
-    E3 = _pad3(np.asarray(r.ds["estimate"].values, float)) if "estimate" in r.ds else P3
-    T3 = _pad3(np.asarray(r.ds["target"].values, float)) if "target" in r.ds else None
-    V = (_pad3(np.asarray(r.ds["velocity"].values, float)) if "velocity" in r.ds
-         else np.gradient(P3, r.t, axis=0) if r.t.size > 1 else np.zeros_like(P3))  # fmt: skip
-    with np.errstate(invalid="ignore", divide="ignore"):
-        H = V / np.linalg.norm(V, axis=-1, keepdims=True)
-    H[~np.isfinite(H).all(axis=-1)] = np.array([1.0, 0.0, 0.0])
+    arr = r.arrays()
+    P3, E3 = _pad3(P), _pad3(arr.estimate)
+    T3 = None if arr.target is None else _pad3(arr.target)
+    H = unit_rows(_pad3(arr.velocity), np.array([1.0, 0.0, 0.0]))
     e = topo.edges
     sens = np.flatnonzero(topo.sensing)
     present = _edge_present(r, int(e.shape[0]))

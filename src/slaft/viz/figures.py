@@ -4,7 +4,9 @@ Every function takes a result Dataset of :func:`slaft.sim.simulate` (or one read
 NetCDF) and returns a :class:`matplotlib.figure.Figure` built without pyplot (no global state,
 no display; PNG output goes through the Agg canvas).  One colour per maneuver stage is shared by
 all figures: the trajectory segments of a stage and the shading of its window on time axes have
-the same hue (cruise is grey and not shaded).  Agents are labelled 1-based, as in the paper.
+the same hue (cruise is grey and not shaded); the colour belongs to the stage *kind*, fixed
+across figures and scenarios.  Agents are numbered from 0 as in the files and the command
+line (the paper's UAV i+1 is agent i); every figure names the scenario, scheme and plant.
 
 Figures
 -------
@@ -21,6 +23,7 @@ from __future__ import annotations
 import math
 import pathlib
 from collections.abc import Sequence
+from dataclasses import astuple
 from typing import Any, Literal
 
 import matplotlib as mpl
@@ -46,6 +49,7 @@ from ._common import (
     TARGET_COLOR,
     WEDGE,
     ZERO_STRESS_COLOR,
+    Arrays,
     Run,
     agent_colors,
     agent_style,
@@ -56,6 +60,7 @@ from ._common import (
     stage_handles,
     stop_note,
     topology_of,
+    unit_rows,
 )
 from ._io import write_bytes_atomic
 
@@ -102,15 +107,6 @@ def _root_figure(ax: Axes) -> Figure:
 
 def _is_3d(ax: Axes) -> bool:
     return getattr(ax, "name", "") == "3d"
-
-
-def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise unit vectors; zero / non-finite rows become NaN."""
-    nrm = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = v / nrm
-    u[~np.isfinite(u).all(axis=-1) | (nrm[..., 0] <= 0)] = np.nan
-    return u
 
 
 def _finite_range(a: NDArray[np.float64]) -> tuple[float, float]:
@@ -168,11 +164,11 @@ def _snapshot_indices(
 
 def _headings(P: NDArray[np.float64], V: NDArray[np.float64], k: int) -> NDArray[np.float64]:
     """Unit flight directions of all agents at record ``k`` (velocity, else displacement)."""
-    h = _unit(V[k].copy())
+    h = unit_rows(V[k].copy())
     bad = ~np.isfinite(h).all(axis=-1)
     if bad.any():
         k1, k0 = min(k + 1, P.shape[0] - 1), max(k - 1, 0)
-        h[bad] = _unit(P[k1] - P[k0])[bad]
+        h[bad] = unit_rows(P[k1] - P[k0])[bad]
         bad = ~np.isfinite(h).all(axis=-1)
         h[bad] = np.eye(P.shape[-1])[0]
     return h
@@ -439,7 +435,7 @@ def _icon_polys_2d(
     """Wedge polygons (n, 4, 2) at X pointing along H, undistorted on an axes whose y is
     drawn ``yscale`` times larger than x."""
     u = X * np.array([1.0, yscale])
-    h = _unit(H * np.array([1.0, yscale]))
+    h = unit_rows(H * np.array([1.0, yscale]))
     perp = np.stack([-h[:, 1], h[:, 0]], axis=-1)
     poly = u[:, None] + size * (
         WEDGE[None, :, :1] * h[:, None] + WEDGE[None, :, 1:] * perp[:, None]
@@ -453,9 +449,9 @@ def _icon_faces_3d(
     """Per agent: a wedge (wing plane, horizontal) and a small vertical fin, built in the
     visual coordinates ``X * scale`` of a non-equal-aspect 3-D box."""
     u = X * scale
-    h = _unit(H * scale)
+    h = unit_rows(H * scale)
     up = np.array([0.0, 0.0, 1.0])
-    wv = _unit(np.cross(up, h))
+    wv = unit_rows(np.cross(up, h))
     bad = ~np.isfinite(wv).all(axis=-1)
     wv[bad] = np.array([0.0, 1.0, 0.0])
     nv = np.cross(h, wv)
@@ -600,12 +596,17 @@ def plot_trajectories(
     agents are drawn as wedges pointing along their velocity (leaders red, followers dark cyan)
     joined by dash-dot lines along the graph edges.
 
-    2-D: equal aspect.  The paper's study flies ~2.6 km along x with a formation ~70 m wide, so
-    one equal-aspect strip would be a few pixels tall; by default (``rows="auto"``) a path
-    longer than ~10 times its width is cut along x into consecutive stacked panels, all at
-    the same scale.  3-D: a front and a back 3-D view and the x-y projection; when the path is
-    much longer than wide, y and z are stretched by a round factor (stated in the panel
-    titles) so that the formation's shape stays visible.  Icons are drawn undistorted.
+    2-D: equal aspect, the target path p* dashed under the paths.  The paper's study flies
+    ~2.6 km along x with a formation ~70 m wide, so one equal-aspect strip would be a few
+    pixels tall; by default (``rows="auto"``) a path longer than ~10 times its width is cut
+    along x into consecutive stacked panels, all at the same scale.
+
+    3-D: (a, b) two views of the paths relative to the target formation's centroid c*(t) —
+    the frame that moves with the formation, where its shape and the convergence onto it
+    show — with equal axes, the target paths dashed, start points as rings and the final
+    formation; (c, d) altitude and cross-track position of every agent against time, target
+    dashed; (e) one small panel per snapshot with the formation and the target formation in
+    the same frame and common equal axes (snapshots never hide the paths).
 
     Parameters
     ----------
@@ -624,21 +625,15 @@ def plot_trajectories(
         Icon length in m (in the 3-D and x-y panels: in units of x).  Default: scaled to the
         plot and to the spacing of the agents.
     views : sequence of (elev, azim)
-        3-D only: ``view_init`` angles (deg) of the front and the back view.
+        3-D only: ``view_init`` angles (deg) of the two views of the paths (the snapshots
+        use the first).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     r = as_run(ds, run)
-    P = np.asarray(r.ds["position"].values, dtype=float)
-    if "velocity" in r.ds:
-        V = np.asarray(r.ds["velocity"].values, dtype=float)
-    elif r.t.size > 1:
-        V = np.gradient(P, r.t, axis=0)
-    else:
-        V = np.zeros_like(P)
-    target = np.asarray(r.ds["target"].values, dtype=float) if "target" in r.ds else None
+    P, _, target, V = astuple(r.arrays())
     snaps = _snapshot_indices(r, P, snapshots, max_snapshots)
     with mpl.rc_context(STYLE):
         if r.d == 2:
@@ -744,19 +739,6 @@ def _trajectories_2d(
     return fig
 
 
-def _centroid_frame(
-    P: NDArray[np.float64], target: NDArray[np.float64] | None
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, str]:
-    """Positions (and target) relative to the centroid of the target formation at each
-    record (of the agents when there is no target): the frame that moves with the
-    formation, in which its shape and the convergence onto it show."""
-    with np.errstate(invalid="ignore"):
-        ref = target if target is not None and np.isfinite(target).any() else P
-        c = np.nanmean(ref, axis=1, keepdims=True)
-    what = "target centroid c*(t)" if ref is target else "agents' centroid c(t)"
-    return P - c, (None if target is None else target - c), what
-
-
 def _cube_limits(X: NDArray[np.float64], pad: float = 0.08) -> NDArray[np.float64]:
     """Equal-aspect limits (3, 2): a cube around the finite points of X (..., 3)."""
     pts = X.reshape(-1, 3)
@@ -789,7 +771,8 @@ def _trajectories_3d(
     from matplotlib.ticker import MaxNLocator
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-    Q, Qt, what = _centroid_frame(P, target)
+    c, what = Arrays(P, P, target, V).centroid()
+    Q, Qt = P - c, (None if target is None else target - c)
     lims = _cube_limits(Q if Qt is None else np.concatenate([Q, Qt], axis=1))
     side = float(lims[0, 1] - lims[0, 0])
     size = icon_size if icon_size is not None else 0.045 * side

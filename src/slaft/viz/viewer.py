@@ -12,6 +12,7 @@ See ``docs/cli.md`` (``slaft view``).
 from __future__ import annotations
 
 import math
+from dataclasses import astuple
 from typing import Any, Literal
 
 import numpy as np
@@ -27,6 +28,7 @@ from ._common import (
     agent_colors,
     as_run,
     topology_of,
+    unit_rows,
 )
 
 __all__ = ["MAX_FRAMES", "build_view", "view_html"]
@@ -38,6 +40,7 @@ _MAX_CURVE_POINTS = 1500
 _EDGE_PRESENT = "#4a6fa5"
 _EDGE_ABSENT = NEG_STRESS_COLOR
 _TARGET = "#555555"
+_X_AXIS = np.array([1.0, 0.0, 0.0])
 
 Frame = Literal["centred", "world"]
 
@@ -74,15 +77,6 @@ def _segments(X: NDArray[np.float64], e: NDArray[np.int64], d: int) -> list[list
     seg[:, 0] = X[e[:, 0]]
     seg[:, 1] = X[e[:, 1]]
     return [_round(seg[:, :, k]) for k in range(d)]
-
-
-def _heading(V: NDArray[np.float64]) -> NDArray[np.float64]:
-    nrm = np.linalg.norm(V, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        h = V / nrm
-    bad = ~np.isfinite(h).all(axis=-1) | (nrm[..., 0] == 0)
-    h[bad] = np.eye(V.shape[-1])[0]
-    return h
 
 
 def _wedges(X: NDArray[np.float64], H: NDArray[np.float64], size: float) -> NDArray[np.float64]:
@@ -151,24 +145,15 @@ def build_view(
     r = as_run(ds, run)
     topo = topology_of(r.ds)
     d, n = r.d, r.n
-    P = np.asarray(r.ds["position"].values, dtype=float)
-    E = np.asarray(r.ds["estimate"].values, dtype=float) if "estimate" in r.ds else P
-    Tg = np.asarray(r.ds["target"].values, dtype=float) if "target" in r.ds else None
-    V = (np.asarray(r.ds["velocity"].values, dtype=float) if "velocity" in r.ds
-         else np.gradient(P, r.t, axis=0) if r.t.size > 1 else np.zeros_like(P))  # fmt: skip
+    arr = r.arrays()
+    P, E, Tg, V = astuple(arr)
     ok = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)))
     if ok.size == 0:
         raise SlaftError("the dataset has no finite positions to show")
     last = int(ok[-1])
     nf = min(max_frames, last + 1)
     idx = np.unique(np.round(np.linspace(0, last, nf)).astype(np.int64))
-    ref = Tg if Tg is not None else P
-    with np.errstate(invalid="ignore"):
-        c = (
-            np.nanmean(ref, axis=1, keepdims=True)
-            if frame == "centred"
-            else np.zeros_like(P[:, :1])
-        )
+    c = arr.centroid()[0] if frame == "centred" else np.zeros_like(P[:, :1])
     Q, Eq = P - c, E - c
     Tq = None if Tg is None else Tg - c
     sens = topo.edges[topo.sensing]
@@ -230,7 +215,7 @@ def build_view(
         on = present[jf]
         tr: list[Any] = []
         if d == 3:
-            W = _wedges(X, _heading(V[k]), size).reshape(-1, 3)
+            W = _wedges(X, unit_rows(V[k], _X_AXIS[:d]), size).reshape(-1, 3)
             tr.append(go.Mesh3d(x=_round(W[:, 0]), y=_round(W[:, 1]), z=_round(W[:, 2])))
             sp = _segments(X, sens[on], 3)
             sa = _segments(X, sens[~on], 3)
@@ -244,7 +229,7 @@ def build_view(
                 so = _segments(Tq[k], topo.edges, 3)
                 tr.append(go.Scatter3d(x=so[0], y=so[1], z=so[2]))
         else:
-            h = _heading(V[k])
+            h = unit_rows(V[k], _X_AXIS[:d])
             ang = 90.0 - np.degrees(np.arctan2(h[:, 1], h[:, 0]))
             sp = _segments(X, sens[on], 2)
             sa = _segments(X, sens[~on], 2)
