@@ -195,32 +195,16 @@ def test_view_structure_edges_and_decimation(runs) -> None:
 
 
 def test_view_size_for_ten_agents_over_300_s() -> None:
-    # a synthetic 10-agent, 300 s result at 0.1 s records: a helix per agent
-    from slaft.formation import Formation
+    # the synthetic 10-agent, 300 s result (0.1 s records) of benchmarks/bench_outputs.py
+    import importlib.util
 
-    n, T = 10, 3001
-    t = np.linspace(0.0, 300.0, T)
-    ang = 2 * np.pi * np.arange(n) / n
-    r = np.stack([np.cos(ang), np.sin(ang), 0.3 * np.cos(2 * ang)], axis=1)
-    edges = [[i, (i + 1) % n] for i in range(n)] + [[i, (i + 3) % n] for i in range(n)]
-    f = Formation(r, edges, [0, 1, 2, 5])
-    c = np.stack([15.0 * t, 20 * np.sin(t / 30), 100 + 5 * np.sin(t / 20)], axis=1)
-    P = c[:, None, :] + 10.0 * r[None] * (1 + 0.2 * np.sin(t / 10))[:, None, None]
-    V = np.gradient(P, t, axis=0)
-    err = np.exp(-t / 10)[:, None] * np.ones(n)
-    ds = xr.Dataset(
-        {"position": (("time", "agent", "axis"), P), "estimate": (("time", "agent", "axis"), P),
-         "target": (("time", "agent", "axis"), P), "velocity": (("time", "agent", "axis"), V),
-         "loc_error": (("time", "agent"), err), "track_error": (("time", "agent"), err),
-         "thrust": (("time", "agent"), err), "bank": (("time", "agent"), err),
-         "speed": (("time", "agent"), np.linalg.norm(V, axis=-1)),
-         "stage": ("time", np.zeros(T, int)), "is_leader": ("agent", f.is_leader.astype(int))},
-        coords={"time": t, "agent": np.arange(n), "axis": ["x", "y", "z"]},
-        attrs={"dimension": 3, "nominal": json.dumps(r.tolist()), "edges": json.dumps(edges),
-               "leaders": json.dumps([0, 1, 2, 5]), "stresses": json.dumps([0.0] * len(edges)),
-               "sensing": json.dumps([1] * len(edges)), "stage_names": '["cruise"]',
-               "controller": '{"scheme": "slaft"}', "plant": "matrix", "status": "ok"},
-    )  # fmt: skip
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_outputs.py"
+    spec = importlib.util.spec_from_file_location("bench_outputs", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    ds = bench.synthetic(10, 300.0, 0.1)
+    assert ds.sizes["time"] == 3001 and ds.sizes["agent"] == 10
     html = view_html(ds)
     assert len(html.encode()) <= 20e6, len(html) / 1e6
     assert html.count('"name":"') >= 300  # 300 frames
@@ -285,21 +269,24 @@ def test_export_needs_a_format_and_a_run(runs, tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["gap-2d", "paper-3d"])
-def test_animate_mp4_frames_and_duration(name: str, runs) -> None:
+@pytest.mark.parametrize(("name", "fps", "speed", "count"),
+                         [("gap-2d", 10, 2, 61), ("paper-3d", 5, 4, 16)])  # fmt: skip
+def test_animate_mp4_frames_and_duration(name: str, fps: int, speed: int, count: int,
+                                         runs) -> None:  # fmt: skip
     import imageio_ffmpeg
 
     folder = runs[name]
-    res = invoke("animate", folder, "--fps", 10, "--speed", 2)
+    res = invoke("animate", folder, "--fps", fps, "--speed", speed)
     assert res.exit_code == 0, res.output
     path = folder / "formation.mp4"
     frames, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
-    # 12 s simulated at 2 s per video second, 10 fps: 6 s, 61 frames (t = 0, 0.2, ..., 12)
-    assert frames == 61 and secs == pytest.approx(6.1, abs=0.11)
-    assert "61 frames" in res.stdout
+    # 12 s simulated at `speed` s per video second: frames at t = 0, speed/fps, ..., 12 s
+    assert count == 12 * fps // speed + 1
+    assert frames == count and secs == pytest.approx(count / fps, abs=0.6 / fps)
+    assert f"{count} frames" in res.stdout
     reader = imageio_ffmpeg.read_frames(str(path))
     meta = reader.__next__()
-    assert meta["size"] == (960, 720) and meta["fps"] == pytest.approx(10.0)
+    assert meta["size"] == (960, 720) and meta["fps"] == pytest.approx(fps)
     first = np.frombuffer(next(reader), np.uint8).reshape(720, 960, 3)
     assert first.std() > 5  # a drawn frame, not a blank one
 

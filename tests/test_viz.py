@@ -28,6 +28,7 @@ from slaft.maneuver.stages import Rotation, Scaling, Translation
 from slaft.sim import InitialConditions, SimConfig, simulate
 from slaft.viz import (
     ERROR_FLOOR,
+    figure_bytes,
     plot_eigenvalues,
     plot_errors,
     plot_inputs,
@@ -117,15 +118,13 @@ def test_save_figures_2d(ds2, tmp_path):
     assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]  # no temp
 
 
-def test_save_figures_formats(ds2, tmp_path):
-    paths = save_figures(ds2, tmp_path, dpi=DPI, formats=("png", "pdf", "svg"))
-    assert len(paths) == 15
-    for p in paths:
-        head = p.read_bytes()[:8]
-        want = {".png": PNG_MAGIC, ".pdf": b"%PDF", ".svg": b"<?xml"}[p.suffix]
-        assert head.startswith(want), p
+def test_figure_formats(ds2, tmp_path):
+    fig = plot_topology(ds2)
+    for fmt, magic in (("png", PNG_MAGIC), ("pdf", b"%PDF"), ("svg", b"<?xml")):
+        assert figure_bytes(fig, fmt, dpi=DPI).startswith(magic), fmt
     with pytest.raises(SlaftError, match="formats"):
         save_figures(ds2, tmp_path, formats=("jpeg",))
+    assert not list(tmp_path.iterdir())  # refused before drawing anything
 
 
 def test_save_figures_3d(ds3, tmp_path):

@@ -30,6 +30,7 @@ from ._common import (
     topology_of,
     unit_rows,
 )
+from .figures import roundoff_floor
 
 __all__ = ["MAX_FRAMES", "build_view", "view_html"]
 
@@ -291,8 +292,9 @@ def build_view(
     cd = np.unique(np.round(np.linspace(0, last, min(last + 1, _MAX_CURVE_POINTS))).astype(int))
     acol = agent_colors(lead)
     ymax = []
+    floor = roundoff_floor(r.ds)  # as in the errors figure: round-off drawn as a floor
     for row, (arr, name) in enumerate(((loc, "‖δ‖"), (trk, "‖p̃‖")), start=1):
-        vals = np.maximum(arr[cd][:, fol], 1e-16) if fol.size else np.zeros((cd.size, 0))
+        vals = np.maximum(arr[cd][:, fol], floor) if fol.size else np.zeros((cd.size, 0))
         for jj, i in enumerate(fol):
             cc = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(acol[i][:3])))
             fig.add_trace(go.Scatter(
@@ -304,7 +306,7 @@ def build_view(
                 hovertemplate=f"UAV {i}: {name} = %{{y:.3g}} m at t = %{{x:.4g}} s<extra></extra>",
             ), row=row, col=2)  # fmt: skip
         fin = vals[np.isfinite(vals)]
-        ymax.append((float(fin.min()) if fin.size else 1e-16, float(fin.max()) if fin.size
+        ymax.append((float(fin.min()) if fin.size else floor, float(fin.max()) if fin.size
                      else 1.0))  # fmt: skip
     cursors = []
     for row in (1, 2):
