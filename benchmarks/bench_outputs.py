@@ -50,27 +50,27 @@ def synthetic(n: int = 10, t_end: float = 300.0, dt: float = 0.1) -> xr.Dataset:
     )  # fmt: skip
 
 
+def _row(what: str, seconds: float, nbytes: int) -> None:
+    print(f"  {what:<32} {seconds:7.2f} s  {nbytes / 1e6:7.2f} MB")
+
+
 def measure(label: str, ds: xr.Dataset, out: Path, video: bool) -> None:
     print(f"\n{label}: {ds.sizes['agent']} agents, {ds.sizes['time']} records, "
           f"t_end {float(ds.time[-1]):g} s")  # fmt: skip
     t0 = time.perf_counter()
     paths = save_figures(ds, out / "figures")
-    size = sum(p.stat().st_size for p in paths)
-    print(f"  figures (PNG, {len(paths)} files)  {time.perf_counter() - t0:7.2f} s"
-          f"  {size / 1e6:7.2f} MB")  # fmt: skip
+    _row(f"figures (PNG, {len(paths)} files)", time.perf_counter() - t0,
+         sum(p.stat().st_size for p in paths))  # fmt: skip
     t0 = time.perf_counter()
     html = view_html(ds)
-    print(f"  view.html (300 frames)        {time.perf_counter() - t0:7.2f} s"
-          f"  {len(html.encode()) / 1e6:7.2f} MB")  # fmt: skip
+    _row("view.html (300 frames)", time.perf_counter() - t0, len(html.encode()))
     t0 = time.perf_counter()
     data = mcap_bytes(ds)
-    print(f"  run.mcap (every record)       {time.perf_counter() - t0:7.2f} s"
-          f"  {len(data) / 1e6:7.2f} MB")  # fmt: skip
+    _row("run.mcap (every record)", time.perf_counter() - t0, len(data))
     if video:
         t0 = time.perf_counter()
         path, frames = write_animation(ds, out / "formation.mp4")
-        print(f"  formation.mp4 ({frames} frames)  {time.perf_counter() - t0:7.2f} s"
-              f"  {path.stat().st_size / 1e6:7.2f} MB")  # fmt: skip
+        _row(f"formation.mp4 ({frames} frames)", time.perf_counter() - t0, path.stat().st_size)
 
 
 def main() -> None:
