@@ -19,7 +19,7 @@ from slaft.formation import (
     stress_matrix,
 )
 from slaft.maneuver.plan import paper_2d_maneuver, paper_3d_maneuver
-from slaft.sim import InitialConditions, SimConfig, simulate
+from slaft.sim import InitialConditions, SimConfig, engine, simulate
 
 FOLLOWERS_2D = np.array([[-30.0, -20.0], [-30.0, 0.0], [-30.0, 20.0]])
 EST_OFFSET_2D = np.array([[8.0, -6.0], [-5.0, 7.0], [6.0, 6.0]])
@@ -323,19 +323,32 @@ def test_status_singular() -> None:
     assert "±4°" in ds.attrs["status_message"]
 
 
-def test_status_diverged() -> None:
-    # RK4 is unstable for k_δ λ_max(L_Bff) dt ≫ 2.8: the estimate blows up (the stall test
-    # is disabled so that the negative speed commands that follow do not stop it first)
+def test_status_diverged(monkeypatch) -> None:
+    # RK4 is unstable for k_δ λ_max(L_Bff) dt ≫ 2.8, which simulate() refuses up front
+    # (test_stiff_gains_are_refused); with that check and the stall test bypassed (so that
+    # the negative speed commands that follow do not stop it first) the estimate blows up
+    # and the kernel reports it
+    monkeypatch.setattr(engine, "_check_step", lambda *a: None)
+    sim = SimConfig(t_end=10, dt=0.01)
+    object.__setattr__(sim, "v_min", -1e300)  # below what SimConfig accepts
     ds = simulate(
         paper_2d_formation(),
         paper_2d_maneuver(),
         ic_2d(),
         controller=ControllerConfig(k_delta=1e4),
-        sim=SimConfig(t_end=10, dt=0.01, v_min=-1e300),
+        sim=sim,
     )
     assert ds.attrs["status"] == "diverged"
     assert "non-finite" in ds.attrs["status_message"]
     assert np.isfinite(ds.position.values).all()
+
+
+def test_stiff_gains_are_refused() -> None:
+    f, man = paper_2d_formation(), paper_2d_maneuver()
+    with pytest.raises(SimulationError, match=r"sim.dt = 0.01 s is too large for the gains"):
+        simulate(f, man, ic_2d(), controller=ControllerConfig(k_delta=1e4))
+    with pytest.raises(SimulationError, match=r"k_p·λ_max\(Ω_ff\)"):
+        simulate(f, man, ic_2d(), controller=ControllerConfig(k_p=1e4))
 
 
 def test_bad_setups_raise_simulation_error() -> None:

@@ -1,11 +1,15 @@
 """Input checks, in one place.
 
-Each function takes raw user input, returns it as a clean numpy array, and raises the given
-exception type (a :class:`slaft.errors.SlaftError`) with a message naming the offending item.
+Each function takes raw user input, returns it clean (a Python number, or a numpy array), and
+raises the given exception type (a :class:`slaft.errors.SlaftError`) with a message naming the
+offending item.  Booleans are never numbers.  Numbers given by a user (coordinates, stresses,
+matrices, gains) are bounded by :data:`MAX_ABS` in magnitude, so that products of a few of them
+stay finite instead of overflowing deep inside a computation.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,29 +19,174 @@ from scipy.spatial import cKDTree
 from .errors import FormationError, SlaftError
 
 __all__ = [
+    "MAX_ABS",
     "as_edges",
     "as_finite_array",
     "as_leaders",
     "as_nominal",
     "as_square_matrix",
     "as_vector",
+    "check_bool",
+    "check_choice",
+    "check_int",
+    "check_number",
+    "check_run_name",
+    "check_type",
 ]
+
+#: Largest magnitude accepted for a user-given number (1e15: 10^12 km as a coordinate in m).
+MAX_ABS = 1e15
+
+
+def _is_real(x: object) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
+        x, bool | np.bool_
+    )
+
+
+_RUN_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
+
+
+def check_run_name(name: object, what: str = "name", *,
+                   error: type[SlaftError] = SlaftError) -> str:  # fmt: skip
+    """A run name: a plain file name of letters, digits, ``-``, ``_``, ``.``, not starting with
+    ``.``, at most 128 characters (it becomes the folder ``runs/<name>``).
+
+    Examples
+    --------
+    >>> check_run_name("paper-2d")
+    'paper-2d'
+    >>> check_run_name("../x")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    slaft.errors.SlaftError: name '../x' is not a plain run name (letters, digits, ...)
+    """
+    if not isinstance(name, str) or not _RUN_NAME.fullmatch(name):
+        raise error(
+            f"{what} {_short(name)} is not a plain run name (letters, digits, '-', '_' and '.', "
+            "not starting with '.', at most 128 characters)"
+        )
+    return name
+
+
+def check_number(
+    x: object,
+    name: str,
+    *,
+    error: type[SlaftError] = SlaftError,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    max_abs: float = MAX_ABS,
+) -> float:
+    """A finite real number (not a bool, not a string) within the given bounds, as float.
+
+    Examples
+    --------
+    >>> check_number(2, "k_v", gt=0)
+    2.0
+    >>> check_number("2", "k_v", gt=0)
+    Traceback (most recent call last):
+    ...
+    slaft.errors.SlaftError: k_v must be a number, got '2'
+    """
+    if not _is_real(x):
+        raise error(f"{name} must be a number, got {x!r}")
+    v = float(x)  # type: ignore[arg-type]
+    if not np.isfinite(v):
+        raise error(f"{name} must be finite, got {x!r}")
+    if abs(v) > max_abs:
+        raise error(f"{name} = {v:g} is out of range (|{name}| ≤ {max_abs:g})")
+    for bound, ok, word in (
+        (gt, lambda b: v > b, ">"),
+        (ge, lambda b: v >= b, "≥"),
+        (lt, lambda b: v < b, "<"),
+        (le, lambda b: v <= b, "≤"),
+    ):
+        if bound is not None and not ok(bound):
+            raise error(f"{name} must be {word} {bound:g}, got {v:g}")
+    return v
+
+
+def check_int(
+    x: object,
+    name: str,
+    *,
+    error: type[SlaftError] = SlaftError,
+    ge: int | None = None,
+    le: int | None = None,
+) -> int:
+    """An integer (not a bool, not a float such as 2.5 or 2.0) within the given bounds."""
+    if not isinstance(x, int | np.integer) or isinstance(x, bool | np.bool_):
+        raise error(f"{name} must be an integer, got {x!r}")
+    v = int(x)
+    if ge is not None and v < ge:
+        raise error(f"{name} must be ≥ {ge}, got {v}")
+    if le is not None and v > le:
+        raise error(f"{name} must be ≤ {le}, got {v}")
+    return v
+
+
+def check_bool(x: object, name: str, *, error: type[SlaftError] = SlaftError) -> bool:
+    """A boolean (True/False; not 0/1, not a string)."""
+    if not isinstance(x, bool | np.bool_):
+        raise error(f"{name} must be true or false, got {x!r}")
+    return bool(x)
+
+
+def check_choice(
+    x: object, name: str, choices: Sequence[str], *, error: type[SlaftError] = SlaftError
+) -> str:
+    """One of the given strings."""
+    if not isinstance(x, str) or x not in choices:
+        opts = ", ".join(repr(c) for c in choices)
+        raise error(f"{name} must be one of {opts}, got {x!r}")
+    return x
+
+
+def check_type(x: object, name: str, cls: type | tuple[type, ...], *,
+               error: type[SlaftError] = SlaftError) -> None:  # fmt: skip
+    """``x`` is an instance of ``cls`` (e.g. a :class:`SimConfig`, not a dict)."""
+    if not isinstance(x, cls):
+        want = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+        raise error(f"{name} must be a {want}, got {type(x).__name__} {_short(x)}")
+
+
+def _short(x: object) -> str:
+    text = repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def as_finite_array(
-    x: ArrayLike, name: str, *, ndim: int | None = None, error: type[SlaftError] = SlaftError
+    x: ArrayLike,
+    name: str,
+    *,
+    ndim: int | None = None,
+    error: type[SlaftError] = SlaftError,
+    max_abs: float = MAX_ABS,
 ) -> NDArray[np.float64]:
-    """Return ``x`` as a float array; reject non-numeric input, wrong ``ndim``, NaN and inf."""
+    """Return ``x`` as a float array; reject non-numeric input (strings, booleans), wrong
+    ``ndim``, NaN, inf and magnitudes above ``max_abs``."""
+    if isinstance(x, str | bytes | bool | np.bool_):
+        raise error(f"{name} must be numeric, got {_short(x)}")
     try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{name} must be numeric, got {x!r}") from exc
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(raw.dtype)
+        a = raw.astype(float)
+    except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+        raise error(f"{name} must be numeric, got {_short(x)}") from exc
     if ndim is not None and a.ndim != ndim:
         raise error(f"{name} must be a {ndim}-D array, got shape {a.shape}")
     bad = ~np.isfinite(a)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         raise error(f"{name} contains a non-finite value ({a[idx]}) at index {idx}")
+    big = np.abs(a) > max_abs
+    if big.any():
+        idx = tuple(int(i) for i in np.argwhere(big)[0])
+        raise error(f"{name} contains {a[idx]:g} at index {idx}: out of range (|x| ≤ {max_abs:g})")
     return a
 
 

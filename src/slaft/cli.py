@@ -11,11 +11,16 @@ file) — reported as one line ``error: ...`` on stderr, without a traceback unl
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 import os
 import re
+import signal
 import sys
+import time
+import uuid
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -79,15 +84,36 @@ def _report_error(msg: object) -> None:
     _err().print(f"[bold red]error:[/] {escape(_one_line(msg))}")
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread (a BaseException: no ``except Exception`` eats it)."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
 def _guard(fn: F) -> F:
-    """Turn bad input into ``error: ...`` + exit 2 (``--debug`` re-raises)."""
+    """Turn bad input into ``error: ...`` + exit 2 (``--debug`` re-raises); SIGINT -> 130,
+    SIGTERM -> 143; numpy's RuntimeWarnings (overflow in a diverging run, ...) are not shown:
+    the run's status and the error messages say what happened."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                if not _STATE["debug"]:
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                return fn(*args, **kwargs)
         except (typer.Exit, typer.Abort):
             raise
+        except Terminated:
+            _report_error("terminated (SIGTERM)")
+            raise typer.Exit(143) from None
+        except RecursionError:
+            if _STATE["debug"]:
+                raise
+            _report_error("the input is nested too deeply")
+            raise typer.Exit(2) from None
         except (SlaftError, UnicodeDecodeError) as exc:
             if _STATE["debug"]:
                 raise
@@ -208,10 +234,50 @@ def _load(scenario: str, sets: list[str] | None, **kw: Any) -> Any:
 
 
 # ------------------------------------------------------------------------------- run
+#: Seconds between two progress lines when stderr is not a terminal.
+PROGRESS_EVERY_S = 5.0
+
+
+def _kernels_cold() -> bool:
+    """True if the compiled time loop is neither loaded nor in numba's on-disk cache."""
+    try:
+        from .sim import kernel as K
+
+        disp = K.run_chunk
+        if disp.signatures:
+            return False
+        index = Path(disp._cache._cache_file._index_path)  # numba's cache index of the kernel
+        return not (index.is_file() and index.stat().st_mtime >= Path(K.__file__).stat().st_mtime)
+    except Exception:  # pragma: no cover - a numba without these internals: say nothing
+        return False
+
+
+def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
+    """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal)."""
+    start = time.monotonic()
+    last = [start]
+
+    def progress(done: int, total: int) -> None:
+        now = time.monotonic()
+        if now - last[0] < PROGRESS_EVERY_S or done >= total:
+            return
+        last[0] = now
+        frac = done / max(total, 1)
+        eta = (now - start) * (1 - frac) / max(frac, 1e-12)
+        print(f"simulating {name}: {100 * frac:.0f}% (t = {frac * t_end:.4g} of {t_end:g} s), "
+              f"ETA {eta:.0f} s", file=sys.stderr, flush=True)  # fmt: skip
+
+    return progress
+
+
 def _simulate(scn: Any, quiet: bool) -> Any:
     console = Console(stderr=True)
-    if quiet or not console.is_terminal:
+    if quiet:
         return scn.simulate()
+    if scn.sim.method == "rk4" and _kernels_cold():
+        print("compiling kernels (first run only, ~20 s)", file=sys.stderr, flush=True)
+    if not console.is_terminal:
+        return scn.simulate(progress=_plain_progress(scn.name, scn.sim.t_end))
     from rich.progress import (
         BarColumn,
         Progress,
@@ -229,7 +295,7 @@ def _simulate(scn: Any, quiet: bool) -> Any:
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=console, transient=True) as prog:
-        task = prog.add_task(f"simulating {scn.name}", total=scn.sim.n_steps)
+        task = prog.add_task(f"simulating {escape(scn.name)}", total=scn.sim.n_steps)
 
         def progress(done: int, total: int) -> None:
             prog.update(task, completed=done, total=total)
@@ -246,6 +312,8 @@ def _figures(ds: Any, folder: Path) -> tuple[list[Path], str | None]:
         return [], f"slaft.viz.save_figures is not available ({exc})"
     try:
         paths = save_figures(ds, folder)
+    except OSError:
+        raise  # disk full, permissions: an output error, not a drawing problem
     except Exception as exc:
         if _STATE["debug"]:
             raise
@@ -298,6 +366,59 @@ def _summary_table(name: str, summary: dict[str, Any]) -> Table:
     return table
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _run_cost(scn: Any) -> Any:
+    from .sim.cost import estimate_cost
+
+    f, sim = scn.formation, scn.sim
+    return estimate_cost(f.n, f.d, f.n_f, scn.plant, sim.t_end, sim.dt, sim.record_interval,
+                         scn.initial.batch, record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+
+
+def _write_outputs(
+    scn: Any, ds: Any, folder: Path, run_id: str
+) -> tuple[dict[str, Any], list[str], list[Path], str | None]:
+    """Write result.nc, trajectories.csv, figures/ and (last) summary.json into ``folder``."""
+    from .analysis import summarize
+    from .rundir import write_bytes
+
+    ds.attrs["run_id"] = run_id
+    # serialise in memory, then write with plain os.write: a full disk is an OSError here
+    # (HDF5 writing straight to a full disk can crash the process)
+    write_bytes(folder / "result.nc", ds.to_netcdf(engine="h5netcdf"))
+    opts = scn.config.outputs
+    summary: dict[str, Any] = {
+        "run_id": run_id,
+        "scenario": scn.name,
+        "overrides": list(scn.overrides),
+        **summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold),
+    }
+    written = ["result.nc", "summary.json"]
+    if opts.csv:
+        write_trajectories_csv(ds, folder / "trajectories.csv")
+        written.append("trajectories.csv")
+    skipped: str | None = "disabled in the scenario (outputs.figures = false)"
+    figures: list[Path] = []
+    if opts.figures:
+        figures, skipped = _figures(ds, folder / "figures")
+    summary["figures"] = [str(p.relative_to(folder)) if p.is_relative_to(folder) else str(p)
+                          for p in figures]  # fmt: skip
+    summary["figures_skipped"] = skipped
+    files = sorted(p for p in folder.rglob("*") if p.is_file())
+    summary["files"] = {
+        str(p.relative_to(folder)): {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in files
+    }
+    write_bytes(folder / "summary.json", (_dumps(summary) + "\n").encode("utf-8"))
+    return summary, written, figures, skipped
+
+
 @app.command()
 @_guard
 def run(
@@ -310,37 +431,54 @@ def run(
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No progress bar and no summary table.")
     ] = False,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Run even above the cost limits of the [limits] table."),
+    ] = False,
 ) -> None:
     """Simulate a scenario; write result.nc, summary.json, trajectories.csv, figures/.
 
-    Exit code 0 if the run reached t_end (status ok), 1 if it ended with an event
-    (collision, stall, singular, diverged), 2 on bad input.
+    The outputs are written into a temporary folder and swapped into place at the end (a
+    previous run there is replaced as a whole); a lock keeps a second run out.  Exit code 0
+    if the run reached t_end (status ok), 1 if it ended with an event (collision, stall,
+    singular, diverged), 2 on bad input or an unusable output, 130/143 on SIGINT/SIGTERM.
     """
-    from .analysis import summarize
+    from ._validate import check_run_name
+    from .errors import OutputError
+    from .rundir import RunDirectory
+    from .sim.cost import Limits, check_cost
 
-    scn = _load(scenario, sets)
-    outdir = out if out is not None else Path("runs") / scn.name
-    ds = _simulate(scn, quiet)
-    outdir.mkdir(parents=True, exist_ok=True)
-    ds.to_netcdf(outdir / "result.nc", engine="h5netcdf")
-    opts = scn.config.outputs
-    summary: dict[str, Any] = {
-        "scenario": scn.name,
-        "overrides": list(scn.overrides),
-        **summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold),
-    }
-    written = ["result.nc", "summary.json"]
-    if opts.csv:
-        write_trajectories_csv(ds, outdir / "trajectories.csv")
-        written.append("trajectories.csv")
-    skipped: str | None = "disabled in the scenario (outputs.figures = false)"
-    figures: list[Path] = []
-    if opts.figures:
-        figures, skipped = _figures(ds, outdir / "figures")
-    summary["figures"] = [str(p.relative_to(outdir)) if p.is_relative_to(outdir) else str(p)
-                          for p in figures]  # fmt: skip
-    summary["figures_skipped"] = skipped
-    (outdir / "summary.json").write_text(_dumps(summary) + "\n", encoding="utf-8")
+    scn = _load(scenario, sets, ignore_limits=force)
+    if out is None:
+        name = check_run_name(scn.name, "the run name", error=OutputError)
+        outdir = Path("runs") / name
+    else:
+        outdir = out
+    cost = _run_cost(scn)
+    if not force:
+        lim = scn.config.limits
+        check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes, lim.max_design_agents))
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous = None
+    try:
+        with RunDirectory(outdir) as rd:
+            csv_bytes = cost.records * scn.formation.n * 25 * (3 + 3 * scn.dim) // 2
+            rd.check_space(cost.record_bytes + (csv_bytes if scn.config.outputs.csv else 0))
+            ds = _simulate(scn, quiet)
+            run_id = uuid.uuid4().hex
+            try:
+                summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id)
+            except OSError as exc:
+                from .rundir import output_error
+
+                raise output_error(exc, f"cannot write the results into {outdir}") from None
+            replaced = rd.commit()
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     status = summary["status"]
     if not quiet:
         con = _out()
@@ -350,8 +488,9 @@ def run(
         files = ", ".join(written)
         if figures:
             files += f", figures/ ({len(figures)} files)"
-        con.print(f"wrote {escape(str(outdir))}/: {files}", soft_wrap=True)
-    if skipped is not None and opts.figures:
+        verb = "replaced previous run in" if replaced else "wrote"
+        con.print(f"{verb} {escape(str(outdir))}/: {files} (run id {run_id})", soft_wrap=True)
+    if skipped is not None and scn.config.outputs.figures:
         _err().print(f"figures skipped: {escape(skipped)}")
     raise typer.Exit(0 if status == "ok" else 1)
 

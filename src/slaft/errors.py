@@ -10,6 +10,8 @@ __all__ = [
     "FormationError",
     "ManeuverError",
     "ModelError",
+    "OutputError",
+    "ResourceError",
     "ScenarioError",
     "SimulationError",
     "SlaftError",
@@ -38,3 +40,13 @@ class ScenarioError(SlaftError):
 
 class SimulationError(SlaftError):
     """A simulation set-up (initial conditions, step, options) is invalid."""
+
+
+class ResourceError(SlaftError):
+    """A run would cost more (steps, memory, disk) than the limits allow; the message says
+    the figure and how to proceed."""
+
+
+class OutputError(SlaftError):
+    """An output location is unusable (bad run name, symbolic link, not writable, locked by
+    another run, disk full)."""

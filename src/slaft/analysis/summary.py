@@ -12,13 +12,18 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .._validate import check_number
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
 from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["formation_from_result", "summarize"]
+__all__ = ["PE_SAMPLES_PER_WINDOW", "formation_from_result", "summarize"]
+
+#: The summary evaluates the PE condition only on a record with at least this many samples
+#: per window T (``sim.record_interval ≤ T / 20``).
+PE_SAMPLES_PER_WINDOW = 20
 
 
 def formation_from_result(ds: xr.Dataset) -> Formation:
@@ -76,13 +81,25 @@ def summarize(
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
         ``t_localized``, ``t_tracked``, ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
-        ``pe_alpha``, ``pe_window``, ``pe_holds``, ``l_bm``, ``rate_bound`` (Theorem 1, DESIGN
-        §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``, ``steps``, and
-        ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``, ``bank_range_deg``,
-        ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
+        ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
+        when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
+        (Theorem 1, DESIGN §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``,
+        ``steps``, and ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``,
+        ``bank_range_deg``, ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
     """
+    if not isinstance(ds, xr.Dataset):
+        raise SlaftError(f"summarize() takes an xarray.Dataset, got {type(ds).__name__}")
     if "run" in ds.dims:
         raise SlaftError("summarize() takes one run: select it with ds.isel(run=k)")
+    missing = [k for k in ("nominal", "edges", "leaders", "stresses", "sensing", "sim",
+                           "controller", "status") if k not in ds.attrs]  # fmt: skip
+    if missing or "position" not in ds or "loc_error" not in ds:
+        what = ", ".join(missing) or "its variables"
+        raise SlaftError(f"summarize() needs a result of slaft.sim.simulate (missing {what})")
+    loc_threshold = check_number(loc_threshold, "loc_threshold", gt=0)
+    track_threshold = check_number(track_threshold, "track_threshold", gt=0)
+    if pe_window is not None:
+        pe_window = check_number(pe_window, "pe_window", gt=0)
     f = formation_from_result(ds)
     fol = f.followers
     t = ds["time"].values
@@ -111,8 +128,24 @@ def summarize(
         "min_neighbor_distance_pair": [int(e[k_e, 0]), int(e[k_e, 1])],
         "min_neighbor_distance_time": float(t[k_t]),
     }
-    # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams)
-    if t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
+    # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams),
+    # only on a record fine enough for the window's integral: a coarse trapezoidal rule would
+    # change α (e.g. double it with one sample per window), so the figures stay independent
+    # of sim.record_interval or are not given (pe_skipped says why)
+    interval = float(np.max(np.diff(t))) if t.size > 1 else np.inf
+    fine = interval <= window / PE_SAMPLES_PER_WINDOW
+    if not fine:
+        out["pe_skipped"] = (
+            f"the record (every {interval:g} s) is too coarse for the PE window T = {window:g} "
+            f"s: use sim.record_interval ≤ {window / PE_SAMPLES_PER_WINDOW:g} s"
+        )
+    elif t[-1] - t[0] < window:
+        out["pe_skipped"] = (
+            f"the run ({t[-1] - t[0]:g} s) is shorter than the PE window T = {window:g} s"
+        )
+    elif f.d * f.n_f > MAX_EIG_SIZE:
+        out["pe_skipped"] = f"d·n_f = {f.d * f.n_f} > {MAX_EIG_SIZE} (dense L_Bff not evaluated)"
+    if "pe_skipped" not in out:
         pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
         out.update(
             pe_alpha=pe.alpha,
@@ -122,6 +155,7 @@ def summarize(
             l_bm=pe.l_bm,
             rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]),
         )
+    out.setdefault("pe_skipped", None)
     out.setdefault("pe_alpha", None)
     out.setdefault("pe_window", window)
     out.setdefault("pe_holds", None)

@@ -5,8 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
-
+from .._validate import check_bool, check_choice, check_number
 from ..errors import SimulationError
 
 __all__ = ["ControllerConfig"]
@@ -63,35 +62,23 @@ class ControllerConfig:
     sign_epsilon: float | None = None
 
     def __post_init__(self) -> None:
-        if self.scheme not in ("slaft", "perturbed"):
-            raise SimulationError(
-                f"controller.scheme must be 'slaft' or 'perturbed', got {self.scheme!r}"
-            )
-        if self.feedforward not in ("full", "paper", "none"):
-            raise SimulationError(
-                "controller.feedforward must be 'full', 'paper' or 'none', "
-                f"got {self.feedforward!r}"
-            )
-        if self.heading_feedforward not in ("desired", "paper"):
-            raise SimulationError(
-                "controller.heading_feedforward must be 'desired' or 'paper', "
-                f"got {self.heading_feedforward!r}"
-            )
+        err = SimulationError
+        check_choice(self.scheme, "controller.scheme", ("slaft", "perturbed"), error=err)
+        check_choice(self.feedforward, "controller.feedforward", ("full", "paper", "none"),
+                     error=err)  # fmt: skip
+        check_choice(self.heading_feedforward, "controller.heading_feedforward",
+                     ("desired", "paper"), error=err)  # fmt: skip
         for name in ("k_delta", "k_p", "k_v"):
-            val = getattr(self, name)
-            if not (np.isfinite(val) and val > 0):
-                raise SimulationError(f"controller.{name} must be a positive number, got {val!r}")
-        if not (0 < self.kappa_scale < 1):
-            raise SimulationError(
-                f"controller.kappa_scale must lie in (0, 1), got {self.kappa_scale!r}"
-            )
-        if not (np.isfinite(self.kappa_decay) and self.kappa_decay >= 0):
-            raise SimulationError(f"controller.kappa_decay must be ≥ 0, got {self.kappa_decay!r}")
-        if not np.isfinite(self.omega_r):
-            raise SimulationError("controller.omega_r must be finite")
-        if self.sign_epsilon is not None and not (
-            np.isfinite(self.sign_epsilon) and self.sign_epsilon > 0
-        ):
-            raise SimulationError(
-                f"controller.sign_epsilon must be positive or None, got {self.sign_epsilon!r}"
-            )
+            val = check_number(getattr(self, name), f"controller.{name}", gt=0, error=err)
+            object.__setattr__(self, name, val)
+        scale = check_number(self.kappa_scale, "controller.kappa_scale", gt=0, lt=1, error=err)
+        decay = check_number(self.kappa_decay, "controller.kappa_decay", ge=0, error=err)
+        omega = check_number(self.omega_r, "controller.omega_r", error=err)
+        extra = check_bool(self.extra_estimator_term, "controller.extra_estimator_term",
+                           error=err)  # fmt: skip
+        eps = self.sign_epsilon
+        if eps is not None:
+            eps = check_number(eps, "controller.sign_epsilon", gt=0, error=err)
+        for name, val in (("kappa_scale", scale), ("kappa_decay", decay), ("omega_r", omega),
+                          ("extra_estimator_term", extra), ("sign_epsilon", eps)):  # fmt: skip
+            object.__setattr__(self, name, val)

@@ -33,7 +33,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
+from scipy.spatial import cKDTree
 
+from .._validate import MAX_ABS
 from ..analysis.theory import pe_alpha, proposition1
 from ..checks import Check, CheckReport
 from ..control.config import ControllerConfig
@@ -377,7 +379,7 @@ def bundled_scenarios() -> dict[str, tuple[Path, str]]:
 def resolve_scenario(name_or_path: str | Path) -> Path:
     """The file of a scenario given as a path or as the name of a bundled scenario.
 
-    A path that exists wins over a bundled name.
+    A regular file that exists wins over a bundled name; a folder of the same name does not.
 
     Raises
     ------
@@ -387,13 +389,16 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     p = Path(name_or_path).expanduser()
     if p.is_file():
         return p
-    if p.exists():
-        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
     bundled = bundled_scenarios()
     name = str(name_or_path)
     for cand in (name, name.removesuffix(".toml")):
-        if cand in bundled:
+        if cand in bundled:  # a folder (or other non-file) of that name does not shadow it
             return bundled[cand][0]
+    if p.is_dir():
+        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
+    if p.exists():
+        raise ScenarioError(f"{name_or_path}: is not a regular file (a FIFO, socket or device), "
+                            "not a scenario file")  # fmt: skip
     raise ScenarioError(
         f"{name_or_path}: no such file, and not a bundled scenario "
         f"(bundled: {', '.join(bundled) or 'none'}; `slaft list` shows them)"
@@ -732,7 +737,11 @@ def _read(source: str | Path) -> tuple[str, Path, str]:
 
 
 def load_scenario(
-    source: str | Path, overrides: Sequence[str] = (), *, force_design: bool = False
+    source: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Read, validate and build a scenario.
 
@@ -746,6 +755,8 @@ def load_scenario(
         (:func:`apply_overrides`), e.g. ``"sim.t_end=20"``.
     force_design : bool
         Design the stresses with the SDP even if the file gives them (``slaft design``).
+    ignore_limits : bool
+        Design the stresses even above ``limits.max_design_agents`` (``slaft run --force``).
 
     Raises
     ------
@@ -755,7 +766,7 @@ def load_scenario(
     text, path, label = _read(source)
     return parse_scenario(
         text, name=path.stem, path=path, label=label, overrides=overrides,
-        force_design=force_design,
+        force_design=force_design, ignore_limits=ignore_limits,
     )  # fmt: skip
 
 
@@ -767,6 +778,7 @@ def parse_scenario(
     label: str | None = None,
     overrides: Sequence[str] = (),
     force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Validate and build a scenario from its TOML text (see :func:`load_scenario`)."""
     label = label or name
@@ -774,22 +786,45 @@ def parse_scenario(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not a usable scenario: values nested too deeply") from None
     try:
         lines = _Scanner(text).lines
     except Exception:  # pragma: no cover - line numbers are a courtesy, never an obstacle
         lines = {}
     overridden = apply_overrides(data, overrides)
     src = _Source(label, text, frozenset(overridden), lines)
+    _check_magnitudes(src, data)
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
         raise _from_validation_error(src, exc) from None
-    return _Builder(src, cfg, force_design).build(
+    return _Builder(src, cfg, force_design, ignore_limits).build(
         name=cfg.name or name, text=text, path=path, overrides=tuple(overrides)
     )
 
 
 # =============================================================================== building
+#: Deepest nesting of arrays and tables a scenario may have (the format needs 4).
+MAX_DEPTH = 16
+
+
+def _check_magnitudes(src: _Source, data: Any) -> None:
+    """Every number in the file within ±MAX_ABS, nesting at most MAX_DEPTH (iteratively)."""
+    stack: list[tuple[Loc, Any]] = [((), data)]
+    while stack:
+        loc, node = stack.pop()
+        if len(loc) > MAX_DEPTH:
+            raise src.error(loc[:MAX_DEPTH], f"nested deeper than {MAX_DEPTH} levels")
+        if isinstance(node, dict):
+            stack.extend(((*loc, k), v) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend(((*loc, k), v) for k, v in enumerate(node))
+        elif isinstance(node, int | float) and not isinstance(node, bool):
+            if math.isfinite(node) and abs(node) > MAX_ABS:
+                raise src.error(loc, f"{node:g} is out of range (|value| ≤ {MAX_ABS:g})")
+
+
 _KEY_IN_MESSAGE = re.compile(r"^(sim|controller|initial)\.(\w+)")
 
 
@@ -799,10 +834,12 @@ def _loc_from_message(msg: str, default: Loc) -> Loc:
 
 
 class _Builder:
-    def __init__(self, src: _Source, cfg: ScenarioConfig, force_design: bool) -> None:
+    def __init__(self, src: _Source, cfg: ScenarioConfig, force_design: bool,
+                 ignore_limits: bool = False) -> None:  # fmt: skip
         self.src = src
         self.cfg = cfg
         self.force_design = force_design
+        self.ignore_limits = ignore_limits
 
     def fail(self, loc: Loc, msg: str) -> ScenarioError:
         return self.src.error(loc, msg)
@@ -858,14 +895,17 @@ class _Builder:
                 f"follower), got {n}",
             )  # fmt: skip
         scale = max(float(np.abs(r).max()), 1.0)
-        diff = np.linalg.norm(r[:, None] - r[None], axis=-1)
-        iu = np.triu_indices(n, 1)
-        close = np.flatnonzero(diff[iu] <= 1e-9 * scale)
-        if close.size:
-            i, j = int(iu[0][close[0]]), int(iu[1][close[0]])
-            raise self.fail(
-                (*F, "nominal", j), f"agents {i} and {j} coincide (both at {r[i].tolist()})"
+        pairs = cKDTree(r).query_pairs(1e-9 * scale, output_type="ndarray")
+        if pairs.size:
+            i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
+            gap = float(np.linalg.norm(r[i] - r[j]))
+            what = (
+                f"coincide (both at {r[i].tolist()})"
+                if gap == 0
+                else f"are {gap:.3g} m apart, numerically coincident in a formation that "
+                f"spans {scale:.3g} m"
             )
+            raise self.fail((*F, "nominal", j), f"agents {i} and {j} {what}")
         lead = spec.leaders
         for k, v in enumerate(lead):
             if not 0 <= v < n:
@@ -920,6 +960,14 @@ class _Builder:
             raise self.fail(loc, '"design" needs slaft.formation.design_stress, which is not '
                             "available in this installation") from None  # fmt: skip
         opt = self.cfg.design
+        n, lim = r.shape[0], self.cfg.limits.max_design_agents
+        if n > lim and not self.ignore_limits:
+            from ..sim.cost import dense_design_bytes, format_bytes
+
+            raise self.fail(loc, f'"design" for {n} agents runs the dense stress SDP (about '
+                            f"{format_bytes(dense_design_bytes(n, r.shape[1]))} and hours), above "
+                            f"limits.max_design_agents = {lim}: give the stresses, raise "
+                            "limits.max_design_agents or pass --force")  # fmt: skip
         try:
             des = design_stress(
                 r, e, lead, objective=opt.objective, normalization=opt.normalization,

@@ -35,12 +35,15 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from .._validate import _RUN_NAME
+
 __all__ = [
     "STAGE_KINDS",
     "ControllerSpec",
     "DesignSpec",
     "FormationSpec",
     "InitialSpec",
+    "LimitsSpec",
     "ManeuverSpec",
     "OutputsSpec",
     "PlantSpec",
@@ -491,6 +494,40 @@ class OutputsSpec(_Model):
     )
 
 
+class LimitsSpec(_Model):
+    """``[limits]``: the cost guards of ``slaft run`` (``--force`` ignores them)."""
+
+    max_agent_steps: float = Field(
+        default=1e9,
+        gt=0,
+        description="Largest RK4 steps × agents × runs of a run [1]. Default: 1e9 (minutes of "
+        "compiled loop).",
+    )
+    max_record_bytes: float = Field(
+        default=2 * 2**30,
+        gt=0,
+        description="Largest size of the result record (all recorded variables) [bytes]. "
+        "Default: 2 GiB (2147483648).",
+    )
+    max_design_agents: int = Field(
+        default=2000,
+        ge=1,
+        description='Largest number of agents for which stresses = "design" runs the dense '
+        "stress SDP [1]. Default: 2000.",
+    )
+
+
+def _check_name(x: Any) -> Any:
+    if x is None:
+        return x
+    if not isinstance(x, str) or not _RUN_NAME.fullmatch(x):
+        raise PydanticCustomError(
+            "name", "must be a plain run name (letters, digits, '-', '_' and '.', not starting "
+            "with '.', at most 128 characters), got {value}", {"value": repr(x)[:60]},
+        )  # fmt: skip
+    return x
+
+
 # ----------------------------------------------------------------------------- top level
 class ScenarioConfig(_Model):
     """A slaft scenario file. Only ``[formation]`` is required."""
@@ -509,8 +546,11 @@ class ScenarioConfig(_Model):
         default=None,
         description="Space dimension, 2 or 3. Default: the number of columns of formation.nominal.",
     )
-    name: str | None = Field(
-        default=None, description="Short name of the scenario. Default: the file name."
+    name: Annotated[str | None, BeforeValidator(_check_name)] = Field(
+        default=None,
+        description="Short name of the scenario, also the run folder runs/<name>: letters, "
+        "digits, '-', '_' and '.', not starting with '.'. Default: the file name.",
+        pattern=_RUN_NAME.pattern,
     )
     description: str | None = Field(
         default=None, description="One-line description. Default: none."
@@ -529,6 +569,9 @@ class ScenarioConfig(_Model):
     )
     sim: SimSpec = Field(default_factory=SimSpec, description="Simulation settings.")
     outputs: OutputsSpec = Field(default_factory=OutputsSpec, description="Outputs of `slaft run`.")
+    limits: LimitsSpec = Field(
+        default_factory=LimitsSpec, description="Cost guards of `slaft run`."
+    )
 
 
 def scenario_json_schema() -> dict[str, Any]:

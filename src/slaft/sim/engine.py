@@ -18,17 +18,25 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import as_finite_array
+from .._validate import (
+    as_finite_array,
+    check_bool,
+    check_choice,
+    check_int,
+    check_number,
+    check_type,
+)
 from ..control.config import ControllerConfig
 from ..control.laws import FF_FULL, FF_NONE, FF_PAPER
 from ..errors import SimulationError
 from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
-from ..formation.stress import check_assumption1
+from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR, virtual_to_real_array
 from . import kernel as K
+from .cost import check_memory, estimate_cost
 from .status import RunStatus, StatusReport
 
 __all__ = [
@@ -102,28 +110,31 @@ class SimConfig:
     chunk_steps: int = 5000
 
     def __post_init__(self) -> None:
+        err = SimulationError
         for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
-            val = getattr(self, name)
-            if not (isinstance(val, int | float) and np.isfinite(val) and val > 0):
-                raise SimulationError(f"sim.{name} must be a positive number, got {val!r}")
+            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
+            object.__setattr__(self, name, val)
         if self.dt > self.t_end:
             raise SimulationError(f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}")
         if self.record_interval < self.dt:
             raise SimulationError(
                 f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
             )
-        if self.v_min is not None and not np.isfinite(self.v_min):
-            raise SimulationError("sim.v_min must be finite")
+        if self.v_min is not None:
+            object.__setattr__(self, "v_min", check_number(self.v_min, "sim.v_min", ge=0,
+                                                           error=err))  # fmt: skip
         a_max = float(np.rad2deg(ALPHA_SINGULAR))
-        if not 0 < self.alpha_max_deg <= a_max:
-            raise SimulationError(
-                f"sim.alpha_max_deg must lie in (0, {a_max:g}] (1/cos α in eq. 3d_unicycle), "
-                f"got {self.alpha_max_deg}"
-            )
-        if self.method not in ("rk4", "solve_ivp"):
-            raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
-        if self.chunk_steps < 1:
-            raise SimulationError("sim.chunk_steps must be ≥ 1")
+        alpha = check_number(self.alpha_max_deg, "sim.alpha_max_deg", gt=0, le=a_max, error=err)
+        object.__setattr__(self, "alpha_max_deg", alpha)
+        check_choice(self.method, "sim.method", ("rk4", "solve_ivp"), error=err)
+        for name in ("rtol", "atol"):
+            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
+            object.__setattr__(self, name, val)
+        check_bool(self.record_eigenvalues, "sim.record_eigenvalues", error=err)
+        check_int(self.chunk_steps, "sim.chunk_steps", ge=1, error=err)
+        if self.t_end / self.dt > 2**62:
+            raise SimulationError(f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is "
+                                  "out of range")  # fmt: skip
 
     @property
     def n_steps(self) -> int:
@@ -168,6 +179,9 @@ class InitialConditions:
         if p.ndim != 3 or p.shape[-1] not in (2, 3):
             raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
         B, nf, d = p.shape
+        if B == 0 or nf == 0:
+            raise SimulationError(f"initial.positions is empty (shape {p.shape}): at least one run "
+                                  "and one follower")  # fmt: skip
 
         def fit(x: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
             a = as_finite_array(x, f"initial.{name}", error=SimulationError)
@@ -219,7 +233,9 @@ class InitialConditions:
         f = formation
         p0, v0, _ = maneuver.targets(f.nominal[f.followers], [0.0])
         p0, v0 = p0[0], v0[0]
-        B = 1 if batch is None else int(batch)
+        B = 1 if batch is None else check_int(batch, "batch", ge=1, error=SimulationError)
+        for name, std in (("position_std", position_std), ("estimate_std", estimate_std)):
+            check_number(std, name, ge=0, error=SimulationError)
         rng = np.random.default_rng(seed)
         off = np.zeros_like(p0) if position_offset is None else np.asarray(position_offset, float)
         eoff = np.zeros_like(p0) if estimate_offset is None else np.asarray(estimate_offset, float)
@@ -315,6 +331,7 @@ def _prepare(
             X0[..., 3] = initial.speeds
             X0[..., 4] = al
             X0[..., 5] = be
+    _check_step(f, initial, controller, sim, mode)
     sens = f.sensing_edges
     on = stresses != 0
     arrays = {
@@ -348,6 +365,47 @@ def _prepare(
         raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
     return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
+
+
+#: RK4's stability region {|R(z)| ≤ 1} meets the negative real axis at -2.785 and lies in the
+#: disc |z| ≤ 2.96: a real mode with λ·dt beyond the first, any mode beyond the second grows.
+RK4_REAL_LIMIT = 2.785
+RK4_STABILITY_RADIUS = 2.96
+
+
+def _check_step(f: Formation, initial: InitialConditions, c: ControllerConfig, sim: SimConfig,
+                mode: int) -> None:  # fmt: skip
+    """Refuse a step for which the linearised closed loop at t = 0 is RK4-unstable.
+
+    The estimator error obeys δ̇ = -k_δ L_Bff δ (eq. pos_esti) and the tracking error
+    p̃̇ = -k_p Ω_ff p̃ (2-D), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇ (3-D): with gains this stiff the
+    run would blow up in its first steps and end with a misleading event.
+    """
+    if f.d * f.n_f > MAX_EIG_SIZE:
+        return
+    pos = np.array(f.nominal, dtype=float)
+    pos[f.followers] = initial.positions[0]
+    pos[f.leaders] = f.nominal[f.leaders]  # L_B is invariant to the affine target's scale only
+    with np.errstate(all="ignore"):
+        lam_b = float(np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[None])[0])[-1])
+        mu = float(np.linalg.eigvalsh(stress_blocks(f)[3])[-1])
+    # (name, |λ|, limit of |λ|·dt): the symmetric L_Bff and Ω_ff have real modes
+    rates = [("k_δ·λ_max(L_Bff)", c.k_delta * lam_b, RK4_REAL_LIMIT)]
+    if mode == K.MODE_UNICYCLE:
+        rates.append(("k_p·λ_max(Ω_ff)", c.k_p * mu, RK4_REAL_LIMIT))
+    else:
+        disc = (c.k_v * mu) ** 2 - 4 * c.k_p * mu
+        root = abs((-c.k_v * mu - complex(disc) ** 0.5) / 2)
+        rates.append(("the fastest root of s² + k_v μ s + k_p μ (μ = λ_max(Ω_ff))", root,
+                      RK4_REAL_LIMIT if disc >= 0 else RK4_STABILITY_RADIUS))  # fmt: skip
+    what, rate, limit = max(rates, key=lambda x: x[1] * sim.dt / x[2])
+    if np.isfinite(rate) and rate * sim.dt > limit:
+        raise SimulationError(
+            f"sim.dt = {sim.dt:g} s is too large for the gains: the fastest mode of the "
+            f"closed loop, {what} = {rate:.3g} 1/s, gives |λ|·dt = {rate * sim.dt:.3g} > "
+            f"{limit} (RK4 is unstable there); use sim.dt < {limit / rate:.2g} s or smaller "
+            "gains"
+        )
 
 
 def record_times(sim: SimConfig) -> NDArray[np.float64]:
@@ -519,9 +577,25 @@ def simulate(
         Dims ``time``, ``agent``, ``axis`` (and ``run`` for a batch), see
         ``docs/results.md``; ``attrs["status"]`` says how the run ended.
     """
-    controller = controller or ControllerConfig()
-    sim = sim or SimConfig()
+    err = SimulationError
+    check_type(formation, "formation", Formation, error=err)
+    check_type(maneuver, "maneuver", AffineManeuver, error=err)
+    check_type(initial, "initial", InitialConditions, error=err)
+    controller = ControllerConfig() if controller is None else controller
+    sim = SimConfig() if sim is None else sim
+    check_type(controller, "controller", ControllerConfig, error=err)
+    check_type(sim, "sim", SimConfig, error=err)
+    if airframe is not None:
+        check_type(airframe, "airframe", Airframe, error=err)
+    if progress is not None and not callable(progress):
+        raise SimulationError(f"progress must be a callable, got {type(progress).__name__}")
     plant = plant or ("unicycle" if formation.d == 2 else "matrix")
+    if not isinstance(plant, str) or plant not in _MODES:
+        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
+    cost = estimate_cost(formation.n, formation.d, formation.n_f, plant, sim.t_end, sim.dt,
+                         sim.record_interval, initial.batch,
+                         record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+    check_memory(cost)
     s = _prepare(formation, maneuver, plant, airframe, controller, initial, sim)
     t_start = _time.perf_counter()
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
@@ -659,6 +733,7 @@ def _to_dataset(
             None if ev[bb, 0] < 0 else int(ev[bb, 0]),
             None if ev[bb, 1] < 0 else int(ev[bb, 1]),
             _limit(s, int(status[bb])),
+            s.plant,
         )
         for bb in range(B)
     ]

@@ -40,6 +40,7 @@ class StatusReport:
     agent: int | None = None
     other: int | None = None
     limit: float | None = None
+    plant: str | None = None
 
     @property
     def message(self) -> str:
@@ -51,6 +52,11 @@ class StatusReport:
             return (
                 f"Failure: neighbours {self.agent} and {self.other} came closer than the "
                 f"safety distance {self.limit:g} m at t = {t:.3f} s."
+            )
+        if s is RunStatus.STALL and self.plant == "unicycle":
+            return (
+                f"Failure: agent {self.agent}'s speed command fell to v_min = {self.limit:g} m/s "
+                f"or below at t = {t:.3f} s (the unicycle would stop or move backwards)."
             )
         if s is RunStatus.STALL:
             return (
