@@ -15,7 +15,6 @@ import hashlib
 import json
 import math
 import os
-import re
 import signal
 import sys
 import time
@@ -584,10 +583,11 @@ def design(
     The [design] table of the scenario sets the objective, normalisation and solver.
     """
     from .formation import stress_blocks, stress_matrix
+    from .rundir import write_new_file
     from .scenario import replace_stresses
 
-    if write is not None and write.exists() and not force:
-        raise SlaftError(f"{write} exists; use --force to overwrite it")
+    if write is not None:
+        write_new_file(write, "", force=force, check_only=True)  # refuse before the SDP
     scn = _load(scenario, sets, force_design=True)
     f, des, opt = scn.formation, scn.design, scn.config.design
     m = len(scn.config.formation.edges)
@@ -616,7 +616,7 @@ def design(
             comment=f"designed by `slaft design` (objective {opt.objective}, "
             f"normalization {opt.normalization})",
         )
-        write.write_text(text, encoding="utf-8")
+        write_new_file(write, text, force=force)
         result["written"] = str(write)
     if as_json:
         typer.echo(_dumps(result))
@@ -700,6 +700,9 @@ def init(
     force: Annotated[bool, typer.Option("--force", "-f", help="Overwrite DEST.")] = False,
 ) -> None:
     """Copy a bundled scenario to DEST to edit it (its `name` becomes DEST's file name)."""
+    from ._validate import check_run_name
+    from .errors import OutputError
+    from .rundir import write_new_file
     from .scenario import bundled_scenarios
 
     bundled = bundled_scenarios()
@@ -709,15 +712,16 @@ def init(
         )
     src = bundled[name][0]
     target = dest if dest is not None else Path(f"{name}.toml")
-    if target.is_dir():
+    if target.is_dir() and not target.is_symlink():
         target = target / f"{name}.toml"
-    if target.exists() and not force:
-        raise SlaftError(f"{target} exists; use --force to overwrite it")
+    # the copy's name is its file name, which must be a usable run name
+    check_run_name(target.stem, f"{target.name}: the scenario name", error=OutputError)
     text = src.read_text(encoding="utf-8")
     if target.stem != name:  # the copy gets its own name (and so its own runs/<name>)
-        text = re.sub(rf'^name = "{re.escape(name)}"$', f'name = "{target.stem}"', text,
-                      count=1, flags=re.M)  # fmt: skip
-    target.write_text(text, encoding="utf-8")
+        line = f'name = "{name}"'
+        text = "\n".join(f'name = "{target.stem}"' if ln == line else ln
+                         for ln in text.split("\n"))  # fmt: skip
+    write_new_file(target, text, force=force)
     _out().print(f"wrote {escape(str(target))}", soft_wrap=True)
 
 
@@ -727,15 +731,17 @@ def schema(
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Write to this file instead of stdout.")
     ] = None,
+    force: Annotated[bool, typer.Option("--force", "-f", help="Overwrite the --out file.")] = False,
 ) -> None:
     """Print the JSON Schema of scenario files (docs/scenario-schema.json)."""
+    from .rundir import write_new_file
     from .scenario import scenario_json_schema
 
     text = json.dumps(scenario_json_schema(), indent=2, ensure_ascii=False) + "\n"
     if out is None:
         sys.stdout.write(text)
     else:
-        out.write_text(text, encoding="utf-8")
+        write_new_file(out, text, force=force)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -240,11 +240,11 @@ class RunDirectory:
             self.close()
 
 
-def write_new_file(path: Path, text: str, *, force: bool = False) -> None:
+def write_new_file(path: Path, text: str, *, force: bool = False, check_only: bool = False) -> None:
     """Write ``text`` to ``path`` via a temporary sibling and a rename.
 
     Refuses a symbolic link at ``path`` (dangling or not), anything but a regular file, and
-    an existing file unless ``force``.
+    an existing file unless ``force``.  ``check_only``: only refuse, write nothing.
     """
     path = Path(path)
     if path.is_symlink():
@@ -255,6 +255,8 @@ def write_new_file(path: Path, text: str, *, force: bool = False) -> None:
             raise OutputError(f"{path}: exists and is not a regular file")
         if not force:
             raise OutputError(f"{path} exists; use --force to overwrite it")
+    if check_only:
+        return
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:12]}"
     try:
         write_bytes(tmp, text.encode("utf-8"))

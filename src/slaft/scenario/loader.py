@@ -78,38 +78,49 @@ Loc = tuple[str | int, ...]
 
 
 # =============================================================================== TOML text
+_KEY_SPECIAL = re.compile(r"[\"'.]")
+
+
 def _split_key(raw: str) -> list[str]:
-    """Split a (possibly dotted, possibly quoted) TOML key into its parts."""
+    """Split a (possibly dotted, possibly quoted) TOML key into its parts (linear time)."""
     parts: list[str] = []
-    cur = ""
+    cur: list[str] = []
     i = 0
     s = raw.strip()
     while i < len(s):
-        c = s[i]
+        m = _KEY_SPECIAL.search(s, i)
+        if m is None:
+            cur.append(s[i:])
+            break
+        cur.append(s[i : m.start()])
+        c, i = m.group(), m.start()
         if c in "\"'":
             j = s.find(c, i + 1)
             while c == '"' and j > 0 and s[j - 1] == "\\":
                 j = s.find(c, j + 1)
             j = len(s) if j < 0 else j
-            cur += s[i + 1 : j]
+            cur.append(s[i + 1 : j])
             i = j + 1
             continue
-        if c == ".":
-            parts.append(cur.strip())
-            cur = ""
-        else:
-            cur += c
+        parts.append("".join(cur).strip())
+        cur = []
         i += 1
-    parts.append(cur.strip())
+    parts.append("".join(cur).strip())
     return parts
 
 
+_VALUE_SPECIAL = re.compile(r"[\"'#\\=]")
+
+
 def _find_outside_strings(s: str, ch: str) -> int:
-    """Index of the first ``ch`` in ``s`` outside quotes (-1 if none)."""
+    """Index of the first ``ch`` (``=``) in ``s`` outside quotes (-1 if none), linear time."""
     quote = ""
     i = 0
-    while i < len(s):
-        c = s[i]
+    while True:
+        m = _VALUE_SPECIAL.search(s, i)
+        if m is None:
+            return -1
+        c, i = m.group(), m.start()
         if quote:
             if c == "\\" and quote == '"':
                 i += 2
@@ -123,7 +134,10 @@ def _find_outside_strings(s: str, ch: str) -> int:
         elif c == "#":
             return -1
         i += 1
-    return -1
+
+
+#: Parts of a dotted key the line finder follows (scenario keys have at most 5).
+_MAX_KEY_PARTS = 16
 
 
 @dataclass
@@ -154,6 +168,8 @@ class _Scanner:
             self._line(no, line)
 
     def _resolve(self, keys: list[str]) -> Loc:
+        if len(keys) > _MAX_KEY_PARTS:  # deeper than any scenario key: not worth a line number
+            return tuple(keys[:_MAX_KEY_PARTS])
         res: list[str | int] = []
         for k, key in enumerate(keys):
             res.append(key)
@@ -188,7 +204,7 @@ class _Scanner:
         eq = _find_outside_strings(s, "=")
         if eq < 0:
             return
-        keys = _split_key(s[:eq])
+        keys = _split_key(s[:eq])[:_MAX_KEY_PARTS]
         base = self.current
         for k in range(1, len(keys)):
             self.lines.setdefault((*base, *keys[:k]), no)
@@ -258,6 +274,27 @@ class _Scanner:
             self._key = None
 
 
+#: Most parts of a dotted key accepted (tomllib takes time quadratic in the parts).
+MAX_DOTTED_PARTS = 64
+
+
+def _check_key_depth(text: str, label: str) -> None:
+    """Refuse a key of more than MAX_DOTTED_PARTS parts before tomllib reads it (linear)."""
+    for no, line in enumerate(text.splitlines(), 1):
+        s = line.lstrip()
+        if s.startswith("["):
+            end = s.find("]")
+            head = s[: end if end >= 0 else len(s)]
+        else:
+            eq = _find_outside_strings(s, "=")
+            head = s[:eq] if eq >= 0 else ""
+        if head.count(".") >= MAX_DOTTED_PARTS:
+            raise ScenarioError(
+                f"{label}, line {no}: a key of more than {MAX_DOTTED_PARTS} dotted parts "
+                "(scenario keys have at most 5)"
+            )
+
+
 def key_lines(text: str) -> dict[Loc, int]:
     """Line number (1-based) of every table, key and array element of a TOML text.
 
@@ -271,13 +308,17 @@ def key_lines(text: str) -> dict[Loc, int]:
 
 
 # =============================================================================== errors
+def _clip(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _key_str(loc: Loc) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += ("." if out else "") + part
+            out += ("." if out else "") + _clip(part)
     return out
 
 
@@ -330,7 +371,8 @@ def _from_validation_error(src: _Source, exc: ValidationError) -> ScenarioError:
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
     if err["type"] == "extra_forbidden":
-        msg = f"unknown key {loc[-1]!r} (not part of the scenario format; see docs/scenarios.md)"
+        key = _clip(repr(loc[-1]))
+        msg = f"unknown key {key} (not part of the scenario format; see docs/scenarios.md)"
     more = len(errors) - 1
     if more:
         msg += f" (and {more} more problem{'s' if more > 1 else ''})"
@@ -782,6 +824,7 @@ def parse_scenario(
 ) -> Scenario:
     """Validate and build a scenario from its TOML text (see :func:`load_scenario`)."""
     label = label or name
+    _check_key_depth(text, label)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
