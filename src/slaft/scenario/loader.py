@@ -859,10 +859,10 @@ def _check_magnitudes(src: _Source, data: Any) -> None:
         loc, node = stack.pop()
         if len(loc) > MAX_DEPTH:
             raise src.error(loc[:MAX_DEPTH], f"nested deeper than {MAX_DEPTH} levels")
-        if isinstance(node, dict):
-            stack.extend(((*loc, k), v) for k, v in node.items())
+        if isinstance(node, dict):  # reversed: the first offending value in file order
+            stack.extend(reversed([((*loc, k), v) for k, v in node.items()]))
         elif isinstance(node, list):
-            stack.extend(((*loc, k), v) for k, v in enumerate(node))
+            stack.extend(reversed([((*loc, k), v) for k, v in enumerate(node)]))
         elif isinstance(node, int | float) and not isinstance(node, bool):
             if math.isfinite(node) and abs(node) > MAX_ABS:
                 raise src.error(loc, f"{node:g} is out of range (|value| ≤ {MAX_ABS:g})")

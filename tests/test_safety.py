@@ -1,0 +1,606 @@
+"""Safe outputs and resource guards (docs/cli.md: run directory, atomicity, locking, cost guards).
+
+A hostile or unlucky user: names that point elsewhere, symbolic links, read-only and full
+disks, runs killed while they write, two runs into one folder, runs that would never end or
+never fit in memory, and the Python API called with wrong types.  Every case ends with the
+documented exit code and one line; after every interruption the run directory holds either
+the previous complete run or the new complete run (:func:`assert_complete_run`).
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from typer.testing import CliRunner
+
+from slaft import cli
+from slaft.analysis import summarize
+from slaft.control import ControllerConfig
+from slaft.errors import OutputError, ResourceError, SimulationError, SlaftError
+from slaft.formation import paper_2d_formation
+from slaft.maneuver.plan import paper_2d_maneuver
+from slaft.rundir import RunDirectory
+from slaft.scenario import bundled_scenarios, load_scenario
+from slaft.sim import InitialConditions, SimConfig, simulate
+from slaft.sim.cost import DEFAULT_LIMITS, check_cost, estimate_cost
+
+runner = CliRunner()
+
+BASE = """\
+dim = 2
+name = "base"
+[formation]
+nominal = [[2.0, 0.0], [0.0, 2.0], [-2.0, 0.0], [0.0, -2.0], [0.3, 0.2]]
+leaders = [0, 1, 2]
+edges = [[0, 1], [1, 2], [2, 3], [3, 0], [0, 4], [1, 4], [2, 4], [3, 4], [1, 3]]
+stresses = "design"
+[sim]
+t_end = 2.0
+[outputs]
+figures = false
+"""
+
+
+def invoke(*args: object, **kw: object):
+    return runner.invoke(cli.app, [str(a) for a in args], **kw)
+
+
+def one_line_error(res, code: int, *needles: str) -> str:
+    """The result exited with ``code`` and said one line ``error: ...`` holding ``needles``."""
+    assert res.exit_code == code, res.output
+    assert "Traceback" not in res.output
+    err = res.stderr.rstrip("\n")
+    assert "\n" not in err and err.startswith("error: "), err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def write_base(folder: Path, text: str = BASE, name: str = "base.toml") -> Path:
+    p = folder / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def assert_complete_run(folder: Path) -> dict:
+    """``folder`` holds one complete run: every file opens and belongs to the summary's run."""
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    run_id = summary["run_id"]
+    assert len(run_id) == 32
+    with xr.open_dataset(folder / "result.nc", engine="h5netcdf") as ds:
+        ds.load()
+        assert ds.attrs["run_id"] == run_id
+        assert ds.attrs["status"] == summary["status"]
+        assert ds.attrs["steps"] == summary["steps"]
+        assert np.isfinite(ds["position"].values).all()
+        final = float(ds["track_error"].isel(time=-1).values[ds["is_leader"].values == 0].max())
+        rows = 1 + ds.sizes["time"] * ds.sizes["agent"]
+    assert summary["final_tracking_error"] == pytest.approx(final, rel=1e-12, abs=1e-300)
+    on_disk = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+    assert on_disk == set(summary["files"]) | {"summary.json"}
+    for rel, meta in summary["files"].items():
+        assert (folder / rel).stat().st_size == meta["bytes"]
+        assert sha256(folder / rel) == meta["sha256"], rel
+    if "trajectories.csv" in summary["files"]:
+        lines = (folder / "trajectories.csv").read_text(encoding="utf-8").splitlines()
+        assert len(lines) == rows and lines[0].startswith("time,agent,leader,")
+    return summary
+
+
+def leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if ".tmp-" in p.name)
+
+
+# ----------------------------------------------------------------------------- names
+@pytest.mark.parametrize(
+    "name", ["/tmp/x", "../../x", "..", ".", "a/b/c", ".hidden", "a\\u0000b", "", "a b", "é"]
+)
+def test_hostile_names_are_refused(name: str, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    write_base(tmp_path, BASE.replace('name = "base"', f'name = "{name}"'))
+    before = sorted(os.listdir(tmp_path))
+    res = invoke("run", "base.toml")
+    one_line_error(res, 2, "name", "plain run name")
+    assert sorted(os.listdir(tmp_path)) == before  # nothing written anywhere
+
+
+def test_a_file_name_that_is_no_run_name_needs_out(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    write_base(tmp_path, BASE.replace('name = "base"\n', ""), "we ird.toml")
+    one_line_error(invoke("run", "we ird.toml"), 2, "the run name", "plain run name")
+    assert not (tmp_path / "runs").exists()
+    res = invoke("run", "we ird.toml", "--out", tmp_path / "ok", "-q")
+    assert res.exit_code == 0, res.output
+    assert_complete_run(tmp_path / "ok")
+
+
+def test_init_refuses_names_slaft_cannot_read_back(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    for dest in ("back\\slash.toml", 'we"ird.toml', ".hidden.toml"):
+        one_line_error(invoke("init", "paper-2d", dest), 2, "not a plain run name")
+    assert os.listdir(tmp_path) == []
+    assert invoke("init", "paper-2d", "fine_name-1.toml").exit_code == 0
+    assert load_scenario("fine_name-1.toml").name == "fine_name-1"
+
+
+# ----------------------------------------------------------------------------- symlinks
+def test_symlinked_out_is_refused(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep.txt").write_text("precious")
+    link = tmp_path / "link"
+    link.symlink_to(victim)
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", link), 2, "symbolic link")
+    assert os.listdir(victim) == ["keep.txt"]
+
+
+def test_symlink_inside_the_run_directory_is_refused(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
+    target = tmp_path / "elsewhere.nc"
+    target.write_text("not yours")
+    (out / "result.nc").unlink()
+    (out / "result.nc").symlink_to(target)
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", out), 2, "symbolic link",
+                   "result.nc")  # fmt: skip
+    assert target.read_text() == "not yours"
+
+
+def test_a_folder_that_is_not_a_run_is_never_replaced(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "thesis.tex").write_text("years of work")
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", home), 2,
+                   "not a slaft run directory", "thesis.tex")  # fmt: skip
+    assert os.listdir(home) == ["thesis.tex"]
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", fifo), 2, "not a directory")
+
+
+def test_single_file_writers_refuse_links_and_existing_files(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    dangling = tmp_path / "mine.toml"
+    dangling.symlink_to(tmp_path / "nowhere.toml")
+    one_line_error(invoke("init", "paper-2d", "mine.toml"), 2, "symbolic link")
+    one_line_error(invoke("init", "paper-2d", "mine.toml", "--force"), 2, "symbolic link")
+    assert not (tmp_path / "nowhere.toml").exists()
+    write_base(tmp_path)
+    one_line_error(invoke("design", "base.toml", "--write", "mine.toml", "--force"), 2,
+                   "symbolic link")  # fmt: skip
+    assert not (tmp_path / "nowhere.toml").exists()
+    schema = tmp_path / "schema.json"
+    schema.write_text("old")
+    one_line_error(invoke("schema", "--out", schema), 2, "exists", "--force")
+    assert schema.read_text() == "old"
+    assert invoke("schema", "--out", schema, "--force").exit_code == 0
+    assert json.loads(schema.read_text())["title"] == "slaft scenario"
+    assert leftovers(tmp_path) == []
+
+
+# ----------------------------------------------------------------------------- atomic runs
+def test_a_rerun_replaces_the_previous_run_as_a_whole(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    res = invoke("run", tmp_path / "base.toml", "--out", out)
+    assert res.exit_code == 0 and "wrote" in res.stdout and "replaced" not in res.stdout
+    first = assert_complete_run(out)
+    assert "trajectories.csv" in first["files"]
+    res = invoke("run", tmp_path / "base.toml", "--out", out, "--set", "outputs.csv=false")
+    assert res.exit_code == 0 and "replaced previous run" in res.stdout
+    second = assert_complete_run(out)
+    assert second["run_id"] != first["run_id"]
+    assert not (out / "trajectories.csv").exists()  # nothing of the first run survives
+    assert leftovers(tmp_path) == []
+
+
+def test_unwritable_output_fails_before_simulating(tmp_path: Path, monkeypatch) -> None:
+    write_base(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if os.geteuid() == 0:  # root ignores permission bits: a read-only file system instead
+        rc = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(ro)],
+                            capture_output=True).returncode  # fmt: skip
+        if rc != 0:
+            pytest.skip("running as root without permission to mount a read-only tmpfs")
+    else:
+        ro.chmod(0o555)
+    called = []
+    monkeypatch.setattr(cli, "_simulate", lambda *a: called.append(1))
+    try:
+        res = invoke("run", tmp_path / "base.toml", "--out", ro / "run")
+        one_line_error(res, 2, "cannot write into", str(ro))
+        assert not called  # refused before the simulation
+    finally:
+        if os.geteuid() == 0:
+            subprocess.run(["umount", str(ro)], check=True)
+        else:
+            ro.chmod(0o755)
+
+
+def _fail_with_enospc(*args: object) -> int:
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_disk_full_keeps_the_previous_run(tmp_path: Path, monkeypatch) -> None:
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
+    first = assert_complete_run(out)
+    # a full disk while result.nc is written (os.write fails with ENOSPC) ...
+    monkeypatch.setattr("slaft.rundir.os.write", _fail_with_enospc)
+    res = invoke("run", tmp_path / "base.toml", "--out", out, "-q")
+    one_line_error(res, 2, "no space left")
+    monkeypatch.undo()
+    assert assert_complete_run(out)["run_id"] == first["run_id"]
+    assert leftovers(tmp_path) == []
+    # ... and while the CSV is written (numpy's own file writes)
+    monkeypatch.setattr(cli, "write_trajectories_csv", lambda ds, path: _fail_with_enospc())
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", out, "-q"), 2, "no space left")
+    assert assert_complete_run(out)["run_id"] == first["run_id"]
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs needs root")
+def test_disk_full_on_a_small_tmpfs(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    rc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
+                        capture_output=True).returncode  # fmt: skip
+    if rc != 0:
+        pytest.skip("mount -t tmpfs is not permitted here")
+    try:
+        write_base(tmp_path)
+        out = disk / "run"
+        assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
+        first = assert_complete_run(out)
+        # the estimate passes (the free-space check), the real files do not fit
+        res = invoke("run", tmp_path / "base.toml", "--out", out, "-q", "--set", "sim.t_end=40")
+        one_line_error(res, 2, "space")
+        assert assert_complete_run(out)["run_id"] == first["run_id"]
+        assert leftovers(disk) == []
+        # a run far too large is refused before it starts
+        res = invoke("run", tmp_path / "base.toml", "--out", out, "-q",
+                     "--set", "sim.t_end=2000")  # fmt: skip
+        one_line_error(res, 2, "not enough free space")
+        assert assert_complete_run(out)["run_id"] == first["run_id"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
+
+
+def test_a_second_run_into_a_locked_directory_fails_at_once(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with RunDirectory(out):
+        with pytest.raises(OutputError, match="another slaft run is writing into it"):
+            RunDirectory(out).open()
+        write_base(tmp_path)
+        t0 = time.monotonic()
+        res = invoke("run", tmp_path / "base.toml", "--out", out)
+        one_line_error(res, 2, "another slaft run is writing into it")
+        assert time.monotonic() - t0 < 5
+    with RunDirectory(out) as rd:  # the lock is released
+        assert rd.tmp.is_dir()
+    assert leftovers(tmp_path) == []
+
+
+def _slaft(*args: str, cwd: Path) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    return subprocess.Popen([sys.executable, "-m", "slaft.cli", *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_concurrent_runs_into_one_directory(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    # A: 6·10^5 steps (seconds of compiled loop), long enough for B to start meanwhile
+    a = _slaft("run", "base.toml", "--out", str(out), "-q", "--set", "sim.t_end=600",
+               "--set", "sim.dt=0.001", "--set", "sim.record_interval=1", cwd=tmp_path)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not leftovers(tmp_path) and a.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # until A holds the lock and writes into its temporary folder
+    assert a.poll() is None, a.communicate()
+    b = _slaft("run", "base.toml", "--out", str(out), "-q", cwd=tmp_path)
+    _, err_b = b.communicate(timeout=120)
+    assert b.returncode == 2, err_b
+    assert err_b.count("\n") == 1 and "another slaft run is writing into it" in err_b
+    assert a.wait(timeout=300) == 0, a.communicate()
+    summary = assert_complete_run(out)
+    assert summary["steps"] == 600_000
+    assert leftovers(tmp_path) == []
+
+
+# ----------------------------------------------------------------------------- interruptions
+@pytest.mark.slow
+def test_interrupted_writes_leave_a_complete_run(tmp_path: Path) -> None:
+    """≥ 20 runs killed by SIGINT, SIGTERM or SIGKILL at random moments (seeded)."""
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    args = ("run", "base.toml", "--out", str(out), "-q", "--set", "sim.t_end=60",
+            "--set", "sim.record_interval=0.01")  # fmt: skip
+
+    def start() -> tuple[subprocess.Popen, float]:
+        """Start a run; return it once it holds the lock and has its temporary folder."""
+        before = set(leftovers(tmp_path))
+        p = _slaft(*args, cwd=tmp_path)
+        deadline = time.monotonic() + 120
+        while set(leftovers(tmp_path)) <= before and p.poll() is None:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        return p, time.monotonic()
+
+    p, t0 = start()
+    assert p.wait(timeout=300) == 0, p.communicate()
+    span = time.monotonic() - t0  # simulating + writing + swapping, here
+    ids = {assert_complete_run(out)["run_id"]}
+    rng = random.Random(20261216)
+    codes = {signal.SIGINT: (130,), signal.SIGTERM: (143,), signal.SIGKILL: (-9,)}
+    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL] * 7
+    rng.shuffle(sigs)
+    outcomes = []
+    for sig in sigs:
+        p, t0 = start()
+        time.sleep(max(0.0, t0 + rng.uniform(0.0, 1.1 * span) - time.monotonic()))
+        p.send_signal(sig)  # while it simulates, writes or swaps (or just after)
+        _, err = p.communicate(timeout=300)
+        run_id = assert_complete_run(out)["run_id"]  # the previous or the new run, complete
+        if p.returncode in codes[sig]:
+            if sig != signal.SIGKILL:
+                assert err.count("\n") == 1 and err.startswith("error: "), err
+                assert ("interrupted" if sig == signal.SIGINT else "terminated") in err
+            outcomes.append(sig.name)
+        elif p.returncode == 0:  # finished before the signal: a new complete run
+            outcomes.append("done")
+        else:  # the signal came as the finished run exited (handlers gone): a new run
+            assert p.returncode in (-sig, 1), (sig, p.returncode, err)
+            assert run_id not in ids, (sig, p.returncode, err)
+            outcomes.append("exiting")
+        ids.add(run_id)
+    assert len(sigs) >= 20
+    print("outcomes:", outcomes)
+    assert sum(o in ("SIGINT", "SIGTERM", "SIGKILL") for o in outcomes) >= 12, outcomes
+    p, _ = start()  # the next run cleans up what SIGKILL left behind
+    assert p.wait(timeout=300) == 0
+    assert_complete_run(out)
+    assert leftovers(tmp_path) == []
+
+
+# ----------------------------------------------------------------------------- cost guards
+@pytest.mark.parametrize(
+    ("sets", "needles"),
+    [
+        (["sim.t_end=1e12"], ["agent-steps", "limits.max_agent_steps", "--force"]),
+        (["sim.dt=1e-12"], ["agent-steps", "--force"]),
+        (["sim.t_end=1e5", "sim.record_interval=0.01"],
+         ["record needs", "sim.record_interval", "--force"]),
+        (["limits.max_agent_steps=100"], ["limits.max_agent_steps = 100"]),
+        (["limits.max_design_agents=4"], ["formation.stresses", "limits.max_design_agents = 4"]),
+    ],
+)  # fmt: skip
+def test_cost_guards_refuse_with_the_figure(sets: list[str], needles: list[str],
+                                            tmp_path: Path, monkeypatch) -> None:  # fmt: skip
+    write_base(tmp_path)
+    called = []
+    monkeypatch.setattr(cli, "_simulate", lambda *a: called.append(1))
+    args = [a for s in sets for a in ("--set", s)]
+    one_line_error(invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o", *args), 2,
+                   *needles)  # fmt: skip
+    assert not called and not (tmp_path / "o").exists()
+
+
+def test_force_runs_above_the_limits(tmp_path: Path) -> None:
+    write_base(tmp_path)
+    res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o", "-q", "--force",
+                 "--set", "limits.max_agent_steps=100",
+                 "--set", "limits.max_design_agents=4")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert_complete_run(tmp_path / "o")
+
+
+def test_cost_estimate_of_huge_teams() -> None:
+    cost = estimate_cost(10**6, 3, 10**6 - 4, "matrix", 170.0, 0.005, 0.1)
+    assert cost.steps == 34000 and cost.agent_steps == pytest.approx(3.4e10)
+    # 8 B x 1702 samples x (3·3 + 8) x 10^6 agents + raw state: about 400 GB
+    assert cost.record_bytes == pytest.approx(8 * 1702 * (10**6 * (3 * 3 + 8 + 3 + 11)), rel=1e-3)
+    with pytest.raises(ResourceError, match="agent-steps"):
+        check_cost(cost, DEFAULT_LIMITS)
+    small = estimate_cost(6, 2, 3, "unicycle", 170.0, 0.01, 0.1)
+    check_cost(small, DEFAULT_LIMITS)
+    assert small.records == 1702 and small.record_bytes < 2**21
+
+
+def test_dense_design_of_ten_thousand_agents_is_refused(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    n = 10_000
+    r = rng.uniform(-1000, 1000, (n, 2))
+    edges = [[k, k + 1] for k in range(n - 1)] + [[0, 2], [1, 3]]
+    text = (
+        "dim = 2\n[formation]\n"
+        f"nominal = {json.dumps(r.round(3).tolist())}\n"
+        "leaders = [0, 1, 2]\n"
+        f"edges = {json.dumps(edges)}\n"
+        'stresses = "design"\n'
+    )
+    write_base(tmp_path, text, "big.toml")
+    t0 = time.monotonic()
+    res = invoke("check", tmp_path / "big.toml")
+    one_line_error(res, 2, "formation.stresses", "10000 agents", "limits.max_design_agents")
+    assert time.monotonic() - t0 < 60
+
+
+def test_the_api_refuses_a_record_that_cannot_fit_in_memory() -> None:
+    f, man = paper_2d_formation(), paper_2d_maneuver()
+    ic = InitialConditions.from_target(f, man)
+    with pytest.raises(ResourceError, match="more than this machine's"):
+        simulate(f, man, ic, sim=SimConfig(t_end=1e12, record_interval=0.01))
+
+
+# ----------------------------------------------------------------------------- bad input
+DEEP = "x = " + "[" * 500 + "]" * 500 + "\n"
+
+
+@pytest.mark.parametrize(
+    ("edit", "needles"),
+    [
+        (lambda t: DEEP + t, ["nested too deeply"]),
+        (lambda t: t + "[maneuver]\nA0 = 1e200\n", ["maneuver.A0", "out of range"]),
+        (lambda t: t.replace('"design"', "[" + ", ".join(["1e308"] * 9) + "]"),
+         ["formation.stresses[0]", "out of range"]),
+        (lambda t: t.replace("[2.0, 0.0], [0.0, 2.0]", "[2e300, 0.0], [-2e300, 2.0]"),
+         ["formation.nominal[0][0]", "out of range"]),
+        (lambda t: t.replace("[2.0, 0.0], [0.0, 2.0]", "[2e14, 0.0], [0.0, 2.0]"),
+         ["numerically coincident", "apart"]),
+        (lambda t: t.replace('name = "base"', 'name = "a\\u0000b"'), ["name", "plain run name"]),
+        (lambda t: t + "[controller]\nk_delta = 1e6\n", ["sim.dt", "too large for the gains"]),
+    ],
+)  # fmt: skip
+def test_bad_input_exits_2_with_one_line(edit, needles: list[str], tmp_path: Path) -> None:
+    write_base(tmp_path, edit(BASE))
+    for command in ("run", "check") if "sim.dt" not in needles else ("run",):
+        res = invoke(
+            command, tmp_path / "base.toml", *(["--out", tmp_path / "o"] * (command == "run"))
+        )
+        err = one_line_error(res, 2, *needles)
+        assert "RuntimeWarning" not in res.output and "coincide (both" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_huge_key_loads_fast(tmp_path: Path) -> None:
+    for key in ("k" * 1_600_000, ".".join(["a"] * 200_000)):
+        write_base(tmp_path, BASE + f"[outputs2]\n{key} = 1\n")
+        t0 = time.monotonic()
+        err = one_line_error(invoke("check", tmp_path / "base.toml"), 2)
+        assert time.monotonic() - t0 < 10
+        assert len(err) < 300
+
+
+def test_fifo_and_folders_named_like_bundled_scenarios(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    os.mkfifo(tmp_path / "pipe.toml")
+    one_line_error(invoke("check", "pipe.toml"), 2, "not a regular file")
+    (tmp_path / "paper-2d").mkdir()  # e.g. the output of `slaft run paper-2d --out paper-2d`
+    res = invoke("check", "paper-2d")
+    assert res.exit_code == 0, res.output
+    assert "slaft check paper-2d" in res.stdout
+    (tmp_path / "folder").mkdir()
+    one_line_error(invoke("check", "folder"), 2, "is a directory")
+
+
+def test_messages_say_what_happened(tmp_path: Path) -> None:
+    # the unicycle's stall message does not talk about fixed-wing aircraft
+    write_base(tmp_path, BASE + "[initial]\nheadings_deg = [180.0, 180.0]\n")
+    sc = load_scenario(tmp_path / "base.toml")
+    assert sc.formation.n_f == 2
+    ds = sc.simulate()
+    assert ds.attrs["status"] == "stall"
+    assert "unicycle" in ds.attrs["status_message"]
+    assert "fixed-wing" not in ds.attrs["status_message"]
+
+
+def test_pe_figures_do_not_depend_on_the_record_interval() -> None:
+    ref = None
+    for ri in (0.05, 0.1, 0.25):
+        ds = load_scenario("paper-2d", ["sim.t_end=20", f"sim.record_interval={ri}"]).simulate()
+        s = summarize(ds)
+        ref = ref or s
+        assert s["pe_alpha"] == pytest.approx(ref["pe_alpha"], rel=5e-3)
+        assert s["rate_bound"] == pytest.approx(ref["rate_bound"], rel=5e-3)
+    coarse = summarize(
+        load_scenario("paper-2d", ["sim.t_end=20", "sim.record_interval=20"]).simulate()
+    )
+    assert coarse["pe_alpha"] is None and coarse["rate_bound"] is None
+    assert "too coarse" in coarse["pe_skipped"]
+
+
+# ----------------------------------------------------------------------------- progress
+def test_progress_lines_when_stderr_is_not_a_terminal(tmp_path: Path, monkeypatch) -> None:
+    write_base(tmp_path)
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.0)
+    monkeypatch.setattr(cli, "_kernels_cold", lambda: True)
+    res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o",
+                 "--set", "sim.chunk_steps=50")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert lines[0] == "compiling kernels (first run only, ~20 s)"
+    assert [ln.split(":")[0] for ln in lines[1:]] == ["simulating base"] * 3
+    assert lines[1].startswith("simulating base: 25% (t = 0.5 of 2 s), ETA ")
+    res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o", "-q")
+    assert res.stderr == ""
+    monkeypatch.undo()
+    assert cli._kernels_cold() is False  # compiled (or cached) by now
+
+
+# ----------------------------------------------------------------------------- API misuse
+@pytest.mark.parametrize(
+    ("make", "needle"),
+    [
+        (lambda: ControllerConfig(k_v="2"), "controller.k_v must be a number"),
+        (lambda: ControllerConfig(k_p=True), "controller.k_p must be a number"),
+        (lambda: ControllerConfig(extra_estimator_term=1), "controller.extra_estimator_term"),
+        (lambda: SimConfig(chunk_steps=2.5), "sim.chunk_steps must be an integer"),
+        (lambda: SimConfig(t_end=True), "sim.t_end must be a number"),
+        (lambda: SimConfig(v_min=-5), "sim.v_min must be ≥ 0"),
+        (lambda: SimConfig(rtol=-1), "sim.rtol must be > 0"),
+        (lambda: SimConfig(method="euler"), "sim.method"),
+        (lambda: SimConfig(record_eigenvalues="yes"), "sim.record_eigenvalues"),
+        (lambda: InitialConditions.from_target(paper_2d_formation(), paper_2d_maneuver(),
+                                               batch=0), "batch must be ≥ 1"),
+        (lambda: InitialConditions.from_target(paper_2d_formation(), paper_2d_maneuver(),
+                                               batch="4"), "batch must be an integer"),
+        (lambda: InitialConditions(np.zeros((0, 3, 2)), np.zeros((0, 3, 2)), np.zeros((0, 3))),
+         "initial.positions is empty"),
+        (lambda: InitialConditions("abc", [0.0], [0.0]), "initial.positions must be numeric"),
+        (lambda: simulate(paper_2d_formation(), paper_2d_maneuver(),
+                          InitialConditions.from_target(paper_2d_formation(), paper_2d_maneuver()),
+                          sim={"t_end": 5}), "sim must be a SimConfig, got dict"),
+        (lambda: simulate(paper_2d_formation(), paper_2d_maneuver(), {"positions": 0}),
+         "initial must be a InitialConditions"),
+        (lambda: simulate(paper_2d_formation(), paper_2d_maneuver(),
+                          InitialConditions.from_target(paper_2d_formation(), paper_2d_maneuver()),
+                          plant=3), "plant must be one of"),
+        (lambda: summarize({"status": "ok"}), "summarize() takes an xarray.Dataset"),
+    ],
+)  # fmt: skip
+def test_api_misuse_raises_the_packages_errors(make, needle: str) -> None:
+    with pytest.raises(SlaftError) as info:
+        make()
+    assert needle in str(info.value)
+    assert isinstance(info.value, SimulationError | SlaftError)
+
+
+def test_summarize_checks_its_options() -> None:
+    ds = load_scenario("paper-2d", ["sim.t_end=2"]).simulate()
+    for kw, needle in ((dict(loc_threshold=-1), "loc_threshold"),
+                       (dict(track_threshold="x"), "track_threshold"),
+                       (dict(pe_window=0), "pe_window")):  # fmt: skip
+        with pytest.raises(SlaftError, match=needle):
+            summarize(ds, **kw)
+    with pytest.raises(SlaftError, match="missing"):
+        summarize(ds.drop_vars("position"))
+
+
+def test_bundled_scenarios_fit_the_default_limits() -> None:
+    for name in bundled_scenarios():
+        sc = load_scenario(name)
+        f, sim = sc.formation, sc.sim
+        check_cost(estimate_cost(f.n, f.d, f.n_f, sc.plant, sim.t_end, sim.dt,
+                                 sim.record_interval), DEFAULT_LIMITS)  # fmt: skip
