@@ -4,8 +4,10 @@ Every command that reads a scenario takes a path or the name of a bundled scenar
 number of ``--set key.path=value`` overrides (the value is parsed as a TOML value; a bare word
 is a string).  Exit codes: 0 success; 1 the run ended with an event (collision, stall, ...) or
 a check failed; 2 bad input (any :class:`slaft.errors.SlaftError`, an unreadable or binary
-file) — reported as one line ``error: ...`` on stderr, without a traceback unless
-``--debug`` is given.  See ``docs/cli.md``.
+file, an unusable output, a run above the cost limits) — reported as one line ``error: ...``
+on stderr, without a traceback unless ``--debug`` is given; 3 a bug; 130 SIGINT; 143 SIGTERM.
+``slaft run`` writes its run directory atomically under a lock (:mod:`slaft.rundir`).  See
+``docs/cli.md``.
 """
 
 from __future__ import annotations
@@ -108,11 +110,6 @@ def _guard(fn: F) -> F:
         except Terminated:
             _report_error("terminated (SIGTERM)")
             raise typer.Exit(143) from None
-        except RecursionError:
-            if _STATE["debug"]:
-                raise
-            _report_error("the input is nested too deeply")
-            raise typer.Exit(2) from None
         except (SlaftError, UnicodeDecodeError) as exc:
             if _STATE["debug"]:
                 raise
@@ -445,18 +442,14 @@ def run(
     from ._validate import check_run_name
     from .errors import OutputError
     from .rundir import RunDirectory
-    from .sim.cost import Limits, check_cost
 
-    scn = _load(scenario, sets, ignore_limits=force)
+    scn = _load(scenario, sets, ignore_limits=force)  # the cost guards of [limits], too
     if out is None:
         name = check_run_name(scn.name, "the run name", error=OutputError)
         outdir = Path("runs") / name
     else:
         outdir = out
     cost = _run_cost(scn)
-    if not force:
-        lim = scn.config.limits
-        check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes, lim.max_design_agents))
     previous = signal.getsignal(signal.SIGTERM)
     try:
         signal.signal(signal.SIGTERM, _on_sigterm)

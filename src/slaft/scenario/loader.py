@@ -47,6 +47,7 @@ from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
+from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig, simulate
 from .schema import STAGE_KINDS, ScenarioConfig
 
@@ -798,7 +799,8 @@ def load_scenario(
     force_design : bool
         Design the stresses with the SDP even if the file gives them (``slaft design``).
     ignore_limits : bool
-        Design the stresses even above ``limits.max_design_agents`` (``slaft run --force``).
+        Skip the cost guards of the ``[limits]`` table (``slaft run --force``): steps,
+        record size, and the size of a dense stress design.
 
     Raises
     ------
@@ -1103,6 +1105,20 @@ class _Builder:
         except SlaftError as exc:
             raise self.fail(_loc_from_message(str(exc), ("sim",)), str(exc)) from None
 
+    def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
+        """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
+        if self.ignore_limits:
+            return
+        lim = self.cfg.limits
+        cost = estimate_cost(f.n, f.d, f.n_f, plant, sim.t_end, sim.dt, sim.record_interval,
+                             record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+        try:
+            check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes,
+                                    lim.max_design_agents))  # fmt: skip
+        except SlaftError as exc:
+            key = "record_interval" if "record" in str(exc).split(",")[0] else "t_end"
+            raise self.fail(("sim", key), str(exc)) from None
+
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
             vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
@@ -1225,6 +1241,7 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         vmin = float(sim.v_min) if sim.v_min is not None else (
             0.0 if plant == "unicycle" else FIXED_WING_V_MIN)  # fmt: skip

@@ -331,7 +331,7 @@ def _prepare(
             X0[..., 3] = initial.speeds
             X0[..., 4] = al
             X0[..., 5] = be
-    _check_step(f, initial, controller, sim, mode)
+    _check_step(f, maneuver, initial, controller, sim, mode)
     sens = f.sensing_edges
     on = stresses != 0
     arrays = {
@@ -373,8 +373,8 @@ RK4_REAL_LIMIT = 2.785
 RK4_STABILITY_RADIUS = 2.96
 
 
-def _check_step(f: Formation, initial: InitialConditions, c: ControllerConfig, sim: SimConfig,
-                mode: int) -> None:  # fmt: skip
+def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditions,
+                c: ControllerConfig, sim: SimConfig, mode: int) -> None:  # fmt: skip
     """Refuse a step for which the linearised closed loop at t = 0 is RK4-unstable.
 
     The estimator error obeys δ̇ = -k_δ L_Bff δ (eq. pos_esti) and the tracking error
@@ -383,9 +383,8 @@ def _check_step(f: Formation, initial: InitialConditions, c: ControllerConfig, s
     """
     if f.d * f.n_f > MAX_EIG_SIZE:
         return
-    pos = np.array(f.nominal, dtype=float)
+    pos = maneuver.targets(f.nominal, [0.0])[0][0]  # leaders on their targets at t = 0
     pos[f.followers] = initial.positions[0]
-    pos[f.leaders] = f.nominal[f.leaders]  # L_B is invariant to the affine target's scale only
     with np.errstate(all="ignore"):
         lam_b = float(np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[None])[0])[-1])
         mu = float(np.linalg.eigvalsh(stress_blocks(f)[3])[-1])
