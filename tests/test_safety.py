@@ -261,7 +261,7 @@ def test_disk_full_keeps_the_previous_run(tmp_path: Path, monkeypatch) -> None:
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs needs root")
-def test_disk_full_on_a_small_tmpfs(tmp_path: Path) -> None:
+def test_disk_full_on_a_small_tmpfs(tmp_path: Path, monkeypatch) -> None:
     disk = tmp_path / "disk"
     disk.mkdir()
     rc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
@@ -273,9 +273,12 @@ def test_disk_full_on_a_small_tmpfs(tmp_path: Path) -> None:
         out = disk / "run"
         assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
         first = assert_complete_run(out)
-        # the estimate passes (the free-space check), the real files do not fit
-        res = invoke("run", tmp_path / "base.toml", "--out", out, "-q", "--set", "sim.t_end=40")
-        one_line_error(res, 2, "space")
+        # without the free-space check the real files hit ENOSPC (no crash, one line)
+        with monkeypatch.context() as m:
+            m.setattr(RunDirectory, "check_space", lambda self, nbytes: None)
+            res = invoke("run", tmp_path / "base.toml", "--out", out, "-q",
+                         "--set", "sim.t_end=40")  # fmt: skip
+        one_line_error(res, 2, "cannot write the results into", "no space left on the device")
         assert assert_complete_run(out)["run_id"] == first["run_id"]
         assert leftovers(disk) == []
         # a run far too large is refused before it starts
