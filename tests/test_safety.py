@@ -357,14 +357,19 @@ def test_interrupted_writes_leave_a_complete_run(tmp_path: Path) -> None:
     ids = {assert_complete_run(out)["run_id"]}
     rng = random.Random(20261216)
     codes = {signal.SIGINT: (130,), signal.SIGTERM: (143,), signal.SIGKILL: (-9,)}
-    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL] * 7
-    rng.shuffle(sigs)
-    outcomes = []
-    for sig in sigs:
+    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL]
+    outcomes: list[str] = []
+    # until 21 runs were interrupted (7 per signal), at most 60 runs: a run that finished
+    # before its signal shortens the span the next signals are drawn from
+    while sum(o in ("SIGINT", "SIGTERM", "SIGKILL") for o in outcomes) < 21:
+        assert len(outcomes) < 60, outcomes
+        sig = sigs[sum(o != "done" for o in outcomes) % 3]
         p, t0 = start()
-        time.sleep(max(0.0, t0 + rng.uniform(0.0, 1.1 * span) - time.monotonic()))
+        time.sleep(max(0.0, t0 + rng.uniform(0.0, span) - time.monotonic()))
         p.send_signal(sig)  # while it simulates, writes or swaps (or just after)
         _, err = p.communicate(timeout=300)
+        if p.returncode == 0:
+            span = min(span, time.monotonic() - t0)
         run_id = assert_complete_run(out)["run_id"]  # the previous or the new run, complete
         if p.returncode in codes[sig]:
             if sig != signal.SIGKILL:
@@ -378,9 +383,7 @@ def test_interrupted_writes_leave_a_complete_run(tmp_path: Path) -> None:
             assert run_id not in ids, (sig, p.returncode, err)
             outcomes.append("exiting")
         ids.add(run_id)
-    assert len(sigs) >= 20
     print("outcomes:", outcomes)
-    assert sum(o in ("SIGINT", "SIGTERM", "SIGKILL") for o in outcomes) >= 12, outcomes
     p, _ = start()  # the next run cleans up what SIGKILL left behind
     assert p.wait(timeout=300) == 0
     assert_complete_run(out)
