@@ -301,3 +301,48 @@ def test_animate_gif(runs) -> None:
         assert im.n_frames == 16  # 12 s at 4 s per second, 5 fps: t = 0, 0.8, ..., 12
         assert im.info["duration"] == 200
     assert invoke("animate", folder, "--fps", 0).exit_code == 2
+
+
+# ---------------------------------------------------------------------------------------------
+# writing into a run directory
+# ---------------------------------------------------------------------------------------------
+
+
+def test_outputs_never_write_through_symbolic_links(tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    res = invoke("run", "gap-2d", "--set", "sim.t_end=2", "--out", folder, "--quiet",
+                 "--set", "outputs.figures=false")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me", encoding="utf-8")
+    (folder / "view.html").symlink_to(victim)
+    res = invoke("view", folder)
+    assert res.exit_code == 2 and "symbolic link" in res.stderr
+    assert victim.read_text(encoding="utf-8") == "keep me"
+    (folder / "view.html").unlink()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (folder / "figures").symlink_to(elsewhere, target_is_directory=True)
+    res = invoke("plot", folder)
+    assert res.exit_code == 2 and "symbolic link" in res.stderr
+    assert not list(elsewhere.iterdir())
+    (folder / "figures").unlink()
+    link = tmp_path / "link"
+    link.symlink_to(folder, target_is_directory=True)
+    res = invoke("export", link, "--mcap")
+    assert res.exit_code == 2 and "symbolic link" in res.stderr
+    assert not (folder / "run.mcap").exists()
+
+
+def test_a_run_with_added_outputs_is_still_a_run_directory(tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    args = ("run", "gap-2d", "--set", "sim.t_end=2", "--out", folder, "--quiet",
+            "--set", "outputs.figures=false")  # fmt: skip
+    assert invoke(*args).exit_code == 0
+    assert invoke("export", folder, "--mcap").exit_code == 0
+    assert invoke("compare", folder, folder).exit_code == 0
+    assert {p.name for p in folder.iterdir()} >= {"run.mcap", "compare.png"}
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary left
+    res = invoke(*args)  # a new run replaces the old one as a whole
+    assert res.exit_code == 0, res.output
+    assert not (folder / "run.mcap").exists() and (folder / "result.nc").is_file()

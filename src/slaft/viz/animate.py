@@ -22,6 +22,7 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from ..errors import SlaftError
+from ..rundir import output_error, write_new_file
 from ._common import (
     FOLLOWER_COLOR,
     GRAPH_COLOR,
@@ -31,7 +32,6 @@ from ._common import (
     Run,
     as_run,
 )
-from ._io import write_bytes_atomic
 
 __all__ = ["animation_frames", "write_animation"]
 
@@ -178,7 +178,8 @@ def write_animation(
     size: tuple[int, int] = (960, 720),
 ) -> tuple[pathlib.Path, int]:
     """Write the video: MP4 when ``path`` ends in ``.mp4`` and imageio-ffmpeg works, else an
-    animated GIF next to it (same stem, ``.gif``).  Written atomically.
+    animated GIF next to it (same stem, ``.gif``).  Written atomically through a temporary
+    sibling, never through a symbolic link.
 
     Returns
     -------
@@ -194,21 +195,24 @@ def write_animation(
             imageio_ffmpeg.get_ffmpeg_exe()
         except (ImportError, RuntimeError):
             path = path.with_suffix(".gif")
-    if path.is_symlink():
-        raise SlaftError(f"{path}: is a symbolic link; refusing to write through it")
     if path.suffix.lower() == ".mp4":
         import imageio_ffmpeg
 
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
+        write_new_file(path, b"", force=True, check_only=True)  # no link, no folder
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-")
         os.close(fd)
         try:
             gen = imageio_ffmpeg.write_frames(tmp, size, fps=fps, macro_block_size=16,
+                                              codec="libx264", output_params=["-f", "mp4"],
                                               ffmpeg_log_level="error")  # fmt: skip
             gen.send(None)
             for f in frames:
                 gen.send(f)
             gen.close()
             os.replace(tmp, path)
+        except OSError as exc:
+            pathlib.Path(tmp).unlink(missing_ok=True)
+            raise output_error(exc, f"cannot write {path}") from None
         except BaseException:
             pathlib.Path(tmp).unlink(missing_ok=True)
             raise
@@ -219,5 +223,5 @@ def write_animation(
     buf = io.BytesIO()
     imgs[0].save(buf, format="GIF", save_all=True, append_images=imgs[1:],
                  duration=round(1000.0 / fps), loop=0)  # fmt: skip
-    write_bytes_atomic(path, buf.getvalue())
+    write_new_file(path, buf.getvalue(), force=True)
     return path, count

@@ -37,6 +37,7 @@ from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from ..errors import SlaftError
+from ..rundir import write_new_file
 from ._common import (
     FOLLOWER_COLOR,
     FOLLOWER_EDGE,
@@ -62,7 +63,6 @@ from ._common import (
     topology_of,
     unit_rows,
 )
-from ._io import write_bytes_atomic
 
 __all__ = [
     "ERROR_FLOOR",
@@ -1322,7 +1322,7 @@ def save_figures(
         A result of :func:`slaft.sim.simulate`, possibly read back from NetCDF or cut short.
     outdir : str or pathlib.Path
         Directory (created if missing).  Every file is written atomically (a temporary
-        file in ``outdir``, then renamed).
+        file in ``outdir``, then renamed), never through a symbolic link.
     run : int
         Run of a batched Dataset.
     dpi : int
@@ -1356,6 +1356,6 @@ def save_figures(
         fig = make()
         for fmt in fmts:
             path = out / f"{name}.{fmt}"
-            write_bytes_atomic(path, figure_bytes(fig, fmt, dpi))
+            write_new_file(path, figure_bytes(fig, fmt, dpi), force=True)
             paths.append(path)
     return paths
