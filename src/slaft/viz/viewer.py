@@ -180,7 +180,7 @@ def build_view(
     half = 0.5 * float(np.max(hi - lo)) * 1.1 or 1.0
     mid = 0.5 * (lo + hi)
     rng = [[float(mid[k] - half), float(mid[k] + half)] for k in range(d)]
-    # aircraft size: a third of the target's smallest neighbour spacing at the start
+    # aircraft size: 0.45 x the target's smallest neighbour spacing at the start
     X0 = (Tq if Tq is not None else Q)[idx[0]]
     dist = (
         np.linalg.norm(X0[topo.edges[:, 0]] - X0[topo.edges[:, 1]], axis=1)
@@ -284,7 +284,6 @@ def build_view(
     if Tq is not None:
         init[j].update(mode="lines", line={"color": _TARGET, "width": 1.5, "dash": "dot"},
                        name="target formation p*", hoverinfo="skip")  # fmt: skip
-        j += 1
     dyn_idx = list(range(len(init)))
     for tr in init[:-2]:
         fig.add_trace(tr, **scene)
@@ -293,8 +292,8 @@ def build_view(
     acol = agent_colors(lead)
     ymax = []
     floor = roundoff_floor(r.ds)  # as in the errors figure: round-off drawn as a floor
-    for row, (arr, name) in enumerate(((loc, "‖δ‖"), (trk, "‖p̃‖")), start=1):
-        vals = np.maximum(arr[cd][:, fol], floor) if fol.size else np.zeros((cd.size, 0))
+    for row, (err, name) in enumerate(((loc, "‖δ‖"), (trk, "‖p̃‖")), start=1):
+        vals = np.maximum(err[cd][:, fol], floor) if fol.size else np.zeros((cd.size, 0))
         for jj, i in enumerate(fol):
             cc = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(acol[i][:3])))
             fig.add_trace(go.Scatter(
