@@ -65,33 +65,44 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         if self.scheme not in ("slaft", "perturbed"):
             raise SimulationError(
-                f"controller.scheme must be 'slaft' or 'perturbed', got {self.scheme!r}"
+                f"controller.scheme must be 'slaft' or 'perturbed', got {self.scheme!r}",
+                key="controller.scheme",
             )
         if self.feedforward not in ("full", "paper", "none"):
             raise SimulationError(
                 "controller.feedforward must be 'full', 'paper' or 'none', "
-                f"got {self.feedforward!r}"
+                f"got {self.feedforward!r}",
+                key="controller.feedforward",
             )
         if self.heading_feedforward not in ("desired", "paper"):
             raise SimulationError(
                 "controller.heading_feedforward must be 'desired' or 'paper', "
-                f"got {self.heading_feedforward!r}"
+                f"got {self.heading_feedforward!r}",
+                key="controller.heading_feedforward",
             )
         for name in ("k_delta", "k_p", "k_v"):
             val = getattr(self, name)
             if not (np.isfinite(val) and val > 0):
-                raise SimulationError(f"controller.{name} must be a positive number, got {val!r}")
+                raise SimulationError(
+                    f"controller.{name} must be a positive number, got {val!r}",
+                    key=("controller", name),
+                )
         if not (0 < self.kappa_scale < 1):
             raise SimulationError(
-                f"controller.kappa_scale must lie in (0, 1), got {self.kappa_scale!r}"
+                f"controller.kappa_scale must lie in (0, 1), got {self.kappa_scale!r}",
+                key="controller.kappa_scale",
             )
         if not (np.isfinite(self.kappa_decay) and self.kappa_decay >= 0):
-            raise SimulationError(f"controller.kappa_decay must be ≥ 0, got {self.kappa_decay!r}")
+            raise SimulationError(
+                f"controller.kappa_decay must be ≥ 0, got {self.kappa_decay!r}",
+                key="controller.kappa_decay",
+            )
         if not np.isfinite(self.omega_r):
-            raise SimulationError("controller.omega_r must be finite")
+            raise SimulationError("controller.omega_r must be finite", key="controller.omega_r")
         if self.sign_epsilon is not None and not (
             np.isfinite(self.sign_epsilon) and self.sign_epsilon > 0
         ):
             raise SimulationError(
-                f"controller.sign_epsilon must be positive or None, got {self.sign_epsilon!r}"
+                f"controller.sign_epsilon must be positive or None, got {self.sign_epsilon!r}",
+                key="controller.sign_epsilon",
             )

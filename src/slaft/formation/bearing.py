@@ -214,7 +214,8 @@ class BearingLaplacian:
         pp = formation.nominal if p is None else np.asarray(p, dtype=float)
         if pp.shape != (formation.n, formation.d):
             raise FormationError(
-                f"positions must have shape ({formation.n}, {formation.d}), got {pp.shape}"
+                f"positions must have shape ({formation.n}, {formation.d}), got {pp.shape}",
+                key="positions",
             )
         return cls(formation, bearing_laplacian(pp, formation.sensing_edges))
 

@@ -539,22 +539,29 @@ def _check_options(
     objective: str, normalization: str, value: float | None, solver: str | None, tol: float
 ) -> None:
     if objective not in ("rank", "follower"):
-        raise FormationError(f"objective must be 'rank' or 'follower', got {objective!r}")
+        raise FormationError(
+            f"objective must be 'rank' or 'follower', got {objective!r}", key="objective"
+        )
     if normalization not in ("trace", "max_eig", "none"):
         raise FormationError(
-            f"normalization must be 'trace', 'max_eig' or 'none', got {normalization!r}"
+            f"normalization must be 'trace', 'max_eig' or 'none', got {normalization!r}",
+            key="normalization",
         )
     if value is not None:
         if normalization == "none":
-            raise FormationError("normalization='none' takes no value")
+            raise FormationError("normalization='none' takes no value", key="normalization")
         if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-            raise FormationError(f"value must be a positive number, got {value!r}")
+            raise FormationError(f"value must be a positive number, got {value!r}", key="value")
         if not np.isfinite(value) or value <= 0:
-            raise FormationError(f"value must be a positive finite number, got {value!r}")
+            raise FormationError(
+                f"value must be a positive finite number, got {value!r}", key="value"
+            )
     if solver is not None and solver not in ("ipm", "clarabel", "scs"):
-        raise FormationError(f"solver must be 'ipm', 'clarabel', 'scs' or None, got {solver!r}")
+        raise FormationError(
+            f"solver must be 'ipm', 'clarabel', 'scs' or None, got {solver!r}", key="solver"
+        )
     if isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 < tol < 1:
-        raise FormationError(f"tol must be a number in (0, 1), got {tol!r}")
+        raise FormationError(f"tol must be a number in (0, 1), got {tol!r}", key="tol")
 
 
 def design_stress(
@@ -651,7 +658,9 @@ def _design(
     """Body of :func:`design_stress` (``solve_time_s`` is set by the caller)."""
     _check_options(objective, normalization, value, solver, tol)
     if formulation not in ("stress", "nullspace"):
-        raise FormationError(f"formulation must be 'stress' or 'nullspace', got {formulation!r}")
+        raise FormationError(
+            f"formulation must be 'stress' or 'nullspace', got {formulation!r}", key="formulation"
+        )
     r = as_nominal(nominal)
     n, d = r.shape
     e = as_edges(edges, n)
@@ -664,14 +673,15 @@ def _design(
         if span < d + 1:
             raise FormationError(
                 f"leaders {lead.tolist()} do not affinely span R^{d}: no stress makes "
-                "Ω_ff positive definite (affine localizability fails)"
+                "Ω_ff positive definite (affine localizability fails)",
+                key="leaders",
             )
     elif objective == "follower":
-        raise FormationError("objective='follower' needs the leaders")
+        raise FormationError("objective='follower' needs the leaders", key="objective")
     if solver is None:
         solver = "ipm" if formulation == "stress" else "clarabel"
     if solver == "ipm" and formulation == "nullspace":
-        raise FormationError("solver='ipm' works with formulation='stress' only")
+        raise FormationError("solver='ipm' works with formulation='stress' only", key="solver")
 
     q = _affine_complement(r)
     kk = q.shape[1]

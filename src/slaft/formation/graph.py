@@ -76,20 +76,23 @@ class Formation:
         else:
             w = as_finite_array(self.stresses, "stresses", ndim=1, error=FormationError)
             if w.shape != (m,):
-                raise FormationError(f"stresses must have one value per edge ({m}), got {w.size}")
+                raise FormationError(
+                    f"stresses must have one value per edge ({m}), got {w.size}", key="stresses"
+                )
         if self.sensing is None:
             s = np.ones(m, dtype=bool)
         else:
             s = np.asarray(self.sensing)
             if s.shape != (m,) or s.dtype != bool:
-                raise FormationError(f"sensing must be {m} booleans, one per edge")
+                raise FormationError(f"sensing must be {m} booleans, one per edge", key="sensing")
         g = nx.Graph()
         g.add_nodes_from(range(n))
         g.add_edges_from(e.tolist())
         if not nx.is_connected(g):
             comps = sorted((sorted(c) for c in nx.connected_components(g)), key=len)
             raise FormationError(
-                f"the graph is disconnected: {len(comps)} components, e.g. agents {comps[0]}"
+                f"the graph is disconnected: {len(comps)} components, e.g. agents {comps[0]}",
+                key="edges",
             )
         for name, val in (("nominal", r), ("edges", e), ("leaders", lead), ("stresses", w)):
             if val is not None:
@@ -132,14 +135,17 @@ class Formation:
             w = as_finite_array(stresses, "stresses", ndim=1, error=FormationError)
             if w.shape != (e.shape[0],):
                 raise FormationError(
-                    f"stresses must have one value per edge ({e.shape[0]}), got {w.size}"
+                    f"stresses must have one value per edge ({e.shape[0]}), got {w.size}",
+                    key="stresses",
                 )
             stresses = np.concatenate([w, np.zeros(extra.shape[0])])
         # as_edges on the union reports a sensing edge that repeats a stress edge
         try:
             as_edges(all_edges, r.shape[0])
         except FormationError as exc:
-            raise FormationError(f"sensing_edges: {exc}") from None
+            k = exc.key[1] if exc.key is not None and len(exc.key) > 1 else None
+            key = ("sensing_edges",) if not isinstance(k, int) else ("sensing_edges", k - len(e))
+            raise FormationError(f"sensing_edges: {exc}", key=key) from None
         return cls(r, all_edges, leaders, stresses, np.ones(all_edges.shape[0], dtype=bool))
 
     # ------------------------------------------------------------------ sizes and index sets
@@ -198,7 +204,7 @@ class Formation:
     def neighbors(self, i: int, *, kind: str = "all") -> list[int]:
         """Neighbour set N_i (``kind="all"``), N_i^l (``"leaders"``) or N_i^f (``"followers"``)."""
         if not 0 <= i < self.n:
-            raise FormationError(f"agent {i} out of range 0..{self.n - 1}")
+            raise FormationError(f"agent {i} out of range 0..{self.n - 1}", key="i")
         e = self.edges
         nb = np.concatenate([e[e[:, 0] == i, 1], e[e[:, 1] == i, 0]])
         if kind == "leaders":
@@ -206,7 +212,9 @@ class Formation:
         elif kind == "followers":
             nb = nb[~self.is_leader[nb]]
         elif kind != "all":
-            raise FormationError(f"kind must be 'all', 'leaders' or 'followers', got {kind!r}")
+            raise FormationError(
+                f"kind must be 'all', 'leaders' or 'followers', got {kind!r}", key="kind"
+            )
         return sorted(int(j) for j in nb)
 
     @property
@@ -254,11 +262,11 @@ class Formation:
         """
         nodes = sorted(graph.nodes)
         if nodes != list(range(len(nodes))):
-            raise FormationError("graph nodes must be the integers 0..n-1")
+            raise FormationError("graph nodes must be the integers 0..n-1", key="graph")
         try:
             r = np.array([graph.nodes[i]["pos"] for i in nodes], dtype=float)
         except KeyError as exc:
-            raise FormationError("every node needs a 'pos' attribute") from exc
+            raise FormationError("every node needs a 'pos' attribute", key="graph") from exc
         if leaders is None:
             leaders = [i for i in nodes if graph.nodes[i].get("leader", False)]
         edges = [(int(i), int(j)) for i, j in graph.edges]

@@ -38,25 +38,27 @@ def _stress_inputs(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Validate (stresses, edges, n) of :func:`stress_matrix` (repeated edges are allowed)."""
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise FormationError(f"n must be a positive integer, got {n!r}")
+        raise FormationError(f"n must be a positive integer, got {n!r}", key="n")
     w = as_finite_array(stresses, "stresses", ndim=1, error=FormationError)
     e = np.asarray(edges)
     if e.size == 0 and w.size == 0:
         return w, np.zeros((0, 2), dtype=np.int64)
     if e.ndim != 2 or e.shape[1] != 2:
-        raise FormationError(f"edges must be a list of [i, j] pairs, got shape {e.shape}")
+        raise FormationError(
+            f"edges must be a list of [i, j] pairs, got shape {e.shape}", key="edges"
+        )
     if not np.issubdtype(e.dtype, np.integer):
         ef = as_finite_array(e, "edges", ndim=2, error=FormationError)
         if not np.all(ef == np.round(ef)):
-            raise FormationError("edges: agent indices must be integers")
+            raise FormationError("edges: agent indices must be integers", key="edges")
         e = ef.astype(np.int64)
     if e.shape[0] != w.shape[0]:
-        raise FormationError(f"{w.shape[0]} stresses given for {e.shape[0]} edges")
+        raise FormationError(f"{w.shape[0]} stresses given for {e.shape[0]} edges", key="stresses")
     if e.min() < 0 or e.max() >= n:
-        raise FormationError(f"edges: agent index out of range 0..{n - 1}")
+        raise FormationError(f"edges: agent index out of range 0..{n - 1}", key="edges")
     if np.any(e[:, 0] == e[:, 1]):
         k = int(np.flatnonzero(e[:, 0] == e[:, 1])[0])
-        raise FormationError(f"edges[{k}] = {e[k].tolist()} is a self edge")
+        raise FormationError(f"edges[{k}] = {e[k].tolist()} is a self edge", key=("edges", k))
     return w, e.astype(np.int64)
 
 
@@ -140,7 +142,8 @@ def target_followers(formation: Formation, p_leaders: ArrayLike) -> NDArray[np.f
     pl = np.asarray(p_leaders, dtype=float)
     if pl.shape[-2:] != (formation.n_l, formation.d):
         raise FormationError(
-            f"p_leaders must have shape (..., {formation.n_l}, {formation.d}), got {pl.shape}"
+            f"p_leaders must have shape (..., {formation.n_l}, {formation.d}), got {pl.shape}",
+            key="p_leaders",
         )
     _, _, om_fl, om_ff = stress_blocks(formation)
     lam = np.linalg.eigvalsh(om_ff)

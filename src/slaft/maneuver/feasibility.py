@@ -165,10 +165,10 @@ class FeasibilityReport:
 
 def _positive(x: object, name: str) -> float:
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
-        raise ManeuverError(f"{name} must be a positive number, got {x!r}")
+        raise ManeuverError(f"{name} must be a positive number, got {x!r}", key=name)
     v = float(x)
     if not (math.isfinite(v) and v > 0.0):
-        raise ManeuverError(f"{name} must be a positive finite number, got {v}")
+        raise ManeuverError(f"{name} must be a positive finite number, got {v}", key=name)
     return v
 
 
@@ -215,7 +215,9 @@ def feasibility(
     (5.0, (0, 1), 3.0)
     """
     if not isinstance(maneuver, AffineManeuver):
-        raise ManeuverError(f"maneuver must be an AffineManeuver, got {type(maneuver).__name__}")
+        raise ManeuverError(
+            f"maneuver must be an AffineManeuver, got {type(maneuver).__name__}", key="maneuver"
+        )
     d = maneuver.d
     ra = as_finite_array(r, "nominal configuration r", ndim=2, error=ManeuverError)
     if ra.shape[1] != d or ra.shape[0] < 2:

@@ -176,13 +176,13 @@ class AffineManeuver:
         stages: Sequence[Stage] = (),
     ) -> None:
         if isinstance(d, bool) or not isinstance(d, int | np.integer) or int(d) not in (2, 3):
-            raise ManeuverError(f"d (space dimension) must be 2 or 3, got {d!r}")
+            raise ManeuverError(f"d (space dimension) must be 2 or 3, got {d!r}", key="d")
         d = int(d)
         self.d: int = d
         A0a = np.eye(d) if A0 is None else as_square_matrix(A0, "A0", d, error=ManeuverError)
         det = float(np.linalg.det(A0a))
         if not abs(det) > 1e-12 * max(1.0, float(np.abs(A0a).max())) ** d:
-            raise ManeuverError(f"A0 is singular (det = {det:.6g})")
+            raise ManeuverError(f"A0 is singular (det = {det:.6g})", key="A0")
         b0a = np.zeros(d) if b0 is None else as_vector(b0, "b0", d, error=ManeuverError)
         va = (
             np.zeros(d)
@@ -196,16 +196,21 @@ class AffineManeuver:
         self.cruise_velocity: NDArray[Float] = va
 
         if isinstance(stages, Stage | str | bytes):
-            raise ManeuverError(f"stages must be a sequence of stages, got {stages!r}")
+            raise ManeuverError(
+                f"stages must be a sequence of stages, got {stages!r}", key="stages"
+            )
         try:
             given = list(stages)
         except TypeError:
-            raise ManeuverError(f"stages must be a sequence of stages, got {stages!r}") from None
+            raise ManeuverError(
+                f"stages must be a sequence of stages, got {stages!r}", key="stages"
+            ) from None
         checked: list[Stage] = []
         for k, st in enumerate(given):
             if not isinstance(st, Stage) or type(st) is Stage:
                 raise ManeuverError(
-                    f"stages[{k}] must be a Rotation, Scaling, Shear or Translation, got {st!r}"
+                    f"stages[{k}] must be a Rotation, Scaling, Shear or Translation, got {st!r}",
+                    key=("stages", k),
                 )
             if st.dim is not None and st.dim != d:
                 what = {
@@ -216,7 +221,8 @@ class AffineManeuver:
                 }[type(st)]
                 raise ManeuverError(
                     f"stages[{k}] ({st.name}, {st.t0:g}-{st.t1:g} s) is {st.dim}-D but the "
-                    f"maneuver is {d}-D ({what})"
+                    f"maneuver is {d}-D ({what})",
+                    key=("stages", k),
                 )
             checked.append(st)
         order = sorted(range(len(checked)), key=lambda k: checked[k].t0)

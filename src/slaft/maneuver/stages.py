@@ -40,13 +40,13 @@ __all__ = ["Rotation", "Scaling", "Shear", "Stage", "Translation"]
 Float = np.float64
 
 
-def _number(x: Any, what: str) -> float:
-    """A finite real number (bools and strings rejected)."""
+def _number(x: Any, what: str, key: str) -> float:
+    """A finite real number (bools and strings rejected); errors carry ``key``."""
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
-        raise ManeuverError(f"{what} must be a real number, got {x!r}")
+        raise ManeuverError(f"{what} must be a real number, got {x!r}", key=key)
     v = float(x)
     if not math.isfinite(v):
-        raise ManeuverError(f"{what} must be finite, got {v}")
+        raise ManeuverError(f"{what} must be finite, got {v}", key=key)
     return v
 
 
@@ -78,11 +78,11 @@ class Stage:
         return f"{self.name} stage (t0={self.t0!r}, t1={self.t1!r})"
 
     def _fail(self, field: str, msg: str) -> ManeuverError:
-        return ManeuverError(f"{self._label()}: {field} {msg}")
+        return ManeuverError(f"{self._label()}: {field} {msg}", key=field)
 
     def __post_init__(self) -> None:
-        t0 = _number(self.t0, f"{self._label()}: t0")
-        t1 = _number(self.t1, f"{self._label()}: t1")
+        t0 = _number(self.t0, f"{self._label()}: t0", "t0")
+        t1 = _number(self.t1, f"{self._label()}: t1", "t1")
         object.__setattr__(self, "t0", t0)
         object.__setattr__(self, "t1", t1)
         if t0 < 0.0:
@@ -121,10 +121,10 @@ class Stage:
         own = self.dim
         if d is None:
             if own is None:
-                raise ManeuverError(f"{self._label()}: the dimension d must be given")
+                raise ManeuverError(f"{self._label()}: the dimension d must be given", key="d")
             return own
         if own is not None and own != d:
-            raise ManeuverError(f"{self._label()}: is {own}-D, the maneuver is {d}-D")
+            raise ManeuverError(f"{self._label()}: is {own}-D, the maneuver is {d}-D", key="d")
         return d
 
     def stage_factor(
@@ -168,10 +168,10 @@ class Rotation(Stage):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "angle", _number(self.angle, f"{self._label()}: angle"))
+        object.__setattr__(self, "angle", _number(self.angle, f"{self._label()}: angle", "angle"))
         if self.axis is None:
             return
-        ax = as_finite_array(self.axis, f"{self._label()}: axis", error=ManeuverError)
+        ax = as_finite_array(self.axis, f"{self._label()}: axis", error=ManeuverError, key="axis")
         if ax.shape != (3,):
             raise self._fail(
                 "axis",
@@ -232,7 +232,7 @@ class Scaling(Stage):
     def __post_init__(self) -> None:
         super().__post_init__()
         raw = self.factor
-        f = as_finite_array(raw, f"{self._label()}: factor", error=ManeuverError)
+        f = as_finite_array(raw, f"{self._label()}: factor", error=ManeuverError, key="factor")
         if f.ndim == 0:
             val: float | NDArray[Float] = float(f)
         elif f.ndim == 1 and f.shape[0] in (2, 3):
@@ -287,7 +287,9 @@ class Shear(Stage):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        S = as_finite_array(self.matrix, f"{self._label()}: matrix", error=ManeuverError)
+        S = as_finite_array(
+            self.matrix, f"{self._label()}: matrix", error=ManeuverError, key="matrix"
+        )
         if S.ndim != 2 or S.shape[0] != S.shape[1] or S.shape[0] not in (2, 3):
             raise self._fail("matrix", f"must be 2x2 or 3x3, got shape {S.shape}")
         d = S.shape[0]
@@ -349,7 +351,9 @@ class Translation(Stage):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        o = as_finite_array(self.offset, f"{self._label()}: offset", error=ManeuverError)
+        o = as_finite_array(
+            self.offset, f"{self._label()}: offset", error=ManeuverError, key="offset"
+        )
         if o.shape not in ((2,), (3,)):
             raise self._fail("offset", f"must have 2 or 3 components, got shape {o.shape}")
         object.__setattr__(self, "offset", _frozen_array(o))

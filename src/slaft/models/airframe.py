@@ -33,14 +33,14 @@ def _check(name: str, value: object, *, allow_zero: bool) -> float:
     """Return ``value`` as a float; raise :class:`ModelError` naming ``Airframe.<name>``."""
     label = f"Airframe.{name}"
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ModelError(f"{label} must be a real number, got {value!r}")
+        raise ModelError(f"{label} must be a real number, got {value!r}", key=name)
     x = float(value)
     if not math.isfinite(x):
-        raise ModelError(f"{label} must be finite, got {x}")
+        raise ModelError(f"{label} must be finite, got {x}", key=name)
     if allow_zero and x < 0.0:
-        raise ModelError(f"{label} must be >= 0, got {x}")
+        raise ModelError(f"{label} must be >= 0, got {x}", key=name)
     if not allow_zero and x <= 0.0:
-        raise ModelError(f"{label} must be > 0, got {x}")
+        raise ModelError(f"{label} must be > 0, got {x}", key=name)
     return x
 
 

@@ -327,7 +327,7 @@ def load_factor(L: float, mass: float, g: float) -> float:
 def _as_rows(x: ArrayLike, width: int, name: str) -> NDArray[np.float64]:
     a = np.asarray(x, dtype=float)
     if a.ndim == 0 or a.shape[-1] != width:
-        raise ModelError(f"{name} must have shape (..., {width}), got {a.shape}")
+        raise ModelError(f"{name} must have shape (..., {width}), got {a.shape}", key=name)
     return a
 
 
@@ -394,7 +394,9 @@ class FixedWingPointMass:
         if airframe is None:
             airframe = Airframe()
         if not isinstance(airframe, Airframe):
-            raise ModelError(f"airframe must be an Airframe, got {type(airframe).__name__}")
+            raise ModelError(
+                f"airframe must be an Airframe, got {type(airframe).__name__}", key="airframe"
+            )
         self.airframe = airframe
 
     @property
@@ -530,7 +532,9 @@ class FixedWingMatrixModel:
         a = _as_rows(h, 3, "h")
         n = np.linalg.norm(a, axis=-1, keepdims=True)
         if np.any(~(n > 0.0)) or not np.all(np.isfinite(n)):
-            raise ModelError("heading vector h must be finite and nonzero to renormalize")
+            raise ModelError(
+                "heading vector h must be finite and nonzero to renormalize", key="heading"
+            )
         return a / n
 
     @staticmethod

@@ -65,9 +65,9 @@ class Unicycle2D:
         s = np.asarray(state, dtype=float)
         u = np.asarray(inputs, dtype=float)
         if s.ndim == 0 or s.shape[-1] != 3:
-            raise ModelError(f"state must have shape (..., 3), got {s.shape}")
+            raise ModelError(f"state must have shape (..., 3), got {s.shape}", key="state")
         if u.ndim == 0 or u.shape[-1] != 2:
-            raise ModelError(f"inputs must have shape (..., 2), got {u.shape}")
+            raise ModelError(f"inputs must have shape (..., 2), got {u.shape}", key="inputs")
         theta = s[..., 2]
         v, omega = u[..., 0], u[..., 1]
         out = [v * np.cos(theta), v * np.sin(theta), omega]

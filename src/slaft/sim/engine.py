@@ -105,25 +105,33 @@ class SimConfig:
         for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
             val = getattr(self, name)
             if not (isinstance(val, int | float) and np.isfinite(val) and val > 0):
-                raise SimulationError(f"sim.{name} must be a positive number, got {val!r}")
+                raise SimulationError(
+                    f"sim.{name} must be a positive number, got {val!r}", key=("sim", name)
+                )
         if self.dt > self.t_end:
-            raise SimulationError(f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}")
+            raise SimulationError(
+                f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}", key="sim.dt"
+            )
         if self.record_interval < self.dt:
             raise SimulationError(
-                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
+                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}",
+                key="sim.record_interval",
             )
         if self.v_min is not None and not np.isfinite(self.v_min):
-            raise SimulationError("sim.v_min must be finite")
+            raise SimulationError("sim.v_min must be finite", key="sim.v_min")
         a_max = float(np.rad2deg(ALPHA_SINGULAR))
         if not 0 < self.alpha_max_deg <= a_max:
             raise SimulationError(
                 f"sim.alpha_max_deg must lie in (0, {a_max:g}] (1/cos α in eq. 3d_unicycle), "
-                f"got {self.alpha_max_deg}"
+                f"got {self.alpha_max_deg}",
+                key="sim.alpha_max_deg",
             )
         if self.method not in ("rk4", "solve_ivp"):
-            raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
+            raise SimulationError(
+                f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}", key="sim.method"
+            )
         if self.chunk_steps < 1:
-            raise SimulationError("sim.chunk_steps must be ≥ 1")
+            raise SimulationError("sim.chunk_steps must be ≥ 1", key="sim.chunk_steps")
 
     @property
     def n_steps(self) -> int:
@@ -166,7 +174,10 @@ class InitialConditions:
         if p.ndim == 2:
             p = p[None]
         if p.ndim != 3 or p.shape[-1] not in (2, 3):
-            raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
+            raise SimulationError(
+                f"initial.positions must have shape ([B,] n_f, d), got {p.shape}",
+                key="initial.positions",
+            )
         B, nf, d = p.shape
 
         def fit(x: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
@@ -176,7 +187,8 @@ class InitialConditions:
             except ValueError:
                 raise SimulationError(
                     f"initial.{name} must have shape {shape} (or with a leading batch axis "
-                    f"{B}), got {a.shape}"
+                    f"{B}), got {a.shape}",
+                    key=("initial", name),
                 ) from None
 
         e = fit(self.estimates, "estimates", (nf, d))
@@ -185,9 +197,11 @@ class InitialConditions:
         if self.speeds is not None:
             s = fit(self.speeds, "speeds", (nf,))
             if (s <= 0).any():
-                raise SimulationError("initial.speeds must be positive (fixed-wing)")
+                raise SimulationError(
+                    "initial.speeds must be positive (fixed-wing)", key="initial.speeds"
+                )
         elif d == 3:
-            raise SimulationError("initial.speeds are required in 3-D")
+            raise SimulationError("initial.speeds are required in 3-D", key="initial.speeds")
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "estimates", e)
         object.__setattr__(self, "headings", h)
@@ -271,15 +285,18 @@ def _prepare(
 ) -> _Setup:
     f = formation
     if plant not in _MODES:
-        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
+        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}", key="plant")
     mode = _MODES[plant]
     if (f.d == 2) != (mode == K.MODE_UNICYCLE):
         raise SimulationError(
             f"plant {plant!r} does not fit a {f.d}-D formation "
-            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')"
+            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')",
+            key="plant",
         )
     if maneuver.d != f.d:
-        raise SimulationError(f"maneuver is {maneuver.d}-D but the formation is {f.d}-D")
+        raise SimulationError(
+            f"maneuver is {maneuver.d}-D but the formation is {f.d}-D", key="maneuver"
+        )
     stresses = f.require_stresses()
     report = check_assumption1(f)
     if not report.ok:
@@ -289,10 +306,13 @@ def _prepare(
     if (nf, d) != (f.n_f, f.d):
         raise SimulationError(
             f"initial conditions are for {nf} followers in {d}-D, the formation has "
-            f"{f.n_f} followers in {f.d}-D"
+            f"{f.n_f} followers in {f.d}-D",
+            key="initial",
         )
     if sim.method == "solve_ivp" and B != 1:
-        raise SimulationError("sim.method = 'solve_ivp' runs one run at a time (batch = 1)")
+        raise SimulationError(
+            "sim.method = 'solve_ivp' runs one run at a time (batch = 1)", key="sim.method"
+        )
     S = K.STATE_SIZE[mode]
     X0 = np.zeros((B, nf, S))
     X0[..., :d] = initial.positions
@@ -304,7 +324,8 @@ def _prepare(
         al, be = initial.headings[..., 0], initial.headings[..., 1]
         if np.any(np.abs(al) >= np.deg2rad(sim.alpha_max_deg)):
             raise SimulationError(
-                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)"
+                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)",
+                key="initial.headings",
             )
         if mode == K.MODE_MATRIX:
             X0[..., 3] = np.cos(al) * np.cos(be)
@@ -345,7 +366,9 @@ def _prepare(
     opt[K.O_EXTRA] = int(c.extra_estimator_term)
     v_min = sim.v_min if sim.v_min is not None else default_v_min(plant)
     if mode != K.MODE_UNICYCLE and np.any(initial.speeds <= v_min):
-        raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
+        raise SimulationError(
+            f"an initial speed is at or below sim.v_min = {v_min} m/s", key="initial.speeds"
+        )
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
     return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
 

@@ -211,7 +211,7 @@ def as_run(ds: Any, run: int = 0) -> Run:
     if "run" in ds.dims:
         nrun = ds.sizes["run"]
         if not -nrun <= run < nrun:
-            raise SlaftError(f"run {run} is out of range: the batch has {nrun} runs")
+            raise SlaftError(f"run {run} is out of range: the batch has {nrun} runs", key="run")
         ds = ds.isel(run=run)
     for v in ("position", "time"):
         if v not in ds.variables:

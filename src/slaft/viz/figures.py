@@ -638,7 +638,7 @@ def _trajectories_2d(
         nrows = 1 if ratio <= 10.0 else min(6, math.ceil(ratio / 8.0))
     else:
         if isinstance(rows, bool) or not isinstance(rows, int | np.integer) or rows < 1:
-            raise SlaftError(f"rows must be a positive integer or 'auto', got {rows!r}")
+            raise SlaftError(f"rows must be a positive integer or 'auto', got {rows!r}", key="rows")
         nrows = int(rows)
     xwin = sx / nrows
     ipm = min(11.0 / xwin, 8.0 / sy)  # inches per metre, roughly
@@ -894,7 +894,7 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float = ERROR_FLOOR) -> 
     """
     r = as_run(ds, run)
     if not floor > 0:
-        raise SlaftError(f"floor must be > 0, got {floor!r}")
+        raise SlaftError(f"floor must be > 0, got {floor!r}", key="floor")
     fol = r.followers
     colors = agent_colors(r.is_leader)
     with mpl.rc_context(STYLE):

@@ -1,0 +1,228 @@
+"""A-priori checks of a closed loop: the paper's conditions evaluated before any run.
+
+:func:`closed_loop_checks` takes the parts a run is made of (formation, maneuver, initial
+conditions, controller and run settings, plant) and returns every check with its number:
+Assumption 1 (``assumption1.*``, :func:`slaft.formation.check_assumption1`: affine span of r
+and of the leaders, equilibrium, Ω ⪰ 0, rank, Ω_ff ≻ 0 = affine localizability, which is
+invariant under the affine target), the neighbours' separation at t = 0
+(``assumption2.initial_separation``) and along the target (``assumption3.target_separation``,
+inf ‖e_ij*(t)‖ > 0), bearing localizability at the nominal (``bearing.nominal``) and along the
+target p*(t) sampled every ``sim.record_interval`` (``bearing.target``: min λ_min L_Bff), the
+PE condition on the target trajectory (``pe.target``, eq. PECondition, window
+``sim.pe_window``; with the Theorem 1 rate bound), the fixed-wing feasibility of the maneuver
+with stall speed v_min (``maneuver.feasibility``) and Proposition 1 (``proposition1``,
+advisory: see :data:`ADVISORY_CHECKS`).  ``slaft check`` prints this report for a scenario
+(docs/cli.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..checks import Check, CheckReport
+from ..control.config import ControllerConfig
+from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
+from ..formation.graph import Formation
+from ..formation.stress import check_assumption1, stress_blocks
+from ..maneuver.feasibility import FeasibilityReport, feasibility
+from ..maneuver.plan import AffineManeuver
+from ..sim.engine import InitialConditions, SimConfig, default_v_min
+from .theory import pe_alpha, proposition1, rate_bound
+
+__all__ = [
+    "ADVISORY_CHECKS",
+    "closed_loop_checks",
+    "effective_v_min",
+    "target_feasibility",
+    "target_times",
+]
+
+#: Checks of :func:`closed_loop_checks` that are reported but do not decide ``ok``:
+#: Proposition 1 is the paper's conservative *sufficient* condition
+#: (docs/clarifications.md, section 8).
+ADVISORY_CHECKS = frozenset({"proposition1"})
+
+
+def effective_v_min(sim: SimConfig, plant: str) -> float:
+    """The stall speed of a run [m/s]: ``sim.v_min``, or the plant's default."""
+    return float(sim.v_min) if sim.v_min is not None else default_v_min(plant)
+
+
+def target_times(sim: SimConfig) -> NDArray[np.float64]:
+    """The grid on which the target is checked: 0..t_end every ``sim.record_interval``."""
+    step = min(sim.record_interval, sim.t_end / 2)
+    k = max(2, math.ceil(sim.t_end / step - 1e-9) + 1)
+    return np.linspace(0.0, sim.t_end, k)
+
+
+def target_feasibility(
+    formation: Formation, maneuver: AffineManeuver, sim: SimConfig, plant: str
+) -> FeasibilityReport:
+    """:func:`slaft.maneuver.feasibility` over [0, t_end] with the run's stall speed."""
+    vmin = effective_v_min(sim, plant)
+    return feasibility(
+        maneuver,
+        formation.nominal,
+        formation.edges,
+        sim.t_end,
+        stall_speed=vmin if vmin > 0 else None,
+    )
+
+
+def _lbff_min(
+    f: Formation, maneuver: AffineManeuver, t: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """λ_min(L_Bff(p*(t))) on the grid, and the stack L_Bff(p*(t)) itself."""
+    p, _, _ = maneuver.targets(f.nominal, t)
+    size = (f.d * f.n) ** 2
+    block = max(1, 4_000_000 // size)
+    parts = [bearing_laplacian_ff(f, p[k : k + block]) for k in range(0, t.size, block)]
+    lff = np.concatenate(parts, axis=0)
+    return np.linalg.eigvalsh(lff)[:, 0], lff
+
+
+def closed_loop_checks(
+    formation: Formation,
+    maneuver: AffineManeuver,
+    initial: InitialConditions,
+    *,
+    controller: ControllerConfig,
+    sim: SimConfig,
+    plant: str,
+) -> CheckReport:
+    """Every a-priori check of a closed loop, each with its number (see the module text).
+
+    Parameters
+    ----------
+    formation : Formation
+        With stresses.
+    maneuver : AffineManeuver
+    initial : InitialConditions
+        One run (the first of a batch is checked).
+    controller : ControllerConfig
+        ``k_delta`` (rate bound) and ``k_p`` (Proposition 1) are used.
+    sim : SimConfig
+        ``t_end``, ``record_interval`` (target grid), ``pe_window``, ``safety_distance``,
+        ``v_min``.
+    plant : str
+        ``"unicycle"``, ``"matrix"`` or ``"sixstate"`` (default stall speed, initial
+        velocity error).
+
+    Examples
+    --------
+    >>> from slaft.formation import paper_2d_formation
+    >>> from slaft.maneuver import paper_2d_maneuver
+    >>> f, man = paper_2d_formation(), paper_2d_maneuver()
+    >>> rep = closed_loop_checks(f, man, InitialConditions.from_target(f, man),
+    ...     controller=ControllerConfig(), sim=SimConfig(t_end=40.0), plant="unicycle")
+    >>> rep["bearing.target"].passed, rep["pe.target"].passed
+    (True, True)
+    """
+    f = formation
+    d, fol = f.d, f.followers
+    checks: list[Check] = [
+        Check(f"assumption1.{c.name}", c.passed, c.value, c.detail) for c in check_assumption1(f)
+    ]
+    # separation at t = 0 (bearings must be defined: neighbours never coincide)
+    p0, v0, _ = maneuver.targets(f.nominal, [0.0])
+    pos0 = p0[0].copy()
+    pos0[fol] = initial.positions[0]
+    e = f.edges
+    dist = np.linalg.norm(pos0[e[:, 1]] - pos0[e[:, 0]], axis=1)
+    k = int(np.argmin(dist))
+    iota = sim.safety_distance
+    ok = bool(dist[k] > iota)
+    checks.append(
+        Check(
+            "assumption2.initial_separation",
+            ok,
+            float(dist[k]),
+            f"the closest neighbours at t = 0 are agents {e[k, 0]} and {e[k, 1]}, "
+            f"{dist[k]:.4g} m apart {'>' if ok else '<='} the safety distance {iota:g} m",
+        )
+    )
+    rep = target_feasibility(f, maneuver, sim, plant)
+    i, j = rep.min_distance_pair
+    ok = rep.min_distance > 0 and not rep.degenerate_edge
+    checks.append(
+        Check(
+            "assumption3.target_separation",
+            ok,
+            rep.min_distance,
+            f"inf_t ‖e_ij*(t)‖ = {rep.min_distance:.4g} m (agents {i} and {j} at "
+            f"t = {rep.min_distance_time:.4g} s): the desired bearings are "
+            f"{'defined' if ok else 'undefined'} along the target",
+        )
+    )
+    b = bearing_localizability(f)
+    checks.append(Check("bearing.nominal", b.passed, b.value, b.detail))
+    t = target_times(sim)
+    lam, lff = _lbff_min(f, maneuver, t)
+    kk = int(np.argmin(lam))
+    ok = bool(lam[kk] > 1e-9)
+    checks.append(
+        Check(
+            "bearing.target",
+            ok,
+            float(lam[kk]),
+            f"min over t in [0, {t[-1]:g}] s of λ_min(L_Bff(p*(t))) = {lam[kk]:.4g} at "
+            f"t = {t[kk]:.4g} s: "
+            + (
+                "bearing localizable along the whole target"
+                if ok
+                else "L_Bff is singular on the target there (bearing localizability fails)"
+            ),
+        )
+    )
+    window = sim.pe_window
+    if t[-1] - t[0] >= window:
+        pe = pe_alpha(t, lff, window)
+        gamma = rate_bound(pe.alpha, window, pe.l_bm, controller.k_delta)
+        checks.append(
+            Check(
+                "pe.target",
+                pe.holds,
+                pe.alpha,
+                f"PE along the target: min_t λ_min(∫_t^(t+T) L_Bff(p*) dτ) = {pe.alpha:.4g} "
+                f"(T = {window:g} s, worst window at t = {pe.t_worst:.4g} s)"
+                + (
+                    f"; Theorem 1 rate bound γ ≥ {gamma:.3g} 1/s"
+                    if pe.holds
+                    else ": the PE condition fails, the estimator need not converge"
+                ),
+            )
+        )
+    else:
+        checks.append(
+            Check(
+                "pe.target",
+                False,
+                None,
+                f"not evaluated: sim.t_end = {t[-1]:g} s is shorter than the PE window "
+                f"sim.pe_window = {window:g} s",
+            )
+        )
+    lines = rep.lines()
+    checks.append(
+        Check("maneuver.feasibility", rep.ok(), rep.min_speed, " ".join(lines[:2]).rstrip("."))
+    )
+    # Proposition 1 with δ(0), p̃(0), e_v(0) from the initial conditions
+    _, _, _, om_ff = stress_blocks(f)
+    lam_ff = float(np.linalg.eigvalsh(om_ff)[0])
+    delta0 = initial.estimates[0] - initial.positions[0]
+    ptilde0 = initial.positions[0] - p0[0][fol]
+    if d == 3 and initial.speeds is not None:
+        h = initial.headings[0]
+        al, be = h[:, 0], h[:, 1]
+        hv = np.stack([np.cos(al) * np.cos(be), np.cos(al) * np.sin(be), np.sin(al)], -1)
+        ev0 = initial.speeds[0][:, None] * hv - v0[0][fol]
+    else:
+        ev0 = np.zeros_like(ptilde0)  # the unicycle's velocity is an input, not a state
+    c = proposition1(
+        controller.k_p, lam_ff, f.n_f, delta0, ptilde0, ev0, om_ff, rep.min_distance, iota
+    )
+    checks.append(Check("proposition1", c.passed, c.value, c.detail + " [advisory]"))
+    return CheckReport(checks)

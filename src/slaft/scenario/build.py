@@ -1,0 +1,417 @@
+"""Building a scenario: validated file content → formation, maneuver, plant, controller,
+run settings, initial conditions.
+
+The checks here are the ones that need more than one key (sizes that must agree with the
+number of agents, indices in range, the stress conditions, the stall speed along the
+maneuver); each names the offending key.  Errors raised by the layers below while building
+(:class:`~slaft.errors.SlaftError` with a :attr:`~slaft.errors.SlaftError.key`) are placed
+under the table they came from by :meth:`slaft.scenario.locate.Source.place`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis.checks import effective_v_min
+from ..control.config import ControllerConfig
+from ..errors import ScenarioError, SlaftError, format_key
+from ..formation.graph import Formation
+from ..formation.stress import check_assumption1
+from ..maneuver.feasibility import feasibility
+from ..maneuver.plan import AffineManeuver
+from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
+from ..models.airframe import Airframe
+from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig
+from .locate import Source
+from .model import Scenario
+from .schema import ScenarioConfig
+from .toml_lines import Loc
+
+if TYPE_CHECKING:
+    from ..formation.design import StressDesign
+
+__all__ = ["DEFAULT_CRUISE_SPEED", "build_scenario"]
+
+#: Default cruise velocity when ``maneuver.cruise_velocity`` is not given [m/s, along +x].
+DEFAULT_CRUISE_SPEED = 15.0
+
+#: Keys of :func:`slaft.formation.design_stress` that are ``[design]`` keys of a scenario.
+_DESIGN_KEYS = ("objective", "normalization", "value", "solver", "formulation", "tol")
+
+
+def build_scenario(
+    src: Source,
+    cfg: ScenarioConfig,
+    *,
+    name: str,
+    text: str,
+    path: Path | None,
+    overrides: tuple[str, ...],
+    force_design: bool = False,
+) -> Scenario:
+    """The :class:`Scenario` of validated content ``cfg`` read from ``src``.
+
+    Raises
+    ------
+    ScenarioError
+        Keyed by the offending scenario key, its line (from ``src``) in the message.
+    """
+    return _Builder(src, cfg, force_design).build(
+        name=name, text=text, path=path, overrides=overrides
+    )
+
+
+class _Builder:
+    def __init__(self, src: Source, cfg: ScenarioConfig, force_design: bool) -> None:
+        self.src = src
+        self.cfg = cfg
+        self.force_design = force_design
+
+    def fail(self, loc: Loc, msg: str) -> ScenarioError:
+        return self.src.error(loc, msg)
+
+    def place(self, exc: SlaftError, base: Loc, **kw: Any) -> ScenarioError:
+        return self.src.place(exc, base, **kw)
+
+    # ------------------------------------------------------------------ helpers
+    def rows(self, loc: Loc, value: list[list[float]], nrows: int, ncols: int,
+             what: str) -> NDArray:  # fmt: skip
+        if len(value) != nrows:
+            raise self.fail(loc, f"needs {nrows} rows ({what}), got {len(value)}")
+        for k, row in enumerate(value):
+            if len(row) != ncols:
+                raise self.fail((*loc, k), f"needs {ncols} numbers, got {len(row)}")
+        return np.array(value, dtype=float).reshape(nrows, ncols)
+
+    def vector(self, loc: Loc, value: list[float], n: int, what: str) -> NDArray:
+        if len(value) != n:
+            raise self.fail(loc, f"needs {n} numbers ({what}), got {len(value)}")
+        return np.array(value, dtype=float)
+
+    def edges(self, loc: Loc, value: list[list[int]], n: int,
+              seen: dict[tuple[int, int], str]) -> NDArray:  # fmt: skip
+        for k, (i, j) in enumerate(value):
+            here = (*loc, k)
+            for v in (i, j):
+                if not 0 <= v < n:
+                    raise self.fail(here, f"[{i}, {j}]: agent index {v} out of range 0..{n - 1}")
+            if i == j:
+                raise self.fail(here, f"[{i}, {j}] is a self edge")
+            key = (min(i, j), max(i, j))
+            if key in seen:
+                raise self.fail(here, f"[{i}, {j}] repeats {seen[key]}")
+            seen[key] = format_key(here)
+        return np.array(value, dtype=np.int64).reshape(-1, 2)
+
+    # ------------------------------------------------------------------ parts
+    def formation(self) -> tuple[Formation, StressDesign | None]:
+        spec = self.cfg.formation
+        F: Loc = ("formation",)
+        nom = spec.nominal
+        d = self.cfg.dim if self.cfg.dim is not None else len(nom[0])
+        if d not in (2, 3):
+            raise self.fail((*F, "nominal", 0), f"has {d} coordinates; dim must be 2 or 3")
+        for k, row in enumerate(nom):
+            if len(row) != d:
+                raise self.fail(
+                    (*F, "nominal", k), f"has {len(row)} coordinates, expected dim = {d}"
+                )
+        r = np.array(nom, dtype=float)
+        n = r.shape[0]
+        if n < d + 2:
+            raise self.fail(
+                (*F, "nominal"), f"needs at least dim+2 = {d + 2} agents (d+1 leaders and a "
+                f"follower), got {n}",
+            )  # fmt: skip
+        scale = max(float(np.abs(r).max()), 1.0)
+        diff = np.linalg.norm(r[:, None] - r[None], axis=-1)
+        iu = np.triu_indices(n, 1)
+        close = np.flatnonzero(diff[iu] <= 1e-9 * scale)
+        if close.size:
+            i, j = int(iu[0][close[0]]), int(iu[1][close[0]])
+            raise self.fail(
+                (*F, "nominal", j), f"agents {i} and {j} coincide (both at {r[i].tolist()})"
+            )
+        lead = spec.leaders
+        for k, v in enumerate(lead):
+            if not 0 <= v < n:
+                raise self.fail((*F, "leaders", k), f"agent {v} out of range 0..{n - 1}")
+            if v in lead[:k]:
+                raise self.fail((*F, "leaders", k), f"agent {v} is listed twice")
+        if len(lead) < d + 1:
+            raise self.fail(
+                (*F, "leaders"), f"at least dim+1 = {d + 1} leaders are needed to affinely "
+                f"span R^{d}, got {len(lead)}",
+            )  # fmt: skip
+        if len(lead) >= n:
+            raise self.fail((*F, "leaders"), "every agent is a leader: at least one follower is "
+                            "needed")  # fmt: skip
+        seen: dict[tuple[int, int], str] = {}
+        e = self.edges((*F, "edges"), spec.edges, n, seen)
+        es = self.edges((*F, "sensing_edges"), spec.sensing_edges, n, seen)
+        given = spec.stresses != "design" and not self.force_design
+        if given and isinstance(spec.stresses, list) and len(spec.stresses) != len(e):
+            raise self.fail(
+                (*F, "stresses"), f"{len(spec.stresses)} values for {len(e)} edges (one stress "
+                "per entry of formation.edges, in order)",
+            )  # fmt: skip
+        w = np.array(spec.stresses, dtype=float) if given else None
+        try:
+            bare = Formation.from_parts(r, e, lead, None, es if es.size else None)
+        except SlaftError as exc:
+            raise self.place(exc, F) from None
+        pre = check_assumption1(bare)
+        for name, key in (("nominal.affine_span", "nominal"), ("leaders.affine_span", "leaders")):
+            c = pre[name]
+            if not c.passed:
+                raise self.fail((*F, key), c.detail)
+        design = None
+        if w is None:
+            design, w = self.design(r, e, lead)
+        f = Formation.from_parts(r, e, lead, w, es if es.size else None)
+        rep = check_assumption1(f)
+        if not rep.ok:
+            bad = rep.failed[0]
+            what = "the designed stress" if design is not None else "the given stresses"
+            raise self.fail((*F, "stresses"), f"{what} violate Assumption 1 ({bad.name}): "
+                            f"{bad.detail}")  # fmt: skip
+        return f, design
+
+    def design(self, r: NDArray, e: NDArray, lead: list[int]) -> tuple[StressDesign, NDArray]:
+        loc: Loc = ("formation", "stresses")
+        try:
+            from ..formation.design import design_stress, equilibrium_stress_basis
+        except ImportError:  # pragma: no cover - design.py is part of slaft
+            raise self.fail(loc, '"design" needs slaft.formation.design_stress, which is not '
+                            "available in this installation") from None  # fmt: skip
+        opt = self.cfg.design
+        try:
+            des = design_stress(
+                r, e, lead, objective=opt.objective, normalization=opt.normalization,
+                value=opt.value, solver=opt.solver, formulation=opt.formulation,
+            )  # fmt: skip
+        except SlaftError as exc:
+            rename = {(k,): ("design", k) for k in _DESIGN_KEYS}
+            raise self.place(
+                exc, ("formation",), default=loc, rename=rename, prefix="stress design failed: "
+            ) from None
+        index = {(min(i, j), max(i, j)): k for k, (i, j) in enumerate(des.edges.tolist())}
+        w = np.array([des.stresses[index[(min(i, j), max(i, j))]] for i, j in e.tolist()])
+        # remove the solver's residual: project onto the equilibrium stresses exactly
+        basis = equilibrium_stress_basis(r, e)
+        w = basis @ (basis.T @ w)
+        wmax = float(np.abs(w).max())
+        w[np.abs(w) < 1e-9 * wmax] = 0.0
+        return des, w
+
+    def maneuver(self, d: int) -> AffineManeuver:
+        spec = self.cfg.maneuver
+        M: Loc = ("maneuver",)
+        if isinstance(spec.A0, float):
+            A0 = spec.A0 * np.eye(d)
+        else:
+            A0 = self.rows((*M, "A0"), spec.A0, d, d, f"A0 is {d} x {d}")
+        b0 = np.zeros(d) if spec.b0 is None else self.vector((*M, "b0"), spec.b0, d, "one per axis")
+        cv = (
+            DEFAULT_CRUISE_SPEED * np.eye(d)[0]
+            if spec.cruise_velocity is None
+            else self.vector((*M, "cruise_velocity"), spec.cruise_velocity, d, "one per axis")
+        )
+        stages: list[Stage] = []
+        for k, st in enumerate(spec.stages):
+            loc = (*M, "stages", k)
+            try:
+                if st.kind == "rotation":
+                    if d == 2 and st.axis is not None:
+                        raise self.fail((*loc, "axis"), "a 2-D rotation has no axis; remove it")
+                    if d == 3 and st.axis is None:
+                        raise self.fail(loc, "a 3-D rotation needs an axis, e.g. axis = [1, 0, 0]")
+                    axis = None if st.axis is None else self.vector(
+                        (*loc, "axis"), st.axis, 3, "x, y, z")  # fmt: skip
+                    stages.append(Rotation(st.t0, st.t1, math.radians(st.angle_deg), axis=axis))
+                elif st.kind == "scaling":
+                    fac: Any = st.factor
+                    if isinstance(fac, list):
+                        fac = self.vector((*loc, "factor"), fac, d, "one factor per axis")
+                    stages.append(Scaling(st.t0, st.t1, fac))
+                elif st.kind == "shear":
+                    S = self.rows((*loc, "matrix"), st.matrix, d, d, f"a {d} x {d} matrix")
+                    stages.append(Shear(st.t0, st.t1, S))
+                else:
+                    off = self.vector((*loc, "offset"), st.offset, d, "one per axis")
+                    stages.append(Translation(st.t0, st.t1, off))
+            except ScenarioError:
+                raise
+            except SlaftError as exc:
+                rename = {("angle",): (*loc, "angle_deg"), ("d",): loc}
+                raise self.place(exc, loc, rename=rename) from None
+        try:
+            return AffineManeuver(d, A0=A0, b0=b0, cruise_velocity=cv, stages=stages)
+        except SlaftError as exc:
+            raise self.place(exc, M, rename={("d",): ("dim",)}) from None
+
+    def plant(self, d: int) -> tuple[str, Airframe]:
+        spec = self.cfg.plant
+        kind = spec.kind or ("unicycle" if d == 2 else "matrix")
+        if d == 2 and kind != "unicycle":
+            raise self.fail(("plant", "kind"), f'"{kind}" is a 3-D plant; a 2-D scenario uses '
+                            '"unicycle"')  # fmt: skip
+        if d == 3 and kind == "unicycle":
+            raise self.fail(("plant", "kind"), '"unicycle" is a 2-D plant; a 3-D scenario uses '
+                            '"matrix" or "sixstate"')  # fmt: skip
+        try:
+            af = Airframe(mass=spec.mass, wing_area=spec.wing_area, cd0=spec.cd0, rho=spec.rho,
+                          g=spec.g)  # fmt: skip
+        except SlaftError as exc:
+            raise self.place(exc, ("plant",)) from None
+        return kind, af
+
+    def controller(self) -> ControllerConfig:
+        try:
+            return ControllerConfig(**self.cfg.controller.model_dump())
+        except SlaftError as exc:  # keyed "controller.<name>"
+            raise self.place(exc, (), default=("controller",)) from None
+
+    def sim(self) -> SimConfig:
+        try:
+            return SimConfig(**self.cfg.sim.model_dump())
+        except SlaftError as exc:  # keyed "sim.<name>"
+            raise self.place(exc, (), default=("sim",)) from None
+
+    def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
+        if sim.v_min is not None:
+            vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
+        elif plant != "unicycle":
+            vmin = FIXED_WING_V_MIN
+            origin = f"sim.v_min = {vmin:g} m/s (the default for fixed-wing plants)"
+        else:
+            return
+        if vmin <= 0:
+            return
+        try:
+            rep = feasibility(man, f.nominal, f.edges, sim.t_end, stall_speed=vmin)
+        except SlaftError as exc:
+            rename = {("t_end",): ("sim", "t_end"), ("stall_speed",): ("sim", "v_min"),
+                      ("edges",): ("formation", "edges")}  # fmt: skip
+            raise self.place(exc, ("maneuver",), default=("maneuver",), rename=rename) from None
+        t = rep.min_speed_time
+        loc: Loc = ("maneuver",)
+        for k, st in enumerate(self.cfg.maneuver.stages):
+            if st.t0 <= t <= st.t1:
+                loc = ("maneuver", "stages", k)
+        if rep.stalled:
+            raise self.fail(
+                loc, f"desired speed of agent {rep.min_speed_agent} falls to "
+                f"{rep.min_speed:.3g} m/s < {origin} at t = {t:.3g} s",
+            )  # fmt: skip
+        if rep.degenerate_edge:
+            i, j = rep.min_distance_pair
+            raise self.fail(("maneuver",), f"the desired positions of neighbours {i} and {j} "
+                            f"coincide at t = {rep.min_distance_time:.3g} s")  # fmt: skip
+
+    def initial(self, f: Formation, man: AffineManeuver, plant: str, v_min: float
+                ) -> InitialConditions:  # fmt: skip
+        spec = self.cfg.initial
+        I: Loc = ("initial",)
+        d, nf, fol = f.d, f.n_f, f.followers
+        what = f"one row of {d} per follower {fol.tolist()}"
+        p0, v0, _ = man.targets(f.nominal[fol], [0.0])
+        p0, v0 = p0[0], v0[0]
+        if spec.positions is not None and spec.position_offsets is not None:
+            raise self.fail((*I, "position_offsets"), "give initial.positions or "
+                            "initial.position_offsets, not both")  # fmt: skip
+        if spec.estimates is not None and (
+            spec.estimate_offsets is not None or spec.estimate_offset_std > 0
+        ):
+            key = "estimate_offsets" if spec.estimate_offsets is not None else "estimate_offset_std"
+            raise self.fail((*I, key), f"give initial.estimates or initial.{key}, not both")
+        rng = np.random.default_rng(spec.seed)
+        if spec.positions is not None:
+            pos = self.rows((*I, "positions"), spec.positions, nf, d, what)
+        else:
+            pos = p0.copy()
+            if spec.position_offsets is not None:
+                pos = pos + self.rows((*I, "position_offsets"), spec.position_offsets, nf, d, what)
+        if spec.position_offset_std > 0:
+            pos = pos + spec.position_offset_std * rng.standard_normal(pos.shape)
+        if spec.estimates is not None:
+            est = self.rows((*I, "estimates"), spec.estimates, nf, d, what)
+        else:
+            est = pos.copy()
+            if spec.estimate_offsets is not None:
+                est = est + self.rows((*I, "estimate_offsets"), spec.estimate_offsets, nf, d, what)
+            if spec.estimate_offset_std > 0:
+                est = est + spec.estimate_offset_std * rng.standard_normal(est.shape)
+        speed0 = np.linalg.norm(v0, axis=-1)
+        at_rest = speed0 <= 1e-9
+        if spec.headings_deg is not None:
+            beta = np.radians(self.vector((*I, "headings_deg"), spec.headings_deg, nf,
+                                          f"one per follower {fol.tolist()}"))  # fmt: skip
+        elif at_rest.any():
+            k = int(fol[np.flatnonzero(at_rest)[0]])
+            raise self.fail((*I, "headings_deg"), f"the target of follower {k} is at rest at "
+                            "t = 0: give initial.headings_deg")  # fmt: skip
+        else:
+            beta = np.arctan2(v0[:, 1], v0[:, 0])
+        speeds = None
+        if d == 2:
+            for key in ("flight_path_deg", "speeds"):
+                if getattr(spec, key) is not None:
+                    raise self.fail((*I, key), "only for 3-D plants (the unicycle's speed is "
+                                    "an input)")  # fmt: skip
+            heads = beta
+        else:
+            if spec.flight_path_deg is not None:
+                alpha = np.radians(self.vector((*I, "flight_path_deg"), spec.flight_path_deg,
+                                               nf, "one per follower"))  # fmt: skip
+            elif at_rest.any():
+                raise self.fail((*I, "flight_path_deg"), "the target is at rest at t = 0: give "
+                                "initial.flight_path_deg")  # fmt: skip
+            else:
+                alpha = np.arcsin(np.clip(v0[:, 2] / np.maximum(speed0, 1e-300), -1, 1))
+            if spec.speeds is not None:
+                speeds = self.vector((*I, "speeds"), spec.speeds, nf, "one per follower")
+                if np.any(speeds <= 0):
+                    raise self.fail((*I, "speeds"), "speeds must be positive")
+            elif at_rest.any():
+                raise self.fail((*I, "speeds"), "the target is at rest at t = 0: give "
+                                "initial.speeds")  # fmt: skip
+            else:
+                speeds = speed0
+            slow = np.flatnonzero(speeds <= v_min)
+            if slow.size:
+                k = int(slow[0])
+                raise self.fail(
+                    (*I, "speeds"), f"follower {int(fol[k])} starts at {speeds[k]:.3g} m/s, at or "
+                    f"below the stall speed sim.v_min = {v_min:g} m/s",
+                )  # fmt: skip
+            amax = self.cfg.sim.alpha_max_deg
+            if np.any(np.abs(np.degrees(alpha)) >= amax):
+                raise self.fail((*I, "flight_path_deg"), f"an initial flight-path angle is beyond "
+                                f"±{amax:g}° (sim.alpha_max_deg)")  # fmt: skip
+            heads = np.stack([alpha, beta], -1)
+        try:
+            return InitialConditions(pos, est, heads, speeds)
+        except SlaftError as exc:  # keyed "initial.<name>"
+            heads = ("initial", "headings_deg" if f.d == 2 else "flight_path_deg")
+            raise self.place(exc, (), default=I, rename={("initial", "headings"): heads}) from None
+
+    def build(self, *, name: str, text: str, path: Path | None,
+              overrides: tuple[str, ...]) -> Scenario:  # fmt: skip
+        f, design = self.formation()
+        man = self.maneuver(f.d)
+        plant, af = self.plant(f.d)
+        ctrl = self.controller()
+        sim = self.sim()
+        self.check_speed(f, man, sim, plant)
+        init = self.initial(f, man, plant, effective_v_min(sim, plant))
+        return Scenario(
+            name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,
+            plant=plant, airframe=af, controller=ctrl, sim=sim, initial=init, design=design,
+            overrides=overrides,
+        )  # fmt: skip

@@ -1,0 +1,120 @@
+"""Errors against a scenario file: a key path → ``"key: what (file, line N)"``.
+
+A :class:`Source` knows where each key of a file is (:mod:`slaft.scenario.toml_lines`) and
+which keys ``--set`` overrode; it turns a key and a message into the one-line
+:class:`~slaft.errors.ScenarioError`, whose :attr:`~slaft.errors.SlaftError.key` is that key.
+Errors from the layers below (a :class:`~slaft.errors.SlaftError` raised while building the
+formation, the maneuver, the run settings…) carry their own key; :meth:`Source.place` puts it
+under the scenario table it came from.  No message is ever read to find a key.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from pydantic import ValidationError
+
+from ..errors import ScenarioError, SlaftError, format_key
+from .schema import STAGE_KINDS
+from .toml_lines import Loc
+
+__all__ = ["Source", "from_validation_error"]
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a scenario came from, to put a key's line into an error message.
+
+    Parameters
+    ----------
+    label : str
+        The file's name (or ``"scenario"`` for a text).
+    text : str
+        The file's text.
+    overridden : frozenset of key paths
+        The keys set by ``--set``.
+    lines : dict
+        Key path → line (:func:`slaft.scenario.toml_lines.key_lines`).
+    """
+
+    label: str
+    text: str
+    overridden: frozenset[Loc] = frozenset()
+    lines: dict[Loc, int] = field(default_factory=dict)
+
+    def where(self, loc: Loc) -> str:
+        """``"file, line N"`` of the key (or of its nearest recorded parent), or the label."""
+        for k in range(len(loc), 0, -1):
+            if loc[:k] in self.overridden:
+                return f"{self.label}, set by --set {format_key(loc[:k])}"
+        for k in range(len(loc), 0, -1):
+            if loc[:k] in self.lines:
+                return f"{self.label}, line {self.lines[loc[:k]]}"
+        return self.label
+
+    def error(self, loc: Loc, msg: str) -> ScenarioError:
+        """The one-line ``"<key>: <msg> (<file>, line N)"`` :class:`ScenarioError`, keyed."""
+        key = format_key(loc)
+        msg = " ".join(str(msg).split())
+        if key and msg.startswith(key):  # the message names the key already
+            text = msg
+        elif key:
+            text = f"{key}: {msg}"
+        else:
+            text = msg
+        return ScenarioError(f"{text} ({self.where(loc)})", key=loc or None)
+
+    def place(
+        self,
+        exc: SlaftError,
+        base: Loc,
+        *,
+        default: Loc | None = None,
+        rename: Mapping[Loc, Loc] | None = None,
+        prefix: str = "",
+    ) -> ScenarioError:
+        """The :class:`ScenarioError` of an error raised while building from table ``base``.
+
+        The error's key is relative to ``base`` (``("edges", 3)`` under ``("formation",)``);
+        a key that starts with one listed in ``rename`` has that start replaced by its
+        (absolute) path instead (``{("angle",): ("maneuver", "stages", 0, "angle_deg")}``).
+        An error without a key is reported at ``default`` (``base`` if not given).
+        ``prefix`` goes before the message.
+        """
+        key = exc.key
+        if key is None:
+            loc = base if default is None else default
+        else:
+            loc = (*base, *key)
+            for old, new in (rename or {}).items():
+                if key[: len(old)] == old:
+                    loc = (*new, *key[len(old) :])
+                    break
+        return self.error(loc, prefix + str(exc))
+
+
+_PYDANTIC_MESSAGES = {
+    "missing": "required key is missing",
+    "extra_forbidden": "unknown key (not part of the scenario format; see docs/scenarios.md)",
+}
+
+
+def from_validation_error(src: Source, exc: ValidationError) -> ScenarioError:
+    """The first problem pydantic found, at its key (pydantic reports locations as data)."""
+    errors = exc.errors(include_url=False)
+    err = errors[0]
+    loc: list[str | int] = []
+    raw = list(err["loc"])
+    for k, part in enumerate(raw):
+        # discriminated unions insert the tag ("shear") after the list index
+        if isinstance(part, str) and part in STAGE_KINDS and k > 0 and isinstance(raw[k - 1], int):
+            continue
+        loc.append(part)
+    msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
+    if err["type"] == "extra_forbidden":
+        msg = f"unknown key {loc[-1]!r} (not part of the scenario format; see docs/scenarios.md)"
+    more = len(errors) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return src.error(tuple(loc), msg)

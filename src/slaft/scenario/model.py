@@ -1,0 +1,130 @@
+"""The validated scenario: the parts :func:`slaft.sim.simulate` takes, and their source."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis.checks import closed_loop_checks, effective_v_min, target_feasibility
+from ..analysis.checks import target_times as _target_times
+from ..checks import CheckReport
+from ..control.config import ControllerConfig
+from ..formation.graph import Formation
+from ..maneuver.feasibility import FeasibilityReport
+from ..maneuver.plan import AffineManeuver
+from ..models.airframe import Airframe
+from ..sim.engine import InitialConditions, SimConfig, simulate
+from .schema import ScenarioConfig
+from .sources import description
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from ..formation.design import StressDesign
+
+__all__ = ["Scenario"]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario: the parts :func:`slaft.sim.simulate` takes, and their source.
+
+    Attributes
+    ----------
+    name : str
+        ``name`` from the file, else the file's stem.
+    text : str
+        The scenario file as read (before ``overrides``).
+    path : Path or None
+        The file, if it came from one.
+    config : ScenarioConfig
+        The validated file content (with overrides and defaults).
+    formation : Formation
+        With stresses (designed if the file says ``stresses = "design"``).
+    maneuver : AffineManeuver
+    plant : str
+        ``"unicycle"``, ``"matrix"`` or ``"sixstate"``.
+    airframe : Airframe
+    controller : ControllerConfig
+    sim : SimConfig
+    initial : InitialConditions
+    design : StressDesign or None
+        The SDP result when the stresses were designed.
+    overrides : tuple of str
+        The ``key=value`` overrides applied.
+    """
+
+    name: str
+    text: str
+    path: Path | None
+    config: ScenarioConfig
+    formation: Formation
+    maneuver: AffineManeuver
+    plant: str
+    airframe: Airframe
+    controller: ControllerConfig
+    sim: SimConfig
+    initial: InitialConditions
+    design: StressDesign | None = None
+    overrides: tuple[str, ...] = ()
+
+    @property
+    def dim(self) -> int:
+        """Space dimension."""
+        return self.formation.d
+
+    @property
+    def description(self) -> str:
+        """``description`` from the file, else its first comment line."""
+        return self.config.description or description(self.text)
+
+    @property
+    def v_min(self) -> float:
+        """Effective stall speed [m/s] (``sim.v_min``, or the plant's default)."""
+        return effective_v_min(self.sim, self.plant)
+
+    def simulate(self, progress: Any = None) -> xr.Dataset:
+        """Run :func:`slaft.sim.simulate` on this scenario.
+
+        The result's attributes also hold the scenario text (``scenario``), its name
+        (``scenario_name``) and the overrides (``scenario_overrides``, JSON).
+        """
+        ds = simulate(
+            self.formation,
+            self.maneuver,
+            self.initial,
+            plant=self.plant,  # type: ignore[arg-type]
+            airframe=self.airframe,
+            controller=self.controller,
+            sim=self.sim,
+            progress=progress,
+        )
+        ds.attrs["scenario"] = self.text
+        ds.attrs["scenario_name"] = self.name
+        ds.attrs["scenario_overrides"] = json.dumps(list(self.overrides))
+        return ds
+
+    # ------------------------------------------------------------------ checks
+    def target_times(self) -> NDArray[np.float64]:
+        """The grid on which the target is checked (:func:`slaft.analysis.checks.target_times`)."""
+        return _target_times(self.sim)
+
+    def feasibility(self) -> FeasibilityReport:
+        """:func:`slaft.maneuver.feasibility` over [0, t_end] with the stall speed v_min."""
+        return target_feasibility(self.formation, self.maneuver, self.sim, self.plant)
+
+    def check(self) -> CheckReport:
+        """Every a-priori check of the scenario (:func:`slaft.analysis.closed_loop_checks`)."""
+        return closed_loop_checks(
+            self.formation,
+            self.maneuver,
+            self.initial,
+            controller=self.controller,
+            sim=self.sim,
+            plant=self.plant,
+        )
