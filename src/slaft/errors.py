@@ -120,13 +120,13 @@ class SlaftError(ValueError):
         """The dotted form of :attr:`key` (``None`` if no key)."""
         return None if self.key is None else format_key(self.key)
 
-    def __reduce__(self) -> tuple[Any, ...]:  # keep the key through pickling (worker processes)
-        return (_rebuild, (type(self), self.args, self.key))
+    def __reduce__(self) -> tuple[Any, ...]:  # keep key (and line) through pickling
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
 
 
-def _rebuild(cls: type[SlaftError], args: tuple[Any, ...], key: Key | None) -> SlaftError:
+def _rebuild(cls: type[SlaftError], args: tuple[Any, ...], state: dict[str, Any]) -> SlaftError:
     exc = cls(*args)
-    exc.key = key
+    exc.__dict__.update(state)
     return exc
 
 
@@ -143,7 +143,19 @@ class ModelError(SlaftError):
 
 
 class ScenarioError(SlaftError):
-    """A scenario file is invalid; the message names the key (and line where possible)."""
+    """A scenario file is invalid; the message names the key (and line where possible).
+
+    :attr:`key` is the scenario key (``("formation", "edges", 3)``) and :attr:`line` its
+    1-based line in the file (``None`` when not known, or when ``--set`` gave the value).
+    """
+
+    line: int | None
+
+    def __init__(
+        self, message: Any = "", *, key: KeyLike | None = None, line: int | None = None
+    ) -> None:
+        super().__init__(message, key=key)
+        self.line = line
 
 
 class SimulationError(SlaftError):

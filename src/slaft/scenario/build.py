@@ -247,9 +247,8 @@ class _Builder:
                     stages.append(Translation(st.t0, st.t1, off))
             except ScenarioError:
                 raise
-            except SlaftError as exc:
-                rename = {("angle",): (*loc, "angle_deg"), ("d",): loc}
-                raise self.place(exc, loc, rename=rename) from None
+            except SlaftError as exc:  # reported at the stage (its key names a stage field)
+                raise self.fail(loc, str(exc)) from None
         try:
             return AffineManeuver(d, A0=A0, b0=b0, cruise_velocity=cv, stages=stages)
         except SlaftError as exc:

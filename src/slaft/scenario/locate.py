@@ -43,15 +43,24 @@ class Source:
     overridden: frozenset[Loc] = frozenset()
     lines: dict[Loc, int] = field(default_factory=dict)
 
-    def where(self, loc: Loc) -> str:
-        """``"file, line N"`` of the key (or of its nearest recorded parent), or the label."""
+    def locate(self, loc: Loc) -> tuple[str, int | None]:
+        """``("file, line N", N)`` of the key (or of its nearest recorded parent).
+
+        ``N`` is None (and the text says so) when ``--set`` gave the key's value, or when no
+        line of the key or of a parent is known.
+        """
         for k in range(len(loc), 0, -1):
             if loc[:k] in self.overridden:
-                return f"{self.label}, set by --set {format_key(loc[:k])}"
+                return f"{self.label}, set by --set {format_key(loc[:k])}", None
         for k in range(len(loc), 0, -1):
-            if loc[:k] in self.lines:
-                return f"{self.label}, line {self.lines[loc[:k]]}"
-        return self.label
+            line = self.lines.get(loc[:k])
+            if line is not None:
+                return f"{self.label}, line {line}", line
+        return self.label, None
+
+    def where(self, loc: Loc) -> str:
+        """``"file, line N"`` of the key (see :meth:`locate`)."""
+        return self.locate(loc)[0]
 
     def error(self, loc: Loc, msg: str) -> ScenarioError:
         """The one-line ``"<key>: <msg> (<file>, line N)"`` :class:`ScenarioError`, keyed."""
@@ -63,7 +72,8 @@ class Source:
             text = f"{key}: {msg}"
         else:
             text = msg
-        return ScenarioError(f"{text} ({self.where(loc)})", key=loc or None)
+        where, line = self.locate(loc)
+        return ScenarioError(f"{text} ({where})", key=loc or None, line=line)
 
     def place(
         self,
