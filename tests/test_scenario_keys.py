@@ -188,6 +188,14 @@ def test_inline_tables_and_strings() -> None:
     assert ("not",) not in lines and lines[("q",)] == 6 and lines[("t", "u")] == 8
 
 
+def test_lines_are_counted_as_toml_counts_them() -> None:
+    """U+2028 and U+0085 are valid inside TOML strings and comments: not line breaks."""
+    text = 'a = "x\u2028y"  # z\u0085w\r\n[sim]\r\nt_end = 3.0\r\n'
+    assert key_lines(text)[("sim", "t_end")] == 3
+    exc = _error(MINIMAL + "# note\u2028more\n[sim]\ndt = -1.0\n")
+    assert exc.key == ("sim", "dt") and exc.line == 7
+
+
 # ----------------------------------------------------------------------------- checks
 def test_closed_loop_checks_without_a_scenario() -> None:
     f, man = paper_2d_formation(), paper_2d_maneuver()

@@ -103,13 +103,17 @@ def pe_alpha(t: ArrayLike, l_ff: ArrayLike, window: float) -> PEResult:
     tt = np.asarray(t, dtype=float)
     lf = np.asarray(l_ff, dtype=float)
     if tt.ndim != 1 or lf.shape[0] != tt.size or lf.ndim != 3:
-        raise SlaftError("pe_alpha needs t of shape (K,) and l_ff of shape (K, q, q)")
+        raise SlaftError(
+            "pe_alpha needs t of shape (K,) and l_ff of shape (K, q, q)",
+            key="t" if tt.ndim != 1 else "l_ff",
+        )
     if not np.all(np.diff(tt) > 0):
-        raise SlaftError("pe_alpha: sample times must increase")
+        raise SlaftError("pe_alpha: sample times must increase", key="t")
     if not (window > 0 and tt[-1] - tt[0] >= window * (1 - 1e-12)):
         raise SlaftError(
             f"pe_alpha: window {window} s must be positive and fit in the record "
-            f"({tt[-1] - tt[0]:.6g} s)"
+            f"({tt[-1] - tt[0]:.6g} s)",
+            key="window",
         )
     dt = np.diff(tt)
     cum = np.concatenate(

@@ -203,7 +203,8 @@ def _affine_complement(r: NDArray[np.float64]) -> NDArray[np.float64]:
     if s[-1] <= 1e-9 * max(s[0], 1e-300):
         raise FormationError(
             f"nominal configuration does not affinely span R^{d} (its points lie on a "
-            f"{'line' if d == 2 else 'plane or line'}); no stress of rank n-d-1 can exist"
+            f"{'line' if d == 2 else 'plane or line'}); no stress of rank n-d-1 can exist",
+            key="nominal",
         )
     q, _ = np.linalg.qr(np.column_stack([np.ones(n), r]), mode="complete")
     return q[:, d + 1 :]

@@ -219,10 +219,10 @@ def feasibility(
             f"maneuver must be an AffineManeuver, got {type(maneuver).__name__}", key="maneuver"
         )
     d = maneuver.d
-    ra = as_finite_array(r, "nominal configuration r", ndim=2, error=ManeuverError)
+    ra = as_finite_array(r, "nominal configuration r", ndim=2, error=ManeuverError, key="r")
     if ra.shape[1] != d or ra.shape[0] < 2:
         raise ManeuverError(
-            f"nominal configuration r must be n x {d} with n >= 2, got shape {ra.shape}"
+            f"nominal configuration r must be n x {d} with n >= 2, got shape {ra.shape}", key="r"
         )
     n = ra.shape[0]
     E = as_edges(edges, n, name="edges", error=ManeuverError)

@@ -120,7 +120,9 @@ class AffineState:
 def _as_times(t: ArrayLike) -> NDArray[Float]:
     a = as_finite_array(t, "t", error=ManeuverError)
     if a.ndim > 1:
-        raise ManeuverError(f"t must be a scalar or a 1-D array of times, got shape {a.shape}")
+        raise ManeuverError(
+            f"t must be a scalar or a 1-D array of times, got shape {a.shape}", key="t"
+        )
     return np.atleast_1d(a)
 
 
@@ -318,10 +320,11 @@ class AffineManeuver:
         p, dp, ddp : ndarray, shape (T, n, d)
             ``p_i*(t)``, ``ṗ_i*(t) = Ȧ r_i + ḃ``, ``p̈_i*(t) = Ä r_i + b̈``.
         """
-        ra = as_finite_array(r, "nominal configuration r", ndim=2, error=ManeuverError)
+        ra = as_finite_array(r, "nominal configuration r", ndim=2, error=ManeuverError, key="r")
         if ra.shape[1] != self.d:
             raise ManeuverError(
-                f"nominal configuration r must have d = {self.d} columns, got shape {ra.shape}"
+                f"nominal configuration r must have d = {self.d} columns, got shape {ra.shape}",
+                key="r",
             )
         st = self.evaluate(t)
         p = np.einsum("tij,nj->tni", st.A, ra) + st.b[:, None, :]

@@ -41,7 +41,7 @@ __all__ = ["DEFAULT_CRUISE_SPEED", "build_scenario"]
 DEFAULT_CRUISE_SPEED = 15.0
 
 #: Keys of :func:`slaft.formation.design_stress` that are ``[design]`` keys of a scenario.
-_DESIGN_KEYS = ("objective", "normalization", "value", "solver", "formulation", "tol")
+_DESIGN_KEYS = ("objective", "normalization", "value", "solver", "formulation")
 
 
 def build_scenario(
@@ -76,6 +76,7 @@ class _Builder:
         return self.src.error(loc, msg)
 
     def place(self, exc: SlaftError, base: Loc, **kw: Any) -> ScenarioError:
+        """The error of a lower layer, placed under ``base`` (:meth:`Source.place`)."""
         return self.src.place(exc, base, **kw)
 
     # ------------------------------------------------------------------ helpers
@@ -296,8 +297,9 @@ class _Builder:
             rep = feasibility(man, f.nominal, f.edges, sim.t_end, stall_speed=vmin)
         except SlaftError as exc:
             rename = {("t_end",): ("sim", "t_end"), ("stall_speed",): ("sim", "v_min"),
-                      ("edges",): ("formation", "edges")}  # fmt: skip
-            raise self.place(exc, ("maneuver",), default=("maneuver",), rename=rename) from None
+                      ("edges",): ("formation", "edges"), ("r",): ("formation", "nominal"),
+                      ("maneuver",): ("maneuver",), ("dt",): ("maneuver",)}  # fmt: skip
+            raise self.place(exc, ("maneuver",), rename=rename) from None
         t = rep.min_speed_time
         loc: Loc = ("maneuver",)
         for k, st in enumerate(self.cfg.maneuver.stages):

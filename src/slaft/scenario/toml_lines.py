@@ -20,7 +20,7 @@ import json
 import re
 from dataclasses import dataclass
 
-__all__ = ["MAX_DEPTH", "Loc", "TomlScanner", "key_lines"]
+__all__ = ["MAX_DEPTH", "Loc", "TomlScanner", "key_lines", "split_lines"]
 
 #: A key path: table/key names and array indices.
 Loc = tuple[str | int, ...]
@@ -37,6 +37,18 @@ _KEY_PART = re.compile(
 _BASIC = re.compile(r'"[^"\\\n]*(?:\\.[^"\\\n]*)*"?')
 _LITERAL = re.compile(r"'[^'\n]*'?")
 _BARE = re.compile(r"""[^\s\[\]{},#"'=]+""")
+
+
+def split_lines(text: str) -> list[str]:
+    """The lines of a TOML text as TOML counts them: split at ``\n`` (``\r\n``) only.
+
+    Unlike :meth:`str.splitlines`, a U+2028 or U+0085 inside a string or a comment (valid
+    TOML) does not start a new line, so line numbers agree with what an editor shows.
+    """
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
 
 
 def _unescape(raw: str) -> str:
@@ -88,7 +100,7 @@ class TomlScanner:
         self._ml = ""  # the delimiter of an open multi-line string
         self._key: Loc | None = None  # the top-level key whose value is being read
         self.current: Loc = ()
-        for no, line in enumerate(text.splitlines(), 1):
+        for no, line in enumerate(split_lines(text), 1):
             self.work += 1
             if self._ml or self._stack:
                 self._value(no, line, 0)

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ScenarioError
-from .toml_lines import TomlScanner
+from .toml_lines import TomlScanner, split_lines
 
 __all__ = ["format_stresses", "replace_stresses"]
 
@@ -44,7 +44,7 @@ def replace_stresses(text: str, stresses: Sequence[float], *, comment: str | Non
     <BLANKLINE>
     """
     sc = TomlScanner(text)
-    lines = text.splitlines()
+    lines = split_lines(text)
     new = format_stresses(stresses, comment)
     key = ("formation", "stresses")
     if key in sc.spans:

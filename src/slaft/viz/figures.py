@@ -309,9 +309,9 @@ def plot_topology(
         else:
             fig = _root_figure(ax)
             if d == 3 and not _is_3d(ax):
-                raise SlaftError("a 3-D formation needs a 3-D axes (projection='3d')")
+                raise SlaftError("a 3-D formation needs a 3-D axes (projection='3d')", key="ax")
             if d == 2 and _is_3d(ax):
-                raise SlaftError("a 2-D formation needs a 2-D axes")
+                raise SlaftError("a 2-D formation needs a 2-D axes", key="ax")
         r = topo.nominal
         e = topo.edges
         w = topo.stresses
