@@ -37,6 +37,11 @@ _KEY_PART = re.compile(
 _BASIC = re.compile(r'"[^"\\\n]*(?:\\.[^"\\\n]*)*"?')
 _LITERAL = re.compile(r"'[^'\n]*'?")
 _BARE = re.compile(r"""[^\s\[\]{},#"'=]+""")
+# array elements without nesting, each followed by a comma: "1.0, 2.5, 'x', "
+_SCALAR = r"""(?:[^\s\[\]{},#"'=]+|"[^"\\\n]*(?:\\.[^"\\\n]*)*"|'[^'\n]*')"""
+_SCALAR_ITEM = re.compile(_SCALAR + r"[ \t]*,")
+_SCALAR_RUN = re.compile(r"(?:" + _SCALAR + r"[ \t]*,[ \t]*)+")
+_FLAT_ROW = re.compile(r"\[[ \t]*(?:" + _SCALAR + r"[ \t]*,[ \t]*)*(?:" + _SCALAR + r"[ \t]*)?\]")
 
 
 def split_lines(text: str) -> list[str]:
@@ -223,7 +228,34 @@ class TomlScanner:
                     self._stack.pop()
                 i += 1
                 continue
+            if top is not None and not top.table and top.pending and c == "[":
+                m = _FLAT_ROW.match(s, i)
+                if m is not None:  # fast path: a one-line row of scalars "[1.0, 2.0, 3.0]"
+                    body = m.group()[1:-1]
+                    k = len(_SCALAR_ITEM.findall(body + ","))
+                    self.work += 1
+                    if top.path is not None and len(top.path) + 2 <= MAX_DEPTH:
+                        self.work += k + 1
+                        row = (*top.path, top.index)
+                        self.lines.setdefault(row, no)
+                        for idx in range(k):
+                            self.lines.setdefault((*row, idx), no)
+                    top.pending = False
+                    i = m.end()
+                    continue
             if top is not None and not top.table and top.pending and c != ",":
+                m = _SCALAR_RUN.match(s, i)
+                if m is not None:  # fast path: "1.0, 2.0, 'x', " -- elements without nesting
+                    k = m.group().count(",") if '"' not in m.group() and "'" not in m.group() \
+                        else len(_SCALAR_ITEM.findall(m.group()))  # fmt: skip
+                    self.work += 1
+                    if top.path is not None and len(top.path) < MAX_DEPTH:
+                        self.work += k
+                        for idx in range(top.index, top.index + k):
+                            self.lines.setdefault((*top.path, idx), no)
+                    top.index += k
+                    i = m.end()
+                    continue
                 self._record(self._join(top.path, (top.index,)), no)
                 top.pending = False
             if c == ",":
