@@ -4,6 +4,7 @@ the a-priori checks run without a Scenario."""
 from __future__ import annotations
 
 import pickle
+import tomllib
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from slaft.errors import (
 )
 from slaft.formation import Formation, paper_2d_formation
 from slaft.maneuver import AffineManeuver, Scaling, Shear, paper_2d_maneuver
-from slaft.scenario import key_lines, load_scenario, parse_scenario
+from slaft.scenario import bundled_scenarios, key_lines, load_scenario, parse_scenario
 from slaft.scenario.toml_lines import TomlScanner
 from slaft.sim import InitialConditions, SimConfig
 
@@ -186,6 +187,33 @@ def test_inline_tables_and_strings() -> None:
     lines = key_lines(text)
     assert lines[("a", "b", 1)] == 2 and lines[("a", "c.d", "e")] == 2
     assert ("not",) not in lines and lines[("q",)] == 6 and lines[("t", "u")] == 8
+
+
+def _paths(node: object, at: tuple = ()) -> list[tuple]:
+    out = [at] if at else []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out += _paths(v, (*at, k))
+    elif isinstance(node, list):
+        for k, v in enumerate(node):
+            out += _paths(v, (*at, k))
+    return out
+
+
+@pytest.mark.parametrize("name", ["paper-2d", "paper-3d", "gap-2d"])
+def test_every_key_and_element_of_a_bundled_file_has_its_line(name: str) -> None:
+    """Checked against tomllib's reading: each key's line names it; each element is found."""
+    text = bundled_scenarios()[name][0].read_text(encoding="utf-8")
+    lines, rows = key_lines(text), text.split("\n")
+    paths = _paths(tomllib.loads(text))
+    assert len(paths) > 100
+    for path in paths:
+        assert path in lines, path
+        last = next(p for p in reversed(path) if isinstance(p, str))
+        if not isinstance(path[-1], int):  # a key (or a table): its line names it
+            assert last in rows[lines[path] - 1], path
+        elif path[-1] > 0:  # elements in order, not before their array
+            assert lines[path] >= lines[(*path[:-1], path[-1] - 1)] >= lines[path[:-1]], path
 
 
 def test_lines_are_counted_as_toml_counts_them() -> None:
