@@ -112,6 +112,11 @@ STAGE = '[[maneuver.stages]]\nkind = "{kind}"\nt0 = 0.0\nt1 = 5.0\n'
         (("", STAGE.format(kind="shear") + "matrix = [[1.0, 0.0],\n  [0.0, -1.0]]\n"),
          ("maneuver", "stages", 0), 5),
         (("", "[maneuver]\nA0 = [[1.0, 0.0], [2.0, 0.0]]\n"), ("maneuver", "A0"), 6),
+        # the cost guards of [limits] (slaft.sim.cost errors, keyed sim.<name>)
+        (("", "[sim]\nt_end = 1e7\n"), ("sim", "t_end"), 6),
+        (("", "[sim]\nt_end = 1e5\n\nrecord_interval = 0.01\n"), ("sim", "record_interval"), 8),
+        # a number out of range anywhere (checked before the schema)
+        (("", "[plant]\nmass = 1e20\n"), ("plant", "mass"), 6),
         # the stall speed along the maneuver: the stage that slows the formation down
         (("", "[maneuver]\nA0 = 10.0\n" + STAGE.format(kind="scaling") + "factor = 0.1\n"
           "[sim]\nv_min = 14.0\n"), ("maneuver", "stages", 0), 7),

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from ..analysis.checks import effective_v_min
 from ..control.config import ControllerConfig
@@ -26,6 +27,7 @@ from ..maneuver.feasibility import feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
+from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig
 from .locate import Source
 from .model import Scenario
@@ -53,24 +55,29 @@ def build_scenario(
     path: Path | None,
     overrides: tuple[str, ...],
     force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """The :class:`Scenario` of validated content ``cfg`` read from ``src``.
+
+    ``ignore_limits`` skips the cost guards of ``[limits]`` (``slaft run --force``).
 
     Raises
     ------
     ScenarioError
         Keyed by the offending scenario key, its line (from ``src``) in the message.
     """
-    return _Builder(src, cfg, force_design).build(
+    return _Builder(src, cfg, force_design, ignore_limits).build(
         name=name, text=text, path=path, overrides=overrides
     )
 
 
 class _Builder:
-    def __init__(self, src: Source, cfg: ScenarioConfig, force_design: bool) -> None:
+    def __init__(self, src: Source, cfg: ScenarioConfig, force_design: bool,
+                 ignore_limits: bool = False) -> None:  # fmt: skip
         self.src = src
         self.cfg = cfg
         self.force_design = force_design
+        self.ignore_limits = ignore_limits
 
     def fail(self, loc: Loc, msg: str) -> ScenarioError:
         return self.src.error(loc, msg)
@@ -130,14 +137,17 @@ class _Builder:
                 f"follower), got {n}",
             )  # fmt: skip
         scale = max(float(np.abs(r).max()), 1.0)
-        diff = np.linalg.norm(r[:, None] - r[None], axis=-1)
-        iu = np.triu_indices(n, 1)
-        close = np.flatnonzero(diff[iu] <= 1e-9 * scale)
-        if close.size:
-            i, j = int(iu[0][close[0]]), int(iu[1][close[0]])
-            raise self.fail(
-                (*F, "nominal", j), f"agents {i} and {j} coincide (both at {r[i].tolist()})"
+        pairs = cKDTree(r).query_pairs(1e-9 * scale, output_type="ndarray")
+        if pairs.size:
+            i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
+            gap = float(np.linalg.norm(r[i] - r[j]))
+            what = (
+                f"coincide (both at {r[i].tolist()})"
+                if gap == 0
+                else f"are {gap:.3g} m apart, numerically coincident in a formation that "
+                f"spans {scale:.3g} m"
             )
+            raise self.fail((*F, "nominal", j), f"agents {i} and {j} {what}")
         lead = spec.leaders
         for k, v in enumerate(lead):
             if not 0 <= v < n:
@@ -191,6 +201,14 @@ class _Builder:
             raise self.fail(loc, '"design" needs slaft.formation.design_stress, which is not '
                             "available in this installation") from None  # fmt: skip
         opt = self.cfg.design
+        n, lim = r.shape[0], self.cfg.limits.max_design_agents
+        if n > lim and not self.ignore_limits:
+            from ..sim.cost import dense_design_bytes, format_bytes
+
+            raise self.fail(loc, f'"design" for {n} agents runs the dense stress SDP (about '
+                            f"{format_bytes(dense_design_bytes(n, r.shape[1]))} and hours), above "
+                            f"limits.max_design_agents = {lim}: give the stresses, raise "
+                            "limits.max_design_agents or pass --force")  # fmt: skip
         try:
             des = design_stress(
                 r, e, lead, objective=opt.objective, normalization=opt.normalization,
@@ -281,6 +299,19 @@ class _Builder:
         try:
             return SimConfig(**self.cfg.sim.model_dump())
         except SlaftError as exc:  # keyed "sim.<name>"
+            raise self.place(exc, (), default=("sim",)) from None
+
+    def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
+        """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
+        if self.ignore_limits:
+            return
+        lim = self.cfg.limits
+        cost = estimate_cost(f.n, f.d, f.n_f, plant, sim.t_end, sim.dt, sim.record_interval,
+                             record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+        try:
+            check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes,
+                                    lim.max_design_agents))  # fmt: skip
+        except SlaftError as exc:  # keyed sim.t_end or sim.record_interval
             raise self.place(exc, (), default=("sim",)) from None
 
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
@@ -409,6 +440,7 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         init = self.initial(f, man, plant, effective_v_min(sim, plant))
         return Scenario(

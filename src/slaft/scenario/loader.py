@@ -9,7 +9,8 @@ edge (bad.toml, line 9)"``; the error's :attr:`~slaft.errors.SlaftError.key` is 
 
 The jobs are in modules of their own: :mod:`~slaft.scenario.sources` (bundled scenarios,
 names and paths), :mod:`~slaft.scenario.toml_lines` (key → line), :mod:`~slaft.scenario.locate`
-(errors at a key), :mod:`~slaft.scenario.overrides` (``--set``), :mod:`~slaft.scenario.build`
+(errors at a key), :mod:`~slaft.scenario.guards` (size and depth guards before parsing),
+:mod:`~slaft.scenario.overrides` (``--set``), :mod:`~slaft.scenario.build`
 (the builder), :mod:`~slaft.scenario.model` (:class:`Scenario`),
 :mod:`~slaft.scenario.writer` (writing stresses); the checks of :meth:`Scenario.check` are
 :func:`slaft.analysis.closed_loop_checks`.  This module reads a file through them.
@@ -36,6 +37,7 @@ from pydantic import ValidationError
 from ..analysis.checks import ADVISORY_CHECKS
 from ..errors import ScenarioError
 from .build import build_scenario
+from .guards import check_key_depth, check_magnitudes
 from .locate import Source, from_validation_error
 from .model import Scenario
 from .overrides import apply_overrides
@@ -58,7 +60,11 @@ __all__ = [
 
 
 def load_scenario(
-    source: str | Path, overrides: Sequence[str] = (), *, force_design: bool = False
+    source: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Read, validate and build a scenario.
 
@@ -72,6 +78,9 @@ def load_scenario(
         (:func:`apply_overrides`), e.g. ``"sim.t_end=20"``.
     force_design : bool
         Design the stresses with the SDP even if the file gives them (``slaft design``).
+    ignore_limits : bool
+        Skip the cost guards of the ``[limits]`` table (``slaft run --force``): steps,
+        record size, and the size of a dense stress design.
 
     Raises
     ------
@@ -82,7 +91,7 @@ def load_scenario(
     text, path, label = read_scenario_file(source)
     return parse_scenario(
         text, name=path.stem, path=path, label=label, overrides=overrides,
-        force_design=force_design,
+        force_design=force_design, ignore_limits=ignore_limits,
     )  # fmt: skip
 
 
@@ -94,24 +103,29 @@ def parse_scenario(
     label: str | None = None,
     overrides: Sequence[str] = (),
     force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Validate and build a scenario from its TOML text (see :func:`load_scenario`)."""
     label = label or name
+    check_key_depth(text, label)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not a usable scenario: values nested too deeply") from None
     try:
         lines = key_lines(text)
     except Exception:  # pragma: no cover - line numbers are a courtesy, never an obstacle
         lines = {}
     overridden = apply_overrides(data, overrides)
     src = Source(label, text, frozenset(overridden), lines)
+    check_magnitudes(src, data)
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
         raise from_validation_error(src, exc) from None
     return build_scenario(
         src, cfg, name=cfg.name or name, text=text, path=path, overrides=tuple(overrides),
-        force_design=force_design,
+        force_design=force_design, ignore_limits=ignore_limits,
     )  # fmt: skip

@@ -19,7 +19,17 @@ from ..errors import ScenarioError, SlaftError, format_key
 from .schema import STAGE_KINDS
 from .toml_lines import Loc
 
-__all__ = ["Source", "from_validation_error"]
+__all__ = ["Source", "display_key", "from_validation_error"]
+
+
+def _clip(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def display_key(loc: Loc) -> str:
+    """The dotted key for a message, each part clipped to 60 characters (a hostile file's
+    megabyte-long key must not make a megabyte-long message; ``exc.key`` keeps it whole)."""
+    return format_key([p if isinstance(p, int) else _clip(p) for p in loc])
 
 
 @dataclass(frozen=True)
@@ -51,7 +61,7 @@ class Source:
         """
         for k in range(len(loc), 0, -1):
             if loc[:k] in self.overridden:
-                return f"{self.label}, set by --set {format_key(loc[:k])}", None
+                return f"{self.label}, set by --set {display_key(loc[:k])}", None
         for k in range(len(loc), 0, -1):
             line = self.lines.get(loc[:k])
             if line is not None:
@@ -64,7 +74,7 @@ class Source:
 
     def error(self, loc: Loc, msg: str) -> ScenarioError:
         """The one-line ``"<key>: <msg> (<file>, line N)"`` :class:`ScenarioError`, keyed."""
-        key = format_key(loc)
+        key = display_key(loc)
         msg = " ".join(str(msg).split())
         if key and msg.startswith(key):  # the message names the key already
             text = msg
@@ -123,7 +133,8 @@ def from_validation_error(src: Source, exc: ValidationError) -> ScenarioError:
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
     if err["type"] == "extra_forbidden":
-        msg = f"unknown key {loc[-1]!r} (not part of the scenario format; see docs/scenarios.md)"
+        key = _clip(repr(loc[-1]))
+        msg = f"unknown key {key} (not part of the scenario format; see docs/scenarios.md)"
     more = len(errors) - 1
     if more:
         msg += f" (and {more} more problem{'s' if more > 1 else ''})"

@@ -52,7 +52,7 @@ def bundled_scenarios() -> dict[str, tuple[Path, str]]:
 def resolve_scenario(name_or_path: str | Path) -> Path:
     """The file of a scenario given as a path or as the name of a bundled scenario.
 
-    A path that exists wins over a bundled name.
+    A regular file that exists wins over a bundled name; a folder of the same name does not.
 
     Raises
     ------
@@ -62,13 +62,16 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     p = Path(name_or_path).expanduser()
     if p.is_file():
         return p
-    if p.exists():
-        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
     bundled = bundled_scenarios()
     name = str(name_or_path)
     for cand in (name, name.removesuffix(".toml")):
-        if cand in bundled:
+        if cand in bundled:  # a folder (or other non-file) of that name does not shadow it
             return bundled[cand][0]
+    if p.is_dir():
+        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
+    if p.exists():
+        raise ScenarioError(f"{name_or_path}: is not a regular file (a FIFO, socket or device), "
+                            "not a scenario file")  # fmt: skip
     raise ScenarioError(
         f"{name_or_path}: no such file, and not a bundled scenario "
         f"(bundled: {', '.join(bundled) or 'none'}; `slaft list` shows them)"
