@@ -150,14 +150,16 @@ def check_cost(cost: RunCost, limits: Limits = DEFAULT_LIMITS) -> None:
         raise ResourceError(
             f"the run needs {cost.steps:.3g} steps, {cost.agent_steps:.3g} agent-steps, above "
             f"limits.max_agent_steps = {limits.max_agent_steps:.3g}: shorten sim.t_end, "
-            "enlarge sim.dt, raise limits.max_agent_steps or pass --force"
+            "enlarge sim.dt, raise limits.max_agent_steps or pass --force",
+            key="sim.t_end",
         )
     if cost.record_bytes > limits.max_record_bytes:
         raise ResourceError(
             f"the run's record needs {format_bytes(cost.record_bytes)} ({cost.records} "
             f"samples), above limits.max_record_bytes = {format_bytes(limits.max_record_bytes)}: "
             "use a coarser sim.record_interval, a shorter sim.t_end, raise "
-            "limits.max_record_bytes or pass --force"
+            "limits.max_record_bytes or pass --force",
+            key="sim.record_interval",
         )
 
 
@@ -168,5 +170,6 @@ def check_memory(cost: RunCost) -> None:
         raise ResourceError(
             f"the record needs about {format_bytes(cost.peak_bytes)} of memory ({cost.records} "
             f"samples), more than this machine's {format_bytes(mem)}: use a coarser "
-            "sim.record_interval or a shorter sim.t_end"
+            "sim.record_interval or a shorter sim.t_end",
+            key="sim.record_interval",
         )

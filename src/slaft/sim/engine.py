@@ -115,10 +115,13 @@ class SimConfig:
             val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
             object.__setattr__(self, name, val)
         if self.dt > self.t_end:
-            raise SimulationError(f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}")
+            raise SimulationError(
+                f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}", key="sim.dt"
+            )
         if self.record_interval < self.dt:
             raise SimulationError(
-                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
+                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}",
+                key="sim.record_interval",
             )
         if self.v_min is not None:
             object.__setattr__(self, "v_min", check_number(self.v_min, "sim.v_min", ge=0,
@@ -134,7 +137,7 @@ class SimConfig:
         check_int(self.chunk_steps, "sim.chunk_steps", ge=1, error=err)
         if self.t_end / self.dt > 2**62:
             raise SimulationError(f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is "
-                                  "out of range")  # fmt: skip
+                                  "out of range", key="sim.t_end")  # fmt: skip
 
     @property
     def n_steps(self) -> int:
@@ -177,11 +180,14 @@ class InitialConditions:
         if p.ndim == 2:
             p = p[None]
         if p.ndim != 3 or p.shape[-1] not in (2, 3):
-            raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
+            raise SimulationError(
+                f"initial.positions must have shape ([B,] n_f, d), got {p.shape}",
+                key="initial.positions",
+            )
         B, nf, d = p.shape
         if B == 0 or nf == 0:
             raise SimulationError(f"initial.positions is empty (shape {p.shape}): at least one run "
-                                  "and one follower")  # fmt: skip
+                                  "and one follower", key="initial.positions")  # fmt: skip
 
         def fit(x: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
             a = as_finite_array(x, f"initial.{name}", error=SimulationError)
@@ -190,7 +196,8 @@ class InitialConditions:
             except ValueError:
                 raise SimulationError(
                     f"initial.{name} must have shape {shape} (or with a leading batch axis "
-                    f"{B}), got {a.shape}"
+                    f"{B}), got {a.shape}",
+                    key=("initial", name),
                 ) from None
 
         e = fit(self.estimates, "estimates", (nf, d))
@@ -199,9 +206,11 @@ class InitialConditions:
         if self.speeds is not None:
             s = fit(self.speeds, "speeds", (nf,))
             if (s <= 0).any():
-                raise SimulationError("initial.speeds must be positive (fixed-wing)")
+                raise SimulationError(
+                    "initial.speeds must be positive (fixed-wing)", key="initial.speeds"
+                )
         elif d == 3:
-            raise SimulationError("initial.speeds are required in 3-D")
+            raise SimulationError("initial.speeds are required in 3-D", key="initial.speeds")
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "estimates", e)
         object.__setattr__(self, "headings", h)
@@ -287,15 +296,18 @@ def _prepare(
 ) -> _Setup:
     f = formation
     if plant not in _MODES:
-        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
+        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}", key="plant")
     mode = _MODES[plant]
     if (f.d == 2) != (mode == K.MODE_UNICYCLE):
         raise SimulationError(
             f"plant {plant!r} does not fit a {f.d}-D formation "
-            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')"
+            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')",
+            key="plant",
         )
     if maneuver.d != f.d:
-        raise SimulationError(f"maneuver is {maneuver.d}-D but the formation is {f.d}-D")
+        raise SimulationError(
+            f"maneuver is {maneuver.d}-D but the formation is {f.d}-D", key="maneuver"
+        )
     stresses = f.require_stresses()
     report = check_assumption1(f)
     if not report.ok:
@@ -305,10 +317,13 @@ def _prepare(
     if (nf, d) != (f.n_f, f.d):
         raise SimulationError(
             f"initial conditions are for {nf} followers in {d}-D, the formation has "
-            f"{f.n_f} followers in {f.d}-D"
+            f"{f.n_f} followers in {f.d}-D",
+            key="initial",
         )
     if sim.method == "solve_ivp" and B != 1:
-        raise SimulationError("sim.method = 'solve_ivp' runs one run at a time (batch = 1)")
+        raise SimulationError(
+            "sim.method = 'solve_ivp' runs one run at a time (batch = 1)", key="sim.method"
+        )
     S = K.STATE_SIZE[mode]
     X0 = np.zeros((B, nf, S))
     X0[..., :d] = initial.positions
@@ -320,7 +335,8 @@ def _prepare(
         al, be = initial.headings[..., 0], initial.headings[..., 1]
         if np.any(np.abs(al) >= np.deg2rad(sim.alpha_max_deg)):
             raise SimulationError(
-                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)"
+                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)",
+                key="initial.headings",
             )
         if mode == K.MODE_MATRIX:
             X0[..., 3] = np.cos(al) * np.cos(be)
@@ -362,7 +378,9 @@ def _prepare(
     opt[K.O_EXTRA] = int(c.extra_estimator_term)
     v_min = sim.v_min if sim.v_min is not None else default_v_min(plant)
     if mode != K.MODE_UNICYCLE and np.any(initial.speeds <= v_min):
-        raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
+        raise SimulationError(
+            f"an initial speed is at or below sim.v_min = {v_min} m/s", key="initial.speeds"
+        )
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
     return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
 
@@ -403,7 +421,8 @@ def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditio
             f"sim.dt = {sim.dt:g} s is too large for the gains: the fastest mode of the "
             f"closed loop, {what} = {rate:.3g} 1/s, gives |λ|·dt = {rate * sim.dt:.3g} > "
             f"{limit} (RK4 is unstable there); use sim.dt < {limit / rate:.2g} s or smaller "
-            "gains"
+            "gains",
+            key="sim.dt",
         )
 
 
@@ -587,10 +606,12 @@ def simulate(
     if airframe is not None:
         check_type(airframe, "airframe", Airframe, error=err)
     if progress is not None and not callable(progress):
-        raise SimulationError(f"progress must be a callable, got {type(progress).__name__}")
+        raise SimulationError(
+            f"progress must be a callable, got {type(progress).__name__}", key="progress"
+        )
     plant = plant or ("unicycle" if formation.d == 2 else "matrix")
     if not isinstance(plant, str) or plant not in _MODES:
-        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
+        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}", key="plant")
     cost = estimate_cost(formation.n, formation.d, formation.n_f, plant, sim.t_end, sim.dt,
                          sim.record_interval, initial.batch,
                          record_eigenvalues=sim.record_eigenvalues)  # fmt: skip

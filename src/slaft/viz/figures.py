@@ -394,9 +394,9 @@ def plot_topology(
         else:
             fig = _root_figure(ax)
             if d == 3 and not _is_3d(ax):
-                raise SlaftError("a 3-D formation needs a 3-D axes (projection='3d')")
+                raise SlaftError("a 3-D formation needs a 3-D axes (projection='3d')", key="ax")
             if d == 2 and _is_3d(ax):
-                raise SlaftError("a 2-D formation needs a 2-D axes")
+                raise SlaftError("a 2-D formation needs a 2-D axes", key="ax")
             axes = [ax]
         for a in axes:
             handles = _topology_axes(a, topo, label_stresses=label_stresses, legend=True)
@@ -676,7 +676,7 @@ def _trajectories_2d(
         nrows = 1 if ratio <= 10.0 else min(6, math.ceil(ratio / 8.0))
     else:
         if isinstance(rows, bool) or not isinstance(rows, int | np.integer) or rows < 1:
-            raise SlaftError(f"rows must be a positive integer or 'auto', got {rows!r}")
+            raise SlaftError(f"rows must be a positive integer or 'auto', got {rows!r}", key="rows")
         nrows = int(rows)
     xwin = sx / nrows
     ipm = min(11.0 / xwin, 8.0 / sy)  # inches per metre, roughly
@@ -999,7 +999,7 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> 
     if floor is None:
         floor = roundoff_floor(r.ds)
     if not floor > 0:
-        raise SlaftError(f"floor must be > 0, got {floor!r}")
+        raise SlaftError(f"floor must be > 0, got {floor!r}", key="floor")
     fol = r.followers
     colors = agent_colors(r.is_leader)
     with mpl.rc_context(STYLE):
@@ -1072,7 +1072,9 @@ def plot_compare(datasets: Sequence[xr.Dataset], labels: Sequence[str]) -> Figur
     matplotlib.figure.Figure
     """
     if len(datasets) != len(labels) or not datasets:
-        raise SlaftError("plot_compare needs one label per dataset and at least one dataset")
+        raise SlaftError(
+            "plot_compare needs one label per dataset and at least one dataset", key="labels"
+        )
     runs = [as_run(ds) for ds in datasets]
     floor = max(roundoff_floor(x.ds) for x in runs)
     cmap = ["#0072b2", "#d55e00", "#009e73", "#cc79a7", "#e69f00", "#56b4e9", "#000000"]
@@ -1339,7 +1341,7 @@ def save_figures(
     bad = [f for f in fmts if f not in FIGURE_FORMATS]
     if bad or not fmts:
         raise SlaftError(f"formats: {', '.join(bad) or 'none given'} not one of "
-                         f"{', '.join(FIGURE_FORMATS)}")  # fmt: skip
+                         f"{', '.join(FIGURE_FORMATS)}", key="formats")  # fmt: skip
     r = as_run(ds, run)
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
