@@ -229,7 +229,7 @@ def test_batch_equals_single_runs(batch: int) -> None:
     ic = InitialConditions.from_target(
         f, man, position_std=1.0, estimate_std=2.0, seed=1, batch=batch
     )
-    cfg = SimConfig(t_end=20, dt=0.01, record_interval=0.5)
+    cfg = SimConfig(t_end=20, dt=0.01, record_interval=0.5, record_eigenvalues=True)
     dsb = simulate(f, man, ic, sim=cfg)
     assert dsb.position.dims == ("run", "time", "agent", "axis")
     assert list(dsb.status.values) == ["ok"] * batch

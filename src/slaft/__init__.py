@@ -12,6 +12,7 @@ from .errors import (
     ScenarioError,
     SimulationError,
     SlaftError,
+    SweepError,
 )
 
 __version__ = "0.1.0"
@@ -23,5 +24,6 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "SlaftError",
+    "SweepError",
     "__version__",
 ]

@@ -1,4 +1,5 @@
-"""The ``slaft`` command line: ``run | check | design | plot | list | init | schema``.
+"""The ``slaft`` command line: ``run | check | design | plot | sweep | report | list | init |
+schema``.
 
 Every command that reads a scenario takes a path or the name of a bundled scenario and any
 number of ``--set key.path=value`` overrides (the value is parsed as a TOML value; a bare word
@@ -531,6 +532,147 @@ def plot(
         raise SlaftError(f"cannot draw the figures: {skipped}")
     con = _out()
     for p in figures:
+        con.print(escape(str(p)), soft_wrap=True)
+
+
+# ------------------------------------------------------------------------------- sweep, report
+class _SweepProgress:
+    """A rich bar on a terminal (runs, runs/s, ETA, failures); else a line every few seconds."""
+
+    EVERY_S = 5.0
+
+    def __init__(self, name: str, quiet: bool) -> None:
+        import time
+
+        self.name, self.quiet, self.clock = name, quiet, time.perf_counter
+        self.console = Console(stderr=True)
+        self.bar: Any = None
+        self.t0 = self.last = self.clock()
+        self.start: int | None = None
+
+    def __enter__(self) -> _SweepProgress:
+        if not self.quiet and self.console.is_terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(
+                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("runs · {task.fields[rate]} runs/s · ETA"), TimeRemainingColumn(),
+                TextColumn("· {task.fields[fails]} failed"), console=self.console,
+            )  # fmt: skip
+            self.bar.__enter__()
+            self.task = self.bar.add_task(f"sweep {self.name}", total=None, rate="-", fails=0)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+
+    def __call__(self, done: int, total: int, fails: int) -> None:
+        now = self.clock()
+        if self.start is None:
+            self.start, self.t0 = done, now
+        rate = (done - self.start) / (now - self.t0) if now > self.t0 else 0.0
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, total=total, rate=f"{rate:.3g}",
+                            fails=fails)  # fmt: skip
+        elif not self.quiet and (now - self.last >= self.EVERY_S or done == total):
+            self.last = now
+            eta = f", ETA {(total - done) / rate:.0f} s" if 0 < rate and done < total else ""
+            line = f"sweep {self.name}: {done}/{total} runs, {rate:.3g} runs/s{eta}, {fails} failed"
+            self.console.print(escape(line), soft_wrap=True)
+
+
+@app.command()
+@_guard
+def sweep(
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="A sweep file (docs/sweeps.md).")],
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Output folder. Default: runs/<name>.")
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", "-w", help="Start a local Dask cluster of N worker processes."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Address of a running Dask scheduler, tcp://host:port (default: "
+            "$DASK_SCHEDULER_ADDRESS; without either the sweep runs in this process).",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue the sweep in DIR (skip finished blocks).")
+    ] = False,
+    block_size: Annotated[
+        int | None,
+        typer.Option("--block-size", "-b", help="Runs per block, one compiled batch (32)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
+) -> None:
+    """Run every (grid point, seed) of a sweep file into DIR/results.zarr, then the report.
+
+    Ctrl-C stops cleanly (exit 130): the finished blocks stay, --resume continues.
+    """
+    from .sweep import default_out, load_sweep, run_sweep, write_report
+
+    if workers is None and scheduler is None:
+        scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    spec = load_sweep(file)
+    outdir = out if out is not None else default_out(spec)
+    con = _out()
+    where = (
+        f"a local cluster of {workers} workers" if workers is not None
+        else f"the scheduler {scheduler}" if scheduler is not None else "this process"
+    )  # fmt: skip
+    if not quiet:
+        con.print(f"sweep {escape(spec.name)}: {spec.n_points} grid points × {spec.seeds} seeds "
+                  f"= {spec.n_runs} runs of {escape(spec.scenario_label)} in {escape(where)}",
+                  soft_wrap=True)  # fmt: skip
+
+    def on_cluster(address: str, dashboard: str | None) -> None:
+        if not quiet:
+            con.print(f"dask scheduler {escape(address)}, dashboard {escape(str(dashboard))}",
+                      soft_wrap=True)  # fmt: skip
+
+    try:
+        with _SweepProgress(spec.name, quiet) as prog:
+            res = run_sweep(
+                spec, outdir, workers=workers, scheduler=scheduler, resume=resume,
+                block_size=block_size, progress=prog, on_cluster=on_cluster,
+            )  # fmt: skip
+    except KeyboardInterrupt:
+        _report_error(
+            f"interrupted: the finished blocks are in {outdir}; continue with `slaft sweep "
+            f"{file} --out {outdir} --resume`"
+        )
+        raise typer.Exit(130) from None
+    files = write_report(outdir)
+    if not quiet:
+        con.print(f"{res.runs_now} runs in {res.wall_time_s:.3g} s, {res.runs_done}/"
+                  f"{res.runs_total} done, {res.failures} not ok; wrote {escape(str(outdir))}/: "
+                  f"results.zarr, sweep.toml, report.json, report.md, figures/ "
+                  f"({len(files) - 2} files)", soft_wrap=True)  # fmt: skip
+
+
+@app.command()
+@_guard
+def report(
+    directory: Annotated[
+        Path, typer.Argument(metavar="DIR", help="A folder written by `slaft sweep`.")
+    ],
+) -> None:
+    """(Re)write the report of a sweep: DIR/report.json, DIR/report.md, DIR/figures/."""
+    from .sweep import write_report
+
+    con = _out()
+    for p in write_report(directory):
         con.print(escape(str(p)), soft_wrap=True)
 
 

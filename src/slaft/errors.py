@@ -13,6 +13,7 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "SlaftError",
+    "SweepError",
 ]
 
 
@@ -38,3 +39,7 @@ class ScenarioError(SlaftError):
 
 class SimulationError(SlaftError):
     """A simulation set-up (initial conditions, step, options) is invalid."""
+
+
+class SweepError(SlaftError):
+    """A sweep file, a sweep store or a sweep's options are invalid."""

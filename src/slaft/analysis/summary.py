@@ -1,7 +1,7 @@
 """Summary of a simulation result: errors, convergence times, PE, Theorem 1 bound vs measured.
 
 Works on the :class:`xarray.Dataset` that :func:`slaft.sim.simulate` returns (or that was
-read back from NetCDF), single run only (select a run of a batch with ``ds.isel(run=k)``).
+read back from NetCDF): a single run gives one dict, a batch one dict per run.
 """
 
 from __future__ import annotations
@@ -18,7 +18,10 @@ from ..formation.graph import Formation
 from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["formation_from_result", "summarize"]
+__all__ = ["STEADY_WINDOW", "formation_from_result", "summarize"]
+
+#: Default window of the steady errors ``steady_*_rms``: the last 30 s of a run [s].
+STEADY_WINDOW = 30.0
 
 
 def formation_from_result(ds: xr.Dataset) -> Formation:
@@ -51,30 +54,53 @@ def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
     return [float(np.nanmin(v)) * scale, float(np.nanmax(v)) * scale]
 
 
+def _steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
+    """RMS over followers and over the last ``window`` seconds of an error (time, follower)."""
+    keep = t >= t[-1] - window
+    return float(np.sqrt(np.mean(err[keep] ** 2)))
+
+
+def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
+    """Run k of a batch as a single-run result (status attrs, no rows after its event)."""
+    one = ds.isel(run=k)
+    one.attrs["status"] = str(one["status"].values)
+    if "status_message" in one:
+        one.attrs["status_message"] = str(one["status_message"].values)
+    keep = np.isfinite(one["position"]).all(("agent", "axis")).values
+    return one.drop_vars(["status", "status_message", "event_time"], errors="ignore").isel(
+        time=np.flatnonzero(keep)
+    )
+
+
 def summarize(
     ds: xr.Dataset,
     *,
     loc_threshold: float = 1e-3,
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
-) -> dict[str, Any]:
-    """Key figures of one run, JSON-ready.
+    steady_window: float = STEADY_WINDOW,
+) -> dict[str, Any] | list[dict[str, Any]]:
+    """Key figures of a run (a dict), or of each run of a batch (a list of dicts), JSON-ready.
 
     Parameters
     ----------
     ds : xarray.Dataset
-        A single-run result.
+        A result: a single run, or a batch (dimension ``run``: one dict per run, in order).
     loc_threshold, track_threshold : float
         ``t_localized`` / ``t_tracked`` are the times after which max_i ‖δ_i‖ / max_i ‖p̃_i‖
         stay below these [m] (``None`` if never).
     pe_window : float, optional
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
+    steady_window : float
+        The steady errors are taken over the last ``steady_window`` seconds of the run [s].
 
     Returns
     -------
     dict
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
+        ``steady_tracking_rms`` / ``steady_localization_rms`` (RMS over the followers and
+        over the last ``steady_window`` seconds of ‖p_i − p_i*‖ / ‖p̂_i − p_i‖),
         ``t_localized``, ``t_tracked``, ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds``, ``l_bm``, ``rate_bound`` (Theorem 1, DESIGN
         §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``, ``steps``, and
@@ -82,7 +108,11 @@ def summarize(
         ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
     """
     if "run" in ds.dims:
-        raise SlaftError("summarize() takes one run: select it with ds.isel(run=k)")
+        opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
+                    pe_window=pe_window, steady_window=steady_window)  # fmt: skip
+        return [summarize(_one_run(ds, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
+    if not (np.isfinite(steady_window) and steady_window > 0):
+        raise SlaftError(f"steady_window must be a positive number of seconds, got {steady_window}")
     f = formation_from_result(ds)
     fol = f.followers
     t = ds["time"].values
@@ -103,6 +133,9 @@ def summarize(
         "final_localization_error": float(loc_max[-1]),
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
+        "steady_tracking_rms": _steady_rms(t, trk, steady_window),
+        "steady_localization_rms": _steady_rms(t, loc, steady_window),
+        "steady_window": float(steady_window),
         "t_localized": _first_time_below(t, loc_max, loc_threshold),
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,

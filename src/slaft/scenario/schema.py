@@ -457,10 +457,10 @@ class SimSpec(_Model):
         gt=0,
         description="Window T of the PE condition (eq. PECondition) [s]. Default: 10.",
     )
-    record_eigenvalues: bool = Field(
-        default=True,
+    record_eigenvalues: bool | None = Field(
+        default=None,
         description="Record the eigenvalues of L_Bff(t) at every record step (only when "
-        "d·n_f ≤ 300). Default: true.",
+        "d·n_f ≤ 300). Default: single runs yes, batches (Python API, sweeps) no.",
     )
     chunk_steps: int = Field(
         default=5000,

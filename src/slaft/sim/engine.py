@@ -81,9 +81,10 @@ class SimConfig:
         Tolerances of ``solve_ivp``.
     pe_window : float
         Window T of eq. PECondition used by the summary [s].
-    record_eigenvalues : bool
+    record_eigenvalues : bool or None
         Record the eigenvalues of L_Bff(t) at every record step (variable ``eig_LBff``; only
-        when d·n_f ≤ 300).  Large batches spend most of their post-processing here.
+        when d·n_f ≤ 300).  Default (None): single runs yes, batches no (a batch spends most
+        of its post-processing here).
     chunk_steps : int
         Steps per compiled chunk (progress is reported between chunks).
     """
@@ -98,7 +99,7 @@ class SimConfig:
     rtol: float = 1e-9
     atol: float = 1e-9
     pe_window: float = 10.0
-    record_eigenvalues: bool = True
+    record_eigenvalues: bool | None = None
     chunk_steps: int = 5000
 
     def __post_init__(self) -> None:
@@ -636,7 +637,8 @@ def _to_dataset(
         )
         data["tau"] = (dims2, sq(tau), {"units": "m/s2", "long_name": "virtual thrust τ_i"})
     q = d * f.n_f
-    if q <= MAX_EIG_SIZE and s.sim.record_eigenvalues:
+    eig_on = s.sim.record_eigenvalues
+    if q <= MAX_EIG_SIZE and (not batched if eig_on is None else eig_on):
         eig = np.full((B * R, q), np.nan)
         flat = pos.reshape(B * R, n, d)
         ok = np.flatnonzero(np.isfinite(flat).all(axis=(-1, -2)))
@@ -685,6 +687,7 @@ def _to_dataset(
     )
     if batched:
         ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
+        ds["status_message"] = (("run",), np.array([rp.message for rp in reports]))
         ds["event_time"] = (
             ("run",),
             np.array([np.nan if rp.time is None else rp.time for rp in reports]),

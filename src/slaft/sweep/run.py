@@ -1,0 +1,268 @@
+"""Running a sweep: blocks of runs as compiled batches, in-process or on a Dask cluster.
+
+One task = one block = runs k0..k1-1 of one grid point, simulated as ONE batch
+(:func:`slaft.sim.simulate` with a leading run axis) and summarised per run
+(:func:`slaft.analysis.summarize`).  Tasks return small arrays; the client writes each
+block's region of the store as it arrives (:mod:`slaft.sweep.store`), so workers need no
+shared file system and a block is written by one process only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..analysis import summarize
+from ..errors import SweepError
+from .spec import SweepSpec, perturbed_initial
+from .store import (
+    RECORD_VARIABLES,
+    STORE_NAME,
+    SUMMARY_VARIABLES,
+    Block,
+    BlockResult,
+    blocks,
+    create_store,
+    done_blocks,
+    open_store,
+    record_times,
+    write_block,
+)
+
+__all__ = ["DEFAULT_BLOCK_SIZE", "SweepOutcome", "default_out", "run_block", "run_sweep"]
+
+#: Runs per block (one compiled batch) unless ``--block-size`` says otherwise.
+DEFAULT_BLOCK_SIZE = 32
+
+#: The copy of the sweep file in the sweep's folder.
+SWEEP_COPY = "sweep.toml"
+
+#: Progress callback: ``progress(runs_done, runs_total, failures_so_far)``.
+Progress = Callable[[int, int, int], None]
+
+
+def _in_dask_worker() -> bool:
+    if "distributed" not in sys.modules:
+        return False
+    from distributed import get_worker
+
+    try:
+        get_worker()
+    except ValueError:
+        return False
+    return True
+
+
+def run_block(spec: SweepSpec, block: Block) -> BlockResult:
+    """Simulate and summarise one block (runs ``block.k0 .. block.k1-1`` of its grid point).
+
+    Run k of grid point g is the scenario with the ``set`` overrides and g's axis values and
+    the initial perturbation of seed ``base_seed + k`` (:func:`perturbed_initial`): its result
+    does not depend on the block it is computed in.
+    """
+    if _in_dask_worker():  # one compiled thread per worker process (docs/sweeps.md)
+        import numba
+
+        numba.set_num_threads(1)
+    scn = spec.scenario_at(spec.point(block.point))
+    seeds = spec.run_seeds(block.k0, block.k1)
+    init = perturbed_initial(scn.initial, seeds, spec)
+    # the engine draws no random numbers yet: seeds drive only the initial perturbation;
+    # a per-run seed array goes to simulate() here once the engine takes one
+    sim = dataclasses.replace(scn.sim, record_eigenvalues=False)
+    ds = dataclasses.replace(scn, initial=init, sim=sim).simulate()
+    opts = scn.config.outputs
+    rows = summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold)
+    assert isinstance(rows, list)
+
+    def num(v: Any) -> float:
+        return np.nan if v is None else float(v)
+
+    values = {k: np.array([num(r.get(k)) for r in rows]) for k in SUMMARY_VARIABLES}
+    values["event_time"] = np.asarray(ds["event_time"].values, dtype=float)
+    status = np.array([str(s) for s in ds["status"].values], dtype=object)
+    message = np.array(
+        ["" if s == "ok" else str(m) for s, m in zip(status, ds["status_message"].values,
+                                                      strict=True)],
+        dtype=object,
+    )  # fmt: skip
+    records: dict[str, np.ndarray] = {}
+    if spec.record == "decimated":
+        grid = record_times(spec)
+        t = ds["time"].values
+        idx = np.searchsorted(t, grid - 1e-9)
+        ok = (idx < t.size) & (np.abs(t[np.minimum(idx, t.size - 1)] - grid) <= 1e-9 + 1e-6 * grid)
+        for name in RECORD_VARIABLES:
+            v = ds[name].values  # (B, time, ...)
+            out = np.full((v.shape[0], grid.size, *v.shape[2:]), np.nan)
+            out[:, ok] = v[:, idx[ok]]
+            records[name] = out
+    return BlockResult(block, values, status, message, records)
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """How a sweep call ended."""
+
+    store: Path
+    runs_total: int
+    runs_done: int
+    runs_now: int
+    failures: int
+    wall_time_s: float
+    dashboard: str | None = None
+
+
+def _failures(path: Path) -> int:
+    ds = open_store(path)
+    st = ds["status"].values
+    return int(np.count_nonzero((st != "") & (st != "ok")))
+
+
+@contextmanager
+def _client(workers: int | None, scheduler: str | None,
+            on_start: Callable[[str, str | None], None] | None) -> Iterator[Any]:  # fmt: skip
+    """A dask.distributed Client: a LocalCluster of ``workers`` on 127.0.0.1, or ``scheduler``."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=20)
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            if on_start is not None:
+                on_start(str(client.scheduler.address), client.dashboard_link)
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0", env={"NUMBA_NUM_THREADS": "1"},
+        silence_logs=logging.ERROR,
+    )  # fmt: skip
+    client = Client(cluster)
+    try:
+        if on_start is not None:
+            on_start(str(cluster.scheduler_address), client.dashboard_link)
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    block_size: int | None = None,
+    progress: Progress | None = None,
+    on_cluster: Callable[[str, str | None], None] | None = None,
+) -> SweepOutcome:
+    """Run (or continue) a sweep into ``out/results.zarr``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        A validated sweep (:func:`slaft.sweep.load_sweep`).
+    out : Path
+        The sweep's folder: the store ``out/results.zarr`` and a copy ``out/sweep.toml``.
+    workers : int, optional
+        Start a ``LocalCluster`` of this many worker processes on 127.0.0.1.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:port``).  Default: in-process.
+    resume : bool
+        Continue the store in ``out`` (blocks marked done are skipped).
+    block_size : int, optional
+        Runs per block (one compiled batch); default 32 (capped at ``seeds``).  A resumed
+        store keeps its own.
+    progress : callable, optional
+        ``progress(runs_done, runs_total, failures)`` after every block (and once at start).
+    on_cluster : callable, optional
+        ``on_cluster(scheduler_address, dashboard_link)`` when the cluster is up.
+
+    Raises
+    ------
+    SweepError
+        Bad options, a store that exists (without ``resume``) or belongs to another sweep.
+    KeyboardInterrupt
+        Ctrl-C: the blocks written so far stay; ``resume`` continues.
+    """
+    if workers is not None and scheduler is not None:
+        raise SweepError("give --workers or --scheduler, not both")
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers must be ≥ 1, got {workers}")
+    if block_size is not None and block_size < 1:
+        raise SweepError(f"--block-size must be ≥ 1, got {block_size}")
+    path = out / STORE_NAME
+    if path.exists():
+        if not resume:
+            raise SweepError(f"{path} exists: continue it with --resume, or write to another --out")
+        ds = open_store(path, spec)
+        stored = int(ds.attrs["block_size"])
+        if block_size is not None and block_size != stored:
+            raise SweepError(
+                f"--block-size {block_size}: {path} was written with block size {stored} "
+                "(a resumed sweep keeps its blocks)"
+            )
+        bs = stored
+    else:
+        bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
+        scn = spec.scenario_at(spec.point(0))
+        out.mkdir(parents=True, exist_ok=True)
+        create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
+        (out / SWEEP_COPY).write_text(spec.text, encoding="utf-8")
+    done = done_blocks(path)
+    todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
+    total = spec.n_runs
+    runs_done = total - sum(b.k1 - b.k0 for b in todo)
+    failures = _failures(path) if runs_done else 0
+    before = runs_done
+    t0 = time.perf_counter()
+    if progress is not None:
+        progress(runs_done, total, failures)
+
+    def record(res: BlockResult) -> None:
+        nonlocal runs_done, failures
+        write_block(path, spec, bs, res)
+        runs_done += res.block.k1 - res.block.k0
+        failures += int(np.count_nonzero(res.status != "ok"))
+        if progress is not None:
+            progress(runs_done, total, failures)
+
+    dashboard = None
+    if todo and workers is None and scheduler is None:
+        for blk in todo:
+            record(run_block(spec, blk))
+    elif todo:
+        from distributed import as_completed
+
+        with _client(workers, scheduler, on_cluster) as client:
+            dashboard = client.dashboard_link
+            spec_f = client.scatter(spec, broadcast=True)
+            futs = [client.submit(run_block, spec_f, blk, pure=False, retries=0) for blk in todo]
+            try:
+                for fut in as_completed(futs):
+                    record(fut.result())
+            finally:
+                client.cancel(futs)
+    return SweepOutcome(path, total, runs_done, runs_done - before, failures,
+                        time.perf_counter() - t0, dashboard)  # fmt: skip
+
+
+def default_out(spec: SweepSpec) -> Path:
+    """Default folder of a sweep: ``runs/<name>``."""
+    return Path("runs") / spec.name

@@ -1,0 +1,227 @@
+"""The sweep store: ``DIR/results.zarr``, one region per block, resumable.
+
+Layout (``docs/sweeps.md``): one dimension per axis (named by its key) plus ``seed``; one
+variable per numeric summary key, ``event_time``, ``status`` (codes) and ``status_message``
+(the sentence of each run that is not ok), all chunked ``(1, …, 1, block_size)`` so that a
+block (one grid point, ``block_size`` consecutive seeds) is exactly one chunk of each variable;
+``done`` (axes…, ``block``) with one chunk per block.  A block writes its data first and its
+``done`` flag after, in a second write: a sweep killed between the two redoes the block, and
+region writes never share a chunk (overlapping region writes lose data, xarray issue #8371).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from .. import __version__
+from ..errors import SweepError
+from .spec import SweepSpec, grid_values
+
+__all__ = [
+    "FORMAT",
+    "STORE_NAME",
+    "SUMMARY_VARIABLES",
+    "Block",
+    "BlockResult",
+    "blocks",
+    "create_store",
+    "done_blocks",
+    "open_store",
+    "write_block",
+]
+
+STORE_NAME = "results.zarr"
+FORMAT = "slaft-sweep/1"
+
+#: Numeric summary keys stored per run (:func:`slaft.analysis.summarize`): name -> unit.
+SUMMARY_VARIABLES: dict[str, str] = {
+    "final_localization_error": "m",
+    "final_tracking_error": "m",
+    "max_tracking_error": "m",
+    "steady_tracking_rms": "m",
+    "steady_localization_rms": "m",
+    "t_localized": "s",
+    "t_tracked": "s",
+    "min_neighbor_distance": "m",
+    "min_neighbor_distance_time": "s",
+    "pe_alpha": "1",
+    "rate_bound": "1/s",
+    "measured_rate": "1/s",
+}
+
+#: Time series kept by ``record = "decimated"``: name -> (unit, extra dims).
+RECORD_VARIABLES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "position": ("m", ("agent", "axis")),
+    "loc_error": ("m", ("agent",)),
+    "track_error": ("m", ("agent",)),
+}
+
+
+@dataclass(frozen=True)
+class Block:
+    """Repetitions k0..k1-1 of grid point ``point``; ``index`` is its number in that point."""
+
+    point: int
+    index: int
+    k0: int
+    k1: int
+
+
+@dataclass
+class BlockResult:
+    """What a block sends back: per run (axis 0) summaries, status codes and sentences."""
+
+    block: Block
+    values: dict[str, NDArray[np.float64]]
+    status: NDArray[Any]
+    message: NDArray[Any]
+    records: dict[str, NDArray[np.float64]]
+
+
+def blocks(spec: SweepSpec, block_size: int) -> Iterator[Block]:
+    """Every block of a sweep: per grid point, consecutive runs of ``block_size`` seeds."""
+    for g in range(spec.n_points):
+        for b, k0 in enumerate(range(0, spec.seeds, block_size)):
+            yield Block(g, b, k0, min(k0 + block_size, spec.seeds))
+
+
+def n_blocks(spec: SweepSpec, block_size: int) -> int:
+    """Blocks per grid point."""
+    return -(-spec.seeds // block_size)
+
+
+def record_times(spec: SweepSpec) -> NDArray[np.float64]:
+    """The decimated record's time grid: 0 .. max t_end every ``record_interval``."""
+    t_max = max(spec.t_end)
+    n = int(np.floor(t_max / spec.record_interval + 1e-9))
+    return np.arange(n + 1) * spec.record_interval
+
+
+def _template(spec: SweepSpec, block_size: int, n_agents: int, dim: int) -> tuple[xr.Dataset, dict]:
+    import dask.array as da
+
+    keys = spec.keys
+    shape = spec.shape
+    coords: dict[str, Any] = {k: grid_values(v) for k, v in spec.axes}
+    coords["seed"] = spec.run_seeds(0, spec.seeds)
+    nb = n_blocks(spec, block_size)
+    run_dims = (*keys, "seed")
+    run_shape = (*shape, spec.seeds)
+    run_chunks = (*(1,) * len(keys), block_size)
+    data: dict[str, xr.Variable] = {}
+    enc: dict[str, dict[str, Any]] = {}
+    for name, unit in {**SUMMARY_VARIABLES, "event_time": "s"}.items():
+        data[name] = xr.Variable(run_dims, da.full(run_shape, np.nan, chunks=run_chunks),
+                                 {"units": unit})  # fmt: skip
+        enc[name] = {"chunks": run_chunks}
+    for name, long in (("status", "how the run ended (code)"),
+                       ("status_message", "the sentence of a run that is not ok")):  # fmt: skip
+        arr = da.full(run_shape, "", chunks=run_chunks, dtype=object)
+        data[name] = xr.Variable(run_dims, arr, {"long_name": long})
+        enc[name] = {"chunks": run_chunks}
+    done_shape = (*shape, nb)
+    done_chunks = (*(1,) * len(keys), 1)
+    data["done"] = xr.Variable(
+        (*keys, "block"), da.zeros(done_shape, dtype=bool, chunks=done_chunks),
+        {"long_name": f"block written (block b holds seeds b*{block_size} ..)"},
+    )  # fmt: skip
+    enc["done"] = {"chunks": done_chunks}
+    if spec.record == "decimated":
+        t = record_times(spec)
+        coords["time"] = t
+        coords["agent"] = np.arange(n_agents)
+        coords["axis"] = ["x", "y", "z"][:dim]
+        extra = {"agent": n_agents, "axis": dim}
+        for name, (unit, dims) in RECORD_VARIABLES.items():
+            full_dims = (*run_dims, "time", *dims)
+            sh = (*run_shape, t.size, *(extra[d] for d in dims))
+            ch = (*run_chunks, t.size, *(extra[d] for d in dims))
+            data[name] = xr.Variable(full_dims, da.full(sh, np.nan, chunks=ch), {"units": unit})
+            enc[name] = {"chunks": ch}
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs.update(
+        format=FORMAT,
+        sweep_name=spec.name,
+        sweep_fingerprint=spec.fingerprint,
+        sweep_file=spec.text,
+        scenario=spec.scenario_text,
+        scenario_file=spec.scenario_label,
+        axes=json.dumps(list(keys)),
+        set=json.dumps(list(spec.sets)),
+        seeds=spec.seeds,
+        base_seed=spec.base_seed,
+        block_size=block_size,
+        slaft_version=__version__,
+    )
+    return ds, enc
+
+
+def create_store(path: Path, spec: SweepSpec, block_size: int, *, n_agents: int, dim: int) -> None:
+    """Write an empty store (metadata only): every run missing, no block done."""
+    ds, enc = _template(spec, block_size, n_agents, dim)
+    with warnings.catch_warnings():
+        # consolidated metadata (one read for xarray.open_zarr) is not yet part of the Zarr
+        # v3 specification, and variable-length strings have no final v3 spec: zarr warns
+        warnings.simplefilter("ignore")
+        ds.to_zarr(path, mode="w-", compute=False, encoding=enc, consolidated=True,
+                   zarr_format=3)  # fmt: skip
+
+
+def open_store(path: Path, spec: SweepSpec | None = None) -> xr.Dataset:
+    """Open a sweep store lazily; with ``spec``, check it was written by that sweep file."""
+    if not path.exists():
+        raise SweepError(f"{path}: no sweep store here (write it with `slaft sweep FILE`)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds = xr.open_zarr(path)
+    except Exception as exc:  # zarr raises several types for a folder that is not a store
+        raise SweepError(f"{path}: not a readable sweep store ({exc})") from None
+    if ds.attrs.get("format") != FORMAT:
+        raise SweepError(f"{path}: not a slaft sweep store (format {ds.attrs.get('format')!r})")
+    if spec is not None and ds.attrs.get("sweep_fingerprint") != spec.fingerprint:
+        raise SweepError(
+            f"{path} was written by a different sweep (sweep {ds.attrs.get('sweep_name')!r}: "
+            f"other scenario, axes, seeds, set or perturbation); resume it with its own "
+            "sweep file or write to another --out"
+        )
+    return ds
+
+
+def done_blocks(path: Path) -> NDArray[np.bool_]:
+    """The ``done`` flags, shape (grid points, blocks per point)."""
+    ds = open_store(path)
+    done = ds["done"].values
+    return done.reshape(-1, done.shape[-1])
+
+
+def write_block(path: Path, spec: SweepSpec, block_size: int, res: BlockResult) -> None:
+    """Write a block's region, then (second write) its ``done`` flag."""
+    blk = res.block
+    pos = spec.point(blk.point).position
+    region: dict[str, slice] = {k: slice(i, i + 1) for k, i in zip(spec.keys, pos, strict=True)}
+    one = (1,) * len(pos)
+    run_dims = (*spec.keys, "seed")
+    data: dict[str, Any] = {}
+    for name, vals in res.values.items():
+        data[name] = (run_dims, vals.reshape(*one, -1))
+    data["status"] = (run_dims, res.status.astype(object).reshape(*one, -1))
+    data["status_message"] = (run_dims, res.message.astype(object).reshape(*one, -1))
+    for name, vals in res.records.items():
+        dims = RECORD_VARIABLES[name][1]
+        data[name] = ((*run_dims, "time", *dims), vals.reshape(*one, *vals.shape))
+    xr.Dataset(data).to_zarr(
+        path, region={**region, "seed": slice(blk.k0, blk.k1)}, consolidated=False
+    )
+    flag = xr.Dataset({"done": ((*spec.keys, "block"), np.ones((*one, 1), dtype=bool))})
+    flag.to_zarr(path, region={**region, "block": slice(blk.index, blk.index + 1)},
+                 consolidated=False)  # fmt: skip
