@@ -255,6 +255,37 @@ def test_batch_run_stops_alone() -> None:
     assert np.isnan(ds.position.isel(run=1, time=-1).values).all()
 
 
+def test_batch_summary_one_row_per_run() -> None:
+    """summarize() of a batch: one dict per run, each equal to the summary of that run alone
+    (status sentence included); eigenvalues are recorded for single runs, not for batches."""
+    f, man = paper_2d_formation(), paper_2d_maneuver()
+    ic = InitialConditions.from_target(f, man, position_std=1.0, seed=2, batch=2)
+    pos = ic.positions.copy()
+    pos[1, 0] = man.targets(f.nominal[[0]], [0.0])[0][0, 0] + [0.3, 0.0]  # run 1 collides
+    cfg = SimConfig(t_end=12, dt=0.01, safety_distance=1.0)
+    ds = simulate(f, man, InitialConditions(pos, ic.estimates, ic.headings), sim=cfg)
+    assert "eig_LBff" not in ds
+    assert ds.status_message.values[0] == "Success: the run reached t_end."
+    rows = summarize(ds)
+    assert isinstance(rows, list) and [r["status"] for r in rows] == ["ok", "collision"]
+    for k in range(2):
+        one = simulate(f, man, InitialConditions(pos[k], ic.estimates[k], ic.headings[k]), sim=cfg)
+        assert "eig_LBff" in one
+        single = summarize(one)
+        assert isinstance(single, dict)
+        assert rows[k]["status_message"] == single["status_message"] == one.attrs["status_message"]
+        for key, v in single.items():
+            if key != "wall_time_s":
+                assert rows[k][key] == v, key
+    assert "safety distance" in rows[1]["status_message"]
+    assert ds.attrs["status"] == "mixed"  # the batch's own attributes are untouched
+    # steady errors: RMS over followers and the last steady_window seconds
+    trk = one.track_error.sel(agent=f.followers).where(one.time >= one.time[-1] - 5.0, drop=True)
+    s5 = summarize(one, steady_window=5.0)
+    assert isinstance(s5, dict)
+    assert s5["steady_tracking_rms"] == pytest.approx(float(np.sqrt((trk**2).mean())), rel=1e-12)
+
+
 def test_solve_ivp_agrees_with_rk4() -> None:
     f, man = paper_3d_formation(), paper_3d_maneuver()
     kw = dict(controller=ControllerConfig(), plant="matrix")

@@ -2,7 +2,7 @@
 of fixed-wing UAV swarms, after Li, Sun, Chen, Wang and Shen.
 
 Layers (each imports only from those below it): ``formation`` → ``maneuver`` → ``models`` →
-``control`` → ``sim`` → ``analysis`` → ``scenario`` → ``viz`` → ``cli``.
+``control`` → ``sim`` → ``analysis`` → ``scenario`` → ``viz`` → ``sweep`` → ``cli``.
 """
 
 from .errors import (

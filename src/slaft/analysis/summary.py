@@ -63,7 +63,7 @@ def _steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
 def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
     """Run k of a batch as a single-run result (status attrs, no rows after its event)."""
     one = ds.isel(run=k)
-    one.attrs["status"] = str(one["status"].values)
+    one.attrs = {**ds.attrs, "status": str(one["status"].values)}  # a copy: ds keeps its own
     if "status_message" in one:
         one.attrs["status_message"] = str(one["status_message"].values)
     keep = np.isfinite(one["position"]).all(("agent", "axis")).values
