@@ -60,6 +60,11 @@ def _steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
     return float(np.sqrt(np.mean(err[keep] ** 2)))
 
 
+#: The variables a summary reads.
+_USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
+         "thrust", "lift", "load_factor", "speed_command")  # fmt: skip
+
+
 def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
     """Run k of a batch as a single-run result (status attrs, no rows after its event)."""
     one = ds.isel(run=k)
@@ -79,6 +84,7 @@ def summarize(
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
     steady_window: float = STEADY_WINDOW,
+    pe: bool = True,
 ) -> dict[str, Any] | list[dict[str, Any]]:
     """Key figures of a run (a dict), or of each run of a batch (a list of dicts), JSON-ready.
 
@@ -93,6 +99,9 @@ def summarize(
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
     steady_window : float
         The steady errors are taken over the last ``steady_window`` seconds of the run [s].
+    pe : bool
+        Evaluate the PE condition and Theorem 1's bound (an eigenvalue problem per window:
+        about half the cost of a summary; sweeps skip it).  If False those keys are None.
 
     Returns
     -------
@@ -109,8 +118,10 @@ def summarize(
     """
     if "run" in ds.dims:
         opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
-                    pe_window=pe_window, steady_window=steady_window)  # fmt: skip
-        return [summarize(_one_run(ds, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
+                    pe_window=pe_window, steady_window=steady_window, pe=pe)  # fmt: skip
+        used = [v for v in (*_USED, "status", "status_message") if v in ds]
+        sub = ds[used]  # only what a summary reads: selecting runs is then cheaper
+        return [summarize(_one_run(sub, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
     if not (np.isfinite(steady_window) and steady_window > 0):
         raise SlaftError(f"steady_window must be a positive number of seconds, got {steady_window}")
     f = formation_from_result(ds)
@@ -145,7 +156,7 @@ def summarize(
         "min_neighbor_distance_time": float(t[k_t]),
     }
     # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams)
-    if t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
+    if pe and t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
         pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
         out.update(
             pe_alpha=pe.alpha,

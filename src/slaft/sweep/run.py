@@ -81,7 +81,8 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     sim = dataclasses.replace(scn.sim, record_eigenvalues=False)
     ds = dataclasses.replace(scn, initial=init, sim=sim).simulate()
     opts = scn.config.outputs
-    rows = summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold)
+    rows = summarize(ds, loc_threshold=opts.loc_threshold,
+                     track_threshold=opts.track_threshold, pe=False)  # fmt: skip
     assert isinstance(rows, list)
 
     def num(v: Any) -> float:

@@ -43,6 +43,8 @@ STORE_NAME = "results.zarr"
 FORMAT = "slaft-sweep/1"
 
 #: Numeric summary keys stored per run (:func:`slaft.analysis.summarize`): name -> unit.
+#: Not the PE condition and Theorem 1's bound (``pe_alpha``, ``rate_bound``): their
+#: eigenvalue problems would double a sweep's cost (docs/sweeps.md).
 SUMMARY_VARIABLES: dict[str, str] = {
     "final_localization_error": "m",
     "final_tracking_error": "m",
@@ -53,8 +55,6 @@ SUMMARY_VARIABLES: dict[str, str] = {
     "t_tracked": "s",
     "min_neighbor_distance": "m",
     "min_neighbor_distance_time": "s",
-    "pe_alpha": "1",
-    "rate_bound": "1/s",
     "measured_rate": "1/s",
 }
 

@@ -1,0 +1,129 @@
+"""Throughput of ``slaft sweep``: in-process batched, a 2-worker LocalCluster, single runs.
+
+Run ``python benchmarks/bench_sweep.py`` (about 5 minutes on 2 loaded cores) or with
+``--runs 200`` for a shorter one.  The sweep: the 3-D study ``paper-3d`` with
+``sim.t_end=60`` (``paper-3d-realistic``, the target of the issue, is not bundled yet),
+``controller.k_delta`` ∈ {0.5, 1, 2, 4} × runs/4 seeds, initial perturbation 2 m / 5 m,
+blocks of 32 runs.  Printed:
+
+a. in-process: the whole sweep through :func:`slaft.sweep.run_sweep` (one process,
+   numba's threads), runs/s;
+b. ``LocalCluster`` of 2 single-threaded workers (start-up included, and without it);
+c. single runs: a few ``slaft run``-equivalent runs (scenario, ``simulate`` of one run,
+   ``summarize``) timed and extrapolated to the sweep's count;
+d. the peak resident memory of the in-process sweep and of each worker process.
+
+The numbers depend on the machine's load (printed at the start).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+
+from slaft.analysis import summarize
+from slaft.sim import InitialConditions
+from slaft.sweep import load_sweep, run_sweep
+
+SWEEP = """\
+name = "bench"
+scenario = "paper-3d"
+seeds = {seeds}
+set = ["sim.t_end=60", "outputs.figures=false"]
+[[axes]]
+key = "controller.k_delta"
+values = [0.5, 1.0, 2.0, 4.0]
+[initial_perturbation]
+position_std = 2.0
+estimate_std = 5.0
+"""
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1000, help="runs of the sweep (default 1000)")
+    ap.add_argument("--singles", type=int, default=8, help="single runs to time (default 8)")
+    args = ap.parse_args()
+    seeds = max(1, args.runs // 4)
+    runs = 4 * seeds
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, numba threads "
+          f"{numba.get_num_threads()}, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print("scenario: paper-3d with sim.t_end=60 (paper-3d-realistic is not bundled yet)")
+    if runs != 1000:
+        print(f"NOTE: reduced to {runs} runs (--runs); the issue's figure is for 1,000")
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "bench.toml"
+        f.write_text(SWEEP.format(seeds=seeds), encoding="utf-8")
+        spec = load_sweep(f)
+        # warm the numba cache (a cold compile is not part of a sweep's throughput)
+        warm = dataclasses.replace(spec, seeds=1)
+        run_sweep(warm, Path(tmp) / "warm")
+
+        t0 = time.perf_counter()
+        a = run_sweep(spec, Path(tmp) / "a")
+        ta = time.perf_counter() - t0
+        rate_a = a.runs_now / ta
+        print(f"a. in-process, batched:      {a.runs_now} runs in {ta:7.1f} s = "
+              f"{rate_a:7.2f} runs/s ({a.failures} not ok)")  # fmt: skip
+        mem_a = _peak_mb()
+
+        up: list[float] = []
+        t0 = time.perf_counter()
+        b = run_sweep(spec, Path(tmp) / "b", workers=2,
+                      on_cluster=lambda *_: up.append(time.perf_counter()))  # fmt: skip
+        tb = time.perf_counter() - t0
+        rate_b = b.runs_now / tb
+        rate_b_run = b.runs_now / (time.perf_counter() - up[0]) if up else float("nan")
+        print(f"b. LocalCluster, 2 workers:  {b.runs_now} runs in {tb:7.1f} s = "
+              f"{rate_b:7.2f} runs/s incl. start-up, {rate_b_run:7.2f} runs/s after it "
+              f"({rate_b / rate_a:.2f}x in-process)")  # fmt: skip
+
+        scn = spec.scenario_at(spec.point(1))
+        from slaft.sweep import perturbed_initial
+
+        ic = perturbed_initial(scn.initial, spec.run_seeds(0, args.singles), spec)
+        times = []
+        for k in range(args.singles):
+            t0 = time.perf_counter()
+            one = InitialConditions(ic.positions[k], ic.estimates[k], ic.headings[k],
+                                    ic.speeds[k])  # type: ignore[index]  # fmt: skip
+            summarize(dataclasses.replace(scn, initial=one).simulate())
+            times.append(time.perf_counter() - t0)
+        per = sorted(times)[len(times) // 2]
+        rate_c = 1.0 / per
+        print(f"c. single runs:              median {per:.3f} s/run over {args.singles} = "
+              f"{rate_c:7.2f} runs/s -> {runs} runs in {runs * per:.0f} s (extrapolated); "
+              f"in-process batched is {rate_a / rate_c:.1f}x, the cluster "
+              f"{rate_b / rate_c:.1f}x")  # fmt: skip
+        print(f"d. peak memory: in-process sweep {mem_a:.0f} MB (this process, "
+              f"incl. the single runs' set-up); per worker: see below")  # fmt: skip
+        from distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                          dashboard_address=None) as cl, Client(cl) as cli:  # fmt: skip
+            # a fresh cluster measures one block of 32 runs per worker
+            blk = dataclasses.replace(spec, seeds=32)
+            from slaft.sweep.run import run_block
+            from slaft.sweep.store import blocks
+
+            futs = [cli.submit(run_block, blk, b, pure=False) for b in list(blocks(blk, 32))[:2]]
+            cli.gather(futs)
+            peaks = cli.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        for w, mb in sorted(peaks.items()):
+            print(f"   worker {w}: peak RSS {mb:.0f} MB after a block of 32 runs")
+
+
+if __name__ == "__main__":
+    main()
