@@ -181,21 +181,37 @@ def _done_files(store: Path) -> int:
     return sum(1 for p in c.rglob("*") if p.is_file() and p.name.isdigit()) if c.exists() else 0
 
 
+def _wait_for_blocks(proc: subprocess.Popen, store: Path, n: int) -> None:
+    deadline = time.monotonic() + 120
+    while _done_files(store) < n and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def test_killed_sweep_resumes_every_run_once(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """SIGKILL mid-way, then --resume: no finished block is redone, every other block runs
-    once, and the store equals the uninterrupted sweep."""
+    """Ctrl-C (exit 130, one line), --resume, SIGKILL mid-way, --resume again: no finished
+    block is redone, every other block runs once, the store equals the uninterrupted sweep."""
     text = SMALL.replace("seeds = 3", "seeds = 6").replace("sim.t_end=2", "sim.t_end=3")
     sf = write(tmp_path, text)
     store = tmp_path / "k" / "results.zarr"
     cmd = [sys.executable, "-m", "slaft.cli", "sweep", str(sf), "--out", str(tmp_path / "k"),
            "--block-size", "1", "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        while _done_files(store) < 3 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait_for_blocks(proc, store, 2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and "interrupted" in err and "--resume" in err, err
+    n_int = _done_files(store)
+    assert 2 <= n_int < 24
+    proc = subprocess.Popen([*cmd, "--resume"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        _wait_for_blocks(proc, store, n_int + 2)
         proc.send_signal(signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
@@ -203,7 +219,7 @@ def test_killed_sweep_resumes_every_run_once(
     spec = load_sweep(sf)
     before = open_store(store)["done"].values.reshape(spec.n_points, -1)
     n_before = int(before.sum())
-    assert 3 <= n_before < 24, "the sweep must be killed mid-way"
+    assert n_int + 2 <= n_before < 24, "the sweep must be killed mid-way"
     ran: list[tuple[int, int]] = []
     real = sweep_run.run_block
 
@@ -342,6 +358,7 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert "4 grid points × 1 seeds = 4 runs" in res.stdout
     assert "4/4 done, 0 not ok" in res.stdout
+    assert "sweep small: 4/4 runs" in res.stderr  # not a terminal: progress as lines
     (tmp_path / "o" / "report.md").unlink()
     res = runner.invoke(app, ["report", str(tmp_path / "o")])
     assert res.exit_code == 0 and (tmp_path / "o" / "report.md").is_file()
