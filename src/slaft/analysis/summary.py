@@ -84,7 +84,7 @@ def summarize(
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
     steady_window: float = STEADY_WINDOW,
-    pe: bool = True,
+    pe_condition: bool = True,
 ) -> dict[str, Any] | list[dict[str, Any]]:
     """Key figures of a run (a dict), or of each run of a batch (a list of dicts), JSON-ready.
 
@@ -99,13 +99,13 @@ def summarize(
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
     steady_window : float
         The steady errors are taken over the last ``steady_window`` seconds of the run [s].
-    pe : bool
+    pe_condition : bool
         Evaluate the PE condition and Theorem 1's bound (an eigenvalue problem per window:
         about half the cost of a summary; sweeps skip it).  If False those keys are None.
 
     Returns
     -------
-    dict
+    dict (a single run) or list of dict (a batch: one per run)
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
         ``steady_tracking_rms`` / ``steady_localization_rms`` (RMS over the followers and
@@ -118,7 +118,8 @@ def summarize(
     """
     if "run" in ds.dims:
         opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
-                    pe_window=pe_window, steady_window=steady_window, pe=pe)  # fmt: skip
+                    pe_window=pe_window, steady_window=steady_window,
+                    pe_condition=pe_condition)  # fmt: skip
         used = [v for v in (*_USED, "status", "status_message") if v in ds]
         sub = ds[used]  # only what a summary reads: selecting runs is then cheaper
         return [summarize(_one_run(sub, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
@@ -156,7 +157,7 @@ def summarize(
         "min_neighbor_distance_time": float(t[k_t]),
     }
     # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams)
-    if pe and t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
+    if pe_condition and t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
         pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
         out.update(
             pe_alpha=pe.alpha,

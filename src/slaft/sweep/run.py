@@ -82,7 +82,7 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     ds = dataclasses.replace(scn, initial=init, sim=sim).simulate()
     opts = scn.config.outputs
     rows = summarize(ds, loc_threshold=opts.loc_threshold,
-                     track_threshold=opts.track_threshold, pe=False)  # fmt: skip
+                     track_threshold=opts.track_threshold, pe_condition=False)  # fmt: skip
     assert isinstance(rows, list)
 
     def num(v: Any) -> float:
