@@ -165,7 +165,8 @@ def test_batched_dataset(tmp_path):
     m = paper_2d_maneuver()
     ic = InitialConditions.from_target(f, m, position_offset=np.full((3, 2), 3.0),
                                        position_std=1.0, batch=2)  # fmt: skip
-    ds = simulate(f, m, ic, sim=SimConfig(t_end=2.0, dt=0.01, record_interval=0.1))
+    sim = SimConfig(t_end=2.0, dt=0.01, record_interval=0.1, record_eigenvalues=True)
+    ds = simulate(f, m, ic, sim=sim)  # eigenvalues: not recorded in batches by default
     assert "run" in ds.dims
     assert len(save_figures(ds, tmp_path, run=1, dpi=DPI)) == 4
     with pytest.raises(SlaftError, match="out of range"):
