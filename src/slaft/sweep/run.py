@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -121,6 +123,26 @@ class SweepOutcome:
     failures: int
     wall_time_s: float
     dashboard: str | None = None
+
+
+@contextmanager
+def _interrupt_deferred() -> Iterator[None]:
+    """Let a block's write finish before a Ctrl-C takes effect (raised right after it).
+
+    The SIGINT handler is swapped rather than the signal masked: zarr writes from a thread
+    of its own, which a masked main thread would leave the signal to.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda sig, frame: got.append(sig))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if got:
+        raise KeyboardInterrupt
 
 
 def _failures(path: Path) -> int:
@@ -238,7 +260,8 @@ def run_sweep(
 
     def record(res: BlockResult) -> None:
         nonlocal runs_done, failures
-        write_block(path, spec, bs, res)
+        with _interrupt_deferred():
+            write_block(path, spec, bs, res)
         runs_done += res.block.k1 - res.block.k0
         failures += int(np.count_nonzero(res.status != "ok"))
         if progress is not None:
