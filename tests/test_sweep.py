@@ -156,7 +156,7 @@ def test_external_scheduler_gives_the_same_store(
         for _ in range(2):
             procs.append(subprocess.Popen([dask, "worker", "--scheduler-file", str(sfile),
                                            "--nthreads", "1", "--host", "127.0.0.1",
-                                           "--no-dashboard"], **quiet))  # fmt: skip
+                                           "--no-dashboard", "--no-nanny"], **quiet))  # fmt: skip
         deadline = time.monotonic() + 60
         while not sfile.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -170,7 +170,7 @@ def test_external_scheduler_gives_the_same_store(
             p.terminate()
         for p in procs:
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
     assert_same_runs(comparable(out / "results.zarr"), comparable(tmp_path / "x/results.zarr"))
@@ -192,8 +192,7 @@ def test_killed_sweep_resumes_every_run_once(
 ) -> None:
     """Ctrl-C (exit 130, one line), --resume, SIGKILL mid-way, --resume again: no finished
     block is redone, every other block runs once, the store equals the uninterrupted sweep."""
-    text = SMALL.replace("seeds = 3", "seeds = 6").replace("sim.t_end=2", "sim.t_end=3")
-    sf = write(tmp_path, text)
+    sf = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 4"))  # 16 blocks of 1 run
     store = tmp_path / "k" / "results.zarr"
     cmd = [sys.executable, "-m", "slaft.cli", "sweep", str(sf), "--out", str(tmp_path / "k"),
            "--block-size", "1", "--quiet"]  # fmt: skip
@@ -207,7 +206,7 @@ def test_killed_sweep_resumes_every_run_once(
     assert proc.returncode == 130, err
     assert err.count("\n") == 1 and "interrupted" in err and "--resume" in err, err
     n_int = _done_files(store)
-    assert 2 <= n_int < 24
+    assert 2 <= n_int < 16
     proc = subprocess.Popen([*cmd, "--resume"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)  # fmt: skip
     try:
@@ -219,7 +218,7 @@ def test_killed_sweep_resumes_every_run_once(
     spec = load_sweep(sf)
     before = open_store(store)["done"].values.reshape(spec.n_points, -1)
     n_before = int(before.sum())
-    assert n_int + 2 <= n_before < 24, "the sweep must be killed mid-way"
+    assert n_int + 2 <= n_before < 16, "the sweep must be killed mid-way"
     ran: list[tuple[int, int]] = []
     real = sweep_run.run_block
 
@@ -229,11 +228,11 @@ def test_killed_sweep_resumes_every_run_once(
 
     monkeypatch.setattr(sweep_run, "run_block", counting)
     res = run_sweep(spec, tmp_path / "k", resume=True)
-    assert len(ran) == len(set(ran)) == 24 - n_before == res.runs_now
+    assert len(ran) == len(set(ran)) == 16 - n_before == res.runs_now
     assert not any(before[g, b] for g, b in ran)
-    assert res.runs_done == 24
+    assert res.runs_done == 16
     full = tmp_path / "full"
-    run_sweep(spec, full, block_size=6)
+    run_sweep(spec, full, block_size=4)
     monkeypatch.undo()
     assert_same_runs(comparable(full / "results.zarr"), comparable(store))
 
@@ -267,7 +266,8 @@ def test_blocks_never_share_a_chunk(tmp_path: Path, seeds: int, bs: int) -> None
 
 def test_report(reference: tuple[Path, Path]) -> None:
     _, out = reference
-    files = write_report(out)
+    files = write_report(out, figures=False)  # the figures: test_cli_sweep_and_report
+    assert [x.name for x in files] == ["report.json", "report.md"]
     rep = json.loads((out / "report.json").read_text())
     assert rep["runs_done"] == rep["runs_total"] == 12 and len(rep["points"]) == 4
     p = rep["points"][0]
@@ -277,9 +277,9 @@ def test_report(reference: tuple[Path, Path]) -> None:
     ds = xr.open_zarr(out / "results.zarr").load()
     v = ds["steady_tracking_rms"].values[0, 0]
     assert p["steady_tracking_rms_median"] == float(np.median(v))
-    names = {x.name for x in files}
-    assert {"report.md", "success_heatmap.png", "axis_controller.k_delta.png"} <= names
-    assert all(x.stat().st_size > 0 for x in files)
+    assert p["steady_localization_rms_p90"] == float(
+        np.quantile(ds["steady_localization_rms"].values[0, 0], 0.9)
+    )
     md = (out / "report.md").read_text()
     assert "| 0.5 | 0.5 | 3 | 1 |" in md
 
@@ -359,8 +359,12 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
     assert "4 grid points × 1 seeds = 4 runs" in res.stdout
     assert "4/4 done, 0 not ok" in res.stdout
     assert "sweep small: 4/4 runs" in res.stderr  # not a terminal: progress as lines
+    figs = {p.name for p in (tmp_path / "o" / "figures").iterdir()}
+    assert figs == {"axis_controller.k_delta.png", "axis_maneuver.stages.0.t0.png",
+                    "success_heatmap.png"}  # fmt: skip
     (tmp_path / "o" / "report.md").unlink()
     res = runner.invoke(app, ["report", str(tmp_path / "o")])
     assert res.exit_code == 0 and (tmp_path / "o" / "report.md").is_file()
+    assert "figures/success_heatmap.png" in res.stdout
     res = runner.invoke(app, ["report", str(tmp_path)])
     assert res.exit_code == 2 and "no sweep store here" in res.stderr

@@ -213,7 +213,8 @@ def run_sweep(
         Runs per block (one compiled batch); default 32 (capped at ``seeds``).  A resumed
         store keeps its own.
     progress : callable, optional
-        ``progress(runs_done, runs_total, failures)`` after every block (and once at start).
+        ``progress(runs_done, runs_total, failures)`` at the start, when the cluster is up
+        and after every block.
     on_cluster : callable, optional
         ``on_cluster(scheduler_address, dashboard_link)`` when the cluster is up.
 
@@ -274,7 +275,13 @@ def run_sweep(
     elif todo:
         from distributed import as_completed
 
-        with _client(workers, scheduler, on_cluster) as client:
+        def started(address: str, dashboard: str | None) -> None:
+            if on_cluster is not None:
+                on_cluster(address, dashboard)
+            if progress is not None:
+                progress(runs_done, total, failures)
+
+        with _client(workers, scheduler, started) as client:
             dashboard = client.dashboard_link
             spec_f = client.scatter(spec, broadcast=True)
             futs = [client.submit(run_block, spec_f, blk, pure=False, retries=0) for blk in todo]
