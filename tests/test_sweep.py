@@ -139,7 +139,7 @@ def test_local_cluster_gives_the_same_store(reference: tuple[Path, Path], tmp_pa
 
 
 def test_external_scheduler_gives_the_same_store(
-    reference: tuple[Path, Path], tmp_path: Path
+    reference: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """`dask scheduler` + 2 `dask worker` processes on 127.0.0.1 (as in docs/sweeps.md)."""
     from distributed import Client
@@ -163,8 +163,11 @@ def test_external_scheduler_gives_the_same_store(
         address = json.loads(sfile.read_text())["address"]
         with Client(address, timeout=30) as c:
             c.wait_for_workers(2, timeout=60)
-        res = run_sweep(load_sweep(f), tmp_path / "x", scheduler=address, block_size=3)
-        assert res.runs_now == 12
+        # through the command line, the scheduler from DASK_SCHEDULER_ADDRESS
+        monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
+        res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "x"), "-b", "3"])
+        assert res.exit_code == 0, res.output
+        assert f"in the scheduler {address}" in res.stdout and "12/12 done" in res.stdout
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -342,6 +345,21 @@ def test_resume_against_another_sweep(reference: tuple[Path, Path], tmp_path: Pa
     assert res.exit_code == 2 and "exists: continue it with --resume" in res.stderr
     with pytest.raises(SweepError, match="--block-size 3: .* block size 2"):
         run_sweep(load_sweep(out / "sweep.toml"), out, resume=True, block_size=3)
+
+
+def test_output_folder_rules(reference: tuple[Path, Path], tmp_path: Path) -> None:
+    """A sweep writes into a new or empty folder or its own sweep folder, never a link."""
+    f, _ = reference
+    spec = load_sweep(f)
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "result.nc").write_text("x")
+    with pytest.raises(SweepError, match="not a sweep folder"):
+        run_sweep(spec, tmp_path / "run")
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    with pytest.raises(SweepError, match="symbolic link"):
+        run_sweep(spec, tmp_path / "link")
+    assert os.listdir(tmp_path / "real") == [] and os.listdir(tmp_path / "run") == ["result.nc"]
 
 
 def test_docs_example_is_a_valid_sweep(tmp_path: Path) -> None:

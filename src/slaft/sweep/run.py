@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import signal
 import sys
 import threading
@@ -125,6 +126,29 @@ class SweepOutcome:
     dashboard: str | None = None
 
 
+#: What a sweep folder may hold.
+SWEEP_FILES = frozenset({STORE_NAME, SWEEP_COPY, "report.json", "report.md", "figures"})
+
+
+def _check_out(out: Path) -> None:
+    """A sweep writes only into a new or empty folder or its own: never through a link."""
+    if out.is_symlink():
+        raise SweepError(f"{out}: is a symbolic link; slaft does not write through symbolic "
+                         "links (remove it or choose another --out)")  # fmt: skip
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise SweepError(f"{out}: exists and is not a directory")
+    names = set(os.listdir(out))
+    if names and STORE_NAME not in names:
+        raise SweepError(f"{out}: exists and is not a sweep folder (no {STORE_NAME}); choose "
+                         "another --out or remove it")  # fmt: skip
+    for name in sorted(names & SWEEP_FILES):
+        if (out / name).is_symlink():
+            raise SweepError(f"{out / name}: is a symbolic link; slaft does not write through "
+                             "symbolic links (remove it)")  # fmt: skip
+
+
 @contextmanager
 def _interrupt_deferred() -> Iterator[None]:
     """Let a block's write finish before a Ctrl-C takes effect (raised right after it).
@@ -232,6 +256,7 @@ def run_sweep(
     if block_size is not None and block_size < 1:
         raise SweepError(f"--block-size must be ≥ 1, got {block_size}")
     path = out / STORE_NAME
+    _check_out(out)
     if path.exists():
         if not resume:
             raise SweepError(f"{path} exists: continue it with --resume, or write to another --out")
