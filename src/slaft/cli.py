@@ -575,7 +575,7 @@ class _SweepProgress:
 
     def __call__(self, done: int, total: int, fails: int) -> None:
         now = self.clock()
-        if self.start is None:  # the first call, or the first after the cluster is up
+        if self.start is None:
             self.start, self.t0 = done, now
         rate = (done - self.start) / (now - self.t0) if now > self.t0 else 0.0
         if self.bar is not None:
@@ -639,7 +639,6 @@ def sweep(
     prog = _SweepProgress(spec.name, quiet)
 
     def on_cluster(address: str, dashboard: str | None) -> None:
-        prog.start = None  # runs/s from here: not the cluster's start-up
         if not quiet:
             con.print(f"dask scheduler {escape(address)}, dashboard {escape(str(dashboard))}",
                       soft_wrap=True)  # fmt: skip

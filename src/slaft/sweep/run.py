@@ -9,6 +9,7 @@ shared file system and a block is written by one process only.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
@@ -17,7 +18,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -149,7 +149,7 @@ def _check_out(out: Path) -> None:
                              "symbolic links (remove it)")  # fmt: skip
 
 
-@contextmanager
+@contextlib.contextmanager
 def _interrupt_deferred() -> Iterator[None]:
     """Let a block's write finish before a Ctrl-C takes effect (raised right after it).
 
@@ -175,7 +175,7 @@ def _failures(path: Path) -> int:
     return int(np.count_nonzero((st != "") & (st != "ok")))
 
 
-@contextmanager
+@contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None,
             on_start: Callable[[str, str | None], None] | None) -> Iterator[Any]:  # fmt: skip
     """A dask.distributed Client: a LocalCluster of ``workers`` on 127.0.0.1, or ``scheduler``."""
@@ -237,8 +237,8 @@ def run_sweep(
         Runs per block (one compiled batch); default 32 (capped at ``seeds``).  A resumed
         store keeps its own.
     progress : callable, optional
-        ``progress(runs_done, runs_total, failures)`` at the start, when the cluster is up
-        and after every block.
+        ``progress(runs_done, runs_total, failures)`` at the start (after the cluster is
+        up) and after every block.
     on_cluster : callable, optional
         ``on_cluster(scheduler_address, dashboard_link)`` when the cluster is up.
 
@@ -270,44 +270,40 @@ def run_sweep(
         bs = stored
     else:
         bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
-        scn = spec.scenario_at(spec.point(0))
-        out.mkdir(parents=True, exist_ok=True)
-        create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
-        (out / SWEEP_COPY).write_text(spec.text, encoding="utf-8")
-    done = done_blocks(path)
-    todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
-    total = spec.n_runs
-    runs_done = total - sum(b.k1 - b.k0 for b in todo)
-    failures = _failures(path) if runs_done else 0
-    before = runs_done
-    t0 = time.perf_counter()
-    if progress is not None:
-        progress(runs_done, total, failures)
-
-    def record(res: BlockResult) -> None:
-        nonlocal runs_done, failures
-        with _interrupt_deferred():
-            write_block(path, spec, bs, res)
-        runs_done += res.block.k1 - res.block.k0
-        failures += int(np.count_nonzero(res.status != "ok"))
+    local = workers is None and scheduler is None
+    with contextlib.ExitStack() as stack:
+        # the cluster first: a scheduler that cannot be reached leaves nothing behind
+        client = None if local else stack.enter_context(_client(workers, scheduler, on_cluster))
+        if not path.exists():
+            scn = spec.scenario_at(spec.point(0))
+            out.mkdir(parents=True, exist_ok=True)
+            create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
+            (out / SWEEP_COPY).write_text(spec.text, encoding="utf-8")
+        done = done_blocks(path)
+        todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
+        total = spec.n_runs
+        runs_done = total - sum(b.k1 - b.k0 for b in todo)
+        failures = _failures(path) if runs_done else 0
+        before = runs_done
+        t0 = time.perf_counter()
         if progress is not None:
             progress(runs_done, total, failures)
 
-    dashboard = None
-    if todo and workers is None and scheduler is None:
-        for blk in todo:
-            record(run_block(spec, blk))
-    elif todo:
-        from distributed import as_completed
-
-        def started(address: str, dashboard: str | None) -> None:
-            if on_cluster is not None:
-                on_cluster(address, dashboard)
+        def record(res: BlockResult) -> None:
+            nonlocal runs_done, failures
+            with _interrupt_deferred():
+                write_block(path, spec, bs, res)
+            runs_done += res.block.k1 - res.block.k0
+            failures += int(np.count_nonzero(res.status != "ok"))
             if progress is not None:
                 progress(runs_done, total, failures)
 
-        with _client(workers, scheduler, started) as client:
-            dashboard = client.dashboard_link
+        if client is None:
+            for blk in todo:
+                record(run_block(spec, blk))
+        elif todo:
+            from distributed import as_completed
+
             spec_f = client.scatter(spec, broadcast=True)
             futs = [client.submit(run_block, spec_f, blk, pure=False, retries=0) for blk in todo]
             try:
@@ -315,6 +311,7 @@ def run_sweep(
                     record(fut.result())
             finally:
                 client.cancel(futs)
+        dashboard = None if client is None else client.dashboard_link
     return SweepOutcome(path, total, runs_done, runs_done - before, failures,
                         time.perf_counter() - t0, dashboard)  # fmt: skip
 
