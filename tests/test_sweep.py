@@ -21,9 +21,17 @@ from typer.testing import CliRunner
 import slaft.sweep.run as sweep_run
 from slaft.analysis import summarize
 from slaft.cli import app
-from slaft.errors import SweepError
+from slaft.errors import OutputError, SweepError
+from slaft.rundir import lock_directory
 from slaft.sim import InitialConditions
-from slaft.sweep import load_sweep, open_store, perturbed_initial, run_sweep, write_report
+from slaft.sweep import (
+    default_out,
+    load_sweep,
+    open_store,
+    perturbed_initial,
+    run_sweep,
+    write_report,
+)
 from slaft.sweep.spec import INITIAL_PERTURBATION_STREAM
 from slaft.sweep.store import blocks
 
@@ -360,6 +368,15 @@ def test_output_folder_rules(reference: tuple[Path, Path], tmp_path: Path) -> No
     with pytest.raises(SweepError, match="symbolic link"):
         run_sweep(spec, tmp_path / "link")
     assert os.listdir(tmp_path / "real") == [] and os.listdir(tmp_path / "run") == ["result.nc"]
+    fd = lock_directory(tmp_path / "busy")  # another sweep (or run) is writing there
+    try:
+        with pytest.raises(OutputError, match="another slaft run is writing into it"):
+            run_sweep(spec, tmp_path / "busy")
+    finally:
+        os.close(fd)
+    bad = dataclasses.replace(spec, name="../escape")
+    with pytest.raises(OutputError, match="the sweep name"):
+        default_out(bad)
 
 
 def test_docs_example_is_a_valid_sweep(tmp_path: Path) -> None:

@@ -12,13 +12,18 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .._validate import check_number
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
 from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["STEADY_WINDOW", "formation_from_result", "summarize"]
+__all__ = ["PE_SAMPLES_PER_WINDOW", "STEADY_WINDOW", "formation_from_result", "summarize"]
+
+#: The summary evaluates the PE condition only on a record with at least this many samples
+#: per window T (``sim.record_interval ≤ T / 20``).
+PE_SAMPLES_PER_WINDOW = 20
 
 #: Default window of the steady errors ``steady_*_rms``: the last 30 s of a run [s].
 STEADY_WINDOW = 30.0
@@ -101,7 +106,8 @@ def summarize(
         The steady errors are taken over the last ``steady_window`` seconds of the run [s].
     pe_condition : bool
         Evaluate the PE condition and Theorem 1's bound (an eigenvalue problem per window:
-        about half the cost of a summary; sweeps skip it).  If False those keys are None.
+        about half the cost of a summary; sweeps skip it).  If False those keys are None
+        and ``pe_skipped`` says so.
 
     Returns
     -------
@@ -111,20 +117,34 @@ def summarize(
         ``steady_tracking_rms`` / ``steady_localization_rms`` (RMS over the followers and
         over the last ``steady_window`` seconds of ‖p_i − p_i*‖ / ‖p̂_i − p_i‖),
         ``t_localized``, ``t_tracked``, ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
-        ``pe_alpha``, ``pe_window``, ``pe_holds``, ``l_bm``, ``rate_bound`` (Theorem 1, DESIGN
-        §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``, ``steps``, and
-        ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``, ``bank_range_deg``,
-        ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
+        ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
+        when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
+        (Theorem 1, DESIGN §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``,
+        ``steps``, and ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``,
+        ``bank_range_deg``, ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
     """
+    if not isinstance(ds, xr.Dataset):
+        raise SlaftError(f"summarize() takes an xarray.Dataset, got {type(ds).__name__}")
     if "run" in ds.dims:
+        if "position" not in ds or "status" not in ds:
+            raise SlaftError("summarize() needs a result of slaft.sim.simulate (a batch with "
+                             "position and status)")  # fmt: skip
         opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
                     pe_window=pe_window, steady_window=steady_window,
                     pe_condition=pe_condition)  # fmt: skip
         used = [v for v in (*_USED, "status", "status_message") if v in ds]
         sub = ds[used]  # only what a summary reads: selecting runs is then cheaper
         return [summarize(_one_run(sub, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
-    if not (np.isfinite(steady_window) and steady_window > 0):
-        raise SlaftError(f"steady_window must be a positive number of seconds, got {steady_window}")
+    missing = [k for k in ("nominal", "edges", "leaders", "stresses", "sensing", "sim",
+                           "controller", "status") if k not in ds.attrs]  # fmt: skip
+    if missing or "position" not in ds or "loc_error" not in ds:
+        what = ", ".join(missing) or "its variables"
+        raise SlaftError(f"summarize() needs a result of slaft.sim.simulate (missing {what})")
+    loc_threshold = check_number(loc_threshold, "loc_threshold", gt=0)
+    track_threshold = check_number(track_threshold, "track_threshold", gt=0)
+    steady_window = check_number(steady_window, "steady_window", gt=0)
+    if pe_window is not None:
+        pe_window = check_number(pe_window, "pe_window", gt=0)
     f = formation_from_result(ds)
     fol = f.followers
     t = ds["time"].values
@@ -156,8 +176,26 @@ def summarize(
         "min_neighbor_distance_pair": [int(e[k_e, 0]), int(e[k_e, 1])],
         "min_neighbor_distance_time": float(t[k_t]),
     }
-    # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams)
-    if pe_condition and t[-1] - t[0] >= window and f.d * f.n_f <= MAX_EIG_SIZE:
+    # PE condition and Theorem 1 on L_Bff(t) of the recorded positions (dense: small teams),
+    # only on a record fine enough for the window's integral: a coarse trapezoidal rule would
+    # change α (e.g. double it with one sample per window), so the figures stay independent
+    # of sim.record_interval or are not given (pe_skipped says why)
+    interval = float(np.max(np.diff(t))) if t.size > 1 else np.inf
+    fine = interval <= window / PE_SAMPLES_PER_WINDOW
+    if not pe_condition:
+        out["pe_skipped"] = "not evaluated (pe_condition=False)"
+    elif not fine:
+        out["pe_skipped"] = (
+            f"the record (every {interval:g} s) is too coarse for the PE window T = {window:g} "
+            f"s: use sim.record_interval ≤ {window / PE_SAMPLES_PER_WINDOW:g} s"
+        )
+    elif t[-1] - t[0] < window:
+        out["pe_skipped"] = (
+            f"the run ({t[-1] - t[0]:g} s) is shorter than the PE window T = {window:g} s"
+        )
+    elif f.d * f.n_f > MAX_EIG_SIZE:
+        out["pe_skipped"] = f"d·n_f = {f.d * f.n_f} > {MAX_EIG_SIZE} (dense L_Bff not evaluated)"
+    if "pe_skipped" not in out:
         pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
         out.update(
             pe_alpha=pe.alpha,
@@ -167,6 +205,7 @@ def summarize(
             l_bm=pe.l_bm,
             rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]),
         )
+    out.setdefault("pe_skipped", None)
     out.setdefault("pe_alpha", None)
     out.setdefault("pe_window", window)
     out.setdefault("pe_holds", None)

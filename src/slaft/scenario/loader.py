@@ -33,7 +33,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
+from scipy.spatial import cKDTree
 
+from .._validate import MAX_ABS
 from ..analysis.theory import pe_alpha, proposition1
 from ..checks import Check, CheckReport
 from ..control.config import ControllerConfig
@@ -45,6 +47,7 @@ from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
+from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig, simulate
 from .schema import STAGE_KINDS, ScenarioConfig
 
@@ -76,38 +79,49 @@ Loc = tuple[str | int, ...]
 
 
 # =============================================================================== TOML text
+_KEY_SPECIAL = re.compile(r"[\"'.]")
+
+
 def _split_key(raw: str) -> list[str]:
-    """Split a (possibly dotted, possibly quoted) TOML key into its parts."""
+    """Split a (possibly dotted, possibly quoted) TOML key into its parts (linear time)."""
     parts: list[str] = []
-    cur = ""
+    cur: list[str] = []
     i = 0
     s = raw.strip()
     while i < len(s):
-        c = s[i]
+        m = _KEY_SPECIAL.search(s, i)
+        if m is None:
+            cur.append(s[i:])
+            break
+        cur.append(s[i : m.start()])
+        c, i = m.group(), m.start()
         if c in "\"'":
             j = s.find(c, i + 1)
             while c == '"' and j > 0 and s[j - 1] == "\\":
                 j = s.find(c, j + 1)
             j = len(s) if j < 0 else j
-            cur += s[i + 1 : j]
+            cur.append(s[i + 1 : j])
             i = j + 1
             continue
-        if c == ".":
-            parts.append(cur.strip())
-            cur = ""
-        else:
-            cur += c
+        parts.append("".join(cur).strip())
+        cur = []
         i += 1
-    parts.append(cur.strip())
+    parts.append("".join(cur).strip())
     return parts
 
 
+_VALUE_SPECIAL = re.compile(r"[\"'#\\=]")
+
+
 def _find_outside_strings(s: str, ch: str) -> int:
-    """Index of the first ``ch`` in ``s`` outside quotes (-1 if none)."""
+    """Index of the first ``ch`` (``=``) in ``s`` outside quotes (-1 if none), linear time."""
     quote = ""
     i = 0
-    while i < len(s):
-        c = s[i]
+    while True:
+        m = _VALUE_SPECIAL.search(s, i)
+        if m is None:
+            return -1
+        c, i = m.group(), m.start()
         if quote:
             if c == "\\" and quote == '"':
                 i += 2
@@ -121,7 +135,10 @@ def _find_outside_strings(s: str, ch: str) -> int:
         elif c == "#":
             return -1
         i += 1
-    return -1
+
+
+#: Parts of a dotted key the line finder follows (scenario keys have at most 5).
+_MAX_KEY_PARTS = 16
 
 
 @dataclass
@@ -152,6 +169,8 @@ class _Scanner:
             self._line(no, line)
 
     def _resolve(self, keys: list[str]) -> Loc:
+        if len(keys) > _MAX_KEY_PARTS:  # deeper than any scenario key: not worth a line number
+            return tuple(keys[:_MAX_KEY_PARTS])
         res: list[str | int] = []
         for k, key in enumerate(keys):
             res.append(key)
@@ -186,7 +205,7 @@ class _Scanner:
         eq = _find_outside_strings(s, "=")
         if eq < 0:
             return
-        keys = _split_key(s[:eq])
+        keys = _split_key(s[:eq])[:_MAX_KEY_PARTS]
         base = self.current
         for k in range(1, len(keys)):
             self.lines.setdefault((*base, *keys[:k]), no)
@@ -256,6 +275,27 @@ class _Scanner:
             self._key = None
 
 
+#: Most parts of a dotted key accepted (tomllib takes time quadratic in the parts).
+MAX_DOTTED_PARTS = 64
+
+
+def _check_key_depth(text: str, label: str) -> None:
+    """Refuse a key of more than MAX_DOTTED_PARTS parts before tomllib reads it (linear)."""
+    for no, line in enumerate(text.splitlines(), 1):
+        s = line.lstrip()
+        if s.startswith("["):
+            end = s.find("]")
+            head = s[: end if end >= 0 else len(s)]
+        else:
+            eq = _find_outside_strings(s, "=")
+            head = s[:eq] if eq >= 0 else ""
+        if head.count(".") >= MAX_DOTTED_PARTS:
+            raise ScenarioError(
+                f"{label}, line {no}: a key of more than {MAX_DOTTED_PARTS} dotted parts "
+                "(scenario keys have at most 5)"
+            )
+
+
 def key_lines(text: str) -> dict[Loc, int]:
     """Line number (1-based) of every table, key and array element of a TOML text.
 
@@ -269,13 +309,17 @@ def key_lines(text: str) -> dict[Loc, int]:
 
 
 # =============================================================================== errors
+def _clip(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _key_str(loc: Loc) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += ("." if out else "") + part
+            out += ("." if out else "") + _clip(part)
     return out
 
 
@@ -328,7 +372,8 @@ def _from_validation_error(src: _Source, exc: ValidationError) -> ScenarioError:
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
     if err["type"] == "extra_forbidden":
-        msg = f"unknown key {loc[-1]!r} (not part of the scenario format; see docs/scenarios.md)"
+        key = _clip(repr(loc[-1]))
+        msg = f"unknown key {key} (not part of the scenario format; see docs/scenarios.md)"
     more = len(errors) - 1
     if more:
         msg += f" (and {more} more problem{'s' if more > 1 else ''})"
@@ -377,7 +422,7 @@ def bundled_scenarios() -> dict[str, tuple[Path, str]]:
 def resolve_scenario(name_or_path: str | Path) -> Path:
     """The file of a scenario given as a path or as the name of a bundled scenario.
 
-    A path that exists wins over a bundled name.
+    A regular file that exists wins over a bundled name; a folder of the same name does not.
 
     Raises
     ------
@@ -387,13 +432,16 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     p = Path(name_or_path).expanduser()
     if p.is_file():
         return p
-    if p.exists():
-        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
     bundled = bundled_scenarios()
     name = str(name_or_path)
     for cand in (name, name.removesuffix(".toml")):
-        if cand in bundled:
+        if cand in bundled:  # a folder (or other non-file) of that name does not shadow it
             return bundled[cand][0]
+    if p.is_dir():
+        raise ScenarioError(f"{name_or_path}: is a directory, not a scenario file")
+    if p.exists():
+        raise ScenarioError(f"{name_or_path}: is not a regular file (a FIFO, socket or device), "
+                            "not a scenario file")  # fmt: skip
     raise ScenarioError(
         f"{name_or_path}: no such file, and not a bundled scenario "
         f"(bundled: {', '.join(bundled) or 'none'}; `slaft list` shows them)"
@@ -732,7 +780,11 @@ def _read(source: str | Path) -> tuple[str, Path, str]:
 
 
 def load_scenario(
-    source: str | Path, overrides: Sequence[str] = (), *, force_design: bool = False
+    source: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Read, validate and build a scenario.
 
@@ -746,6 +798,9 @@ def load_scenario(
         (:func:`apply_overrides`), e.g. ``"sim.t_end=20"``.
     force_design : bool
         Design the stresses with the SDP even if the file gives them (``slaft design``).
+    ignore_limits : bool
+        Skip the cost guards of the ``[limits]`` table (``slaft run --force``): steps,
+        record size, and the size of a dense stress design.
 
     Raises
     ------
@@ -755,7 +810,7 @@ def load_scenario(
     text, path, label = _read(source)
     return parse_scenario(
         text, name=path.stem, path=path, label=label, overrides=overrides,
-        force_design=force_design,
+        force_design=force_design, ignore_limits=ignore_limits,
     )  # fmt: skip
 
 
@@ -767,29 +822,54 @@ def parse_scenario(
     label: str | None = None,
     overrides: Sequence[str] = (),
     force_design: bool = False,
+    ignore_limits: bool = False,
 ) -> Scenario:
     """Validate and build a scenario from its TOML text (see :func:`load_scenario`)."""
     label = label or name
+    _check_key_depth(text, label)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not a usable scenario: values nested too deeply") from None
     try:
         lines = _Scanner(text).lines
     except Exception:  # pragma: no cover - line numbers are a courtesy, never an obstacle
         lines = {}
     overridden = apply_overrides(data, overrides)
     src = _Source(label, text, frozenset(overridden), lines)
+    _check_magnitudes(src, data)
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
         raise _from_validation_error(src, exc) from None
-    return _Builder(src, cfg, force_design).build(
+    return _Builder(src, cfg, force_design, ignore_limits).build(
         name=cfg.name or name, text=text, path=path, overrides=tuple(overrides)
     )
 
 
 # =============================================================================== building
+#: Deepest nesting of arrays and tables a scenario may have (the format needs 4).
+MAX_DEPTH = 16
+
+
+def _check_magnitudes(src: _Source, data: Any) -> None:
+    """Every number in the file within ±MAX_ABS, nesting at most MAX_DEPTH (iteratively)."""
+    stack: list[tuple[Loc, Any]] = [((), data)]
+    while stack:
+        loc, node = stack.pop()
+        if len(loc) > MAX_DEPTH:
+            raise src.error(loc[:MAX_DEPTH], f"nested deeper than {MAX_DEPTH} levels")
+        if isinstance(node, dict):  # reversed: the first offending value in file order
+            stack.extend(reversed([((*loc, k), v) for k, v in node.items()]))
+        elif isinstance(node, list):
+            stack.extend(reversed([((*loc, k), v) for k, v in enumerate(node)]))
+        elif isinstance(node, int | float) and not isinstance(node, bool):
+            if math.isfinite(node) and abs(node) > MAX_ABS:
+                raise src.error(loc, f"{node:g} is out of range (|value| ≤ {MAX_ABS:g})")
+
+
 _KEY_IN_MESSAGE = re.compile(r"^(sim|controller|initial)\.(\w+)")
 
 
@@ -799,10 +879,12 @@ def _loc_from_message(msg: str, default: Loc) -> Loc:
 
 
 class _Builder:
-    def __init__(self, src: _Source, cfg: ScenarioConfig, force_design: bool) -> None:
+    def __init__(self, src: _Source, cfg: ScenarioConfig, force_design: bool,
+                 ignore_limits: bool = False) -> None:  # fmt: skip
         self.src = src
         self.cfg = cfg
         self.force_design = force_design
+        self.ignore_limits = ignore_limits
 
     def fail(self, loc: Loc, msg: str) -> ScenarioError:
         return self.src.error(loc, msg)
@@ -858,14 +940,17 @@ class _Builder:
                 f"follower), got {n}",
             )  # fmt: skip
         scale = max(float(np.abs(r).max()), 1.0)
-        diff = np.linalg.norm(r[:, None] - r[None], axis=-1)
-        iu = np.triu_indices(n, 1)
-        close = np.flatnonzero(diff[iu] <= 1e-9 * scale)
-        if close.size:
-            i, j = int(iu[0][close[0]]), int(iu[1][close[0]])
-            raise self.fail(
-                (*F, "nominal", j), f"agents {i} and {j} coincide (both at {r[i].tolist()})"
+        pairs = cKDTree(r).query_pairs(1e-9 * scale, output_type="ndarray")
+        if pairs.size:
+            i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
+            gap = float(np.linalg.norm(r[i] - r[j]))
+            what = (
+                f"coincide (both at {r[i].tolist()})"
+                if gap == 0
+                else f"are {gap:.3g} m apart, numerically coincident in a formation that "
+                f"spans {scale:.3g} m"
             )
+            raise self.fail((*F, "nominal", j), f"agents {i} and {j} {what}")
         lead = spec.leaders
         for k, v in enumerate(lead):
             if not 0 <= v < n:
@@ -920,6 +1005,14 @@ class _Builder:
             raise self.fail(loc, '"design" needs slaft.formation.design_stress, which is not '
                             "available in this installation") from None  # fmt: skip
         opt = self.cfg.design
+        n, lim = r.shape[0], self.cfg.limits.max_design_agents
+        if n > lim and not self.ignore_limits:
+            from ..sim.cost import dense_design_bytes, format_bytes
+
+            raise self.fail(loc, f'"design" for {n} agents runs the dense stress SDP (about '
+                            f"{format_bytes(dense_design_bytes(n, r.shape[1]))} and hours), above "
+                            f"limits.max_design_agents = {lim}: give the stresses, raise "
+                            "limits.max_design_agents or pass --force")  # fmt: skip
         try:
             des = design_stress(
                 r, e, lead, objective=opt.objective, normalization=opt.normalization,
@@ -1011,6 +1104,20 @@ class _Builder:
             return SimConfig(**self.cfg.sim.model_dump())
         except SlaftError as exc:
             raise self.fail(_loc_from_message(str(exc), ("sim",)), str(exc)) from None
+
+    def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
+        """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
+        if self.ignore_limits:
+            return
+        lim = self.cfg.limits
+        cost = estimate_cost(f.n, f.d, f.n_f, plant, sim.t_end, sim.dt, sim.record_interval,
+                             record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+        try:
+            check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes,
+                                    lim.max_design_agents))  # fmt: skip
+        except SlaftError as exc:
+            key = "record_interval" if "record" in str(exc).split(",")[0] else "t_end"
+            raise self.fail(("sim", key), str(exc)) from None
 
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
@@ -1134,6 +1241,7 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         vmin = float(sim.v_min) if sim.v_min is not None else (
             0.0 if plant == "unicycle" else FIXED_WING_V_MIN)  # fmt: skip

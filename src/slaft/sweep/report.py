@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from ..rundir import write_new_file
 from .store import STORE_NAME, open_store
 
 __all__ = ["sweep_statistics", "wilson_interval", "write_report"]
@@ -254,11 +255,9 @@ def write_report(directory: Path, *, figures: bool = True) -> list[Path]:
         "points": stats,
         "figures": figs,
     }
-    (directory / "report.json").write_text(
-        json.dumps(_finite(report), indent=1, ensure_ascii=False, allow_nan=False) + "\n",
-        encoding="utf-8",
-    )
-    (directory / "report.md").write_text(_markdown(ds, stats, figs), encoding="utf-8")
+    text = json.dumps(_finite(report), indent=1, ensure_ascii=False, allow_nan=False) + "\n"
+    write_new_file(directory / "report.json", text, force=True)  # atomic, never via a link
+    write_new_file(directory / "report.md", _markdown(ds, stats, figs), force=True)
     return [directory / "report.json", directory / "report.md", *written]
 
 

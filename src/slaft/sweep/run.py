@@ -26,6 +26,7 @@ import numpy as np
 
 from ..analysis import summarize
 from ..errors import SweepError
+from ..rundir import lock_directory, write_new_file
 from .spec import SweepSpec, perturbed_initial
 from .store import (
     RECORD_VARIABLES,
@@ -151,22 +152,24 @@ def _check_out(out: Path) -> None:
 
 @contextlib.contextmanager
 def _interrupt_deferred() -> Iterator[None]:
-    """Let a block's write finish before a Ctrl-C takes effect (raised right after it).
+    """Let a block's write finish before a SIGINT / SIGTERM takes effect (right after it).
 
-    The SIGINT handler is swapped rather than the signal masked: zarr writes from a thread
-    of its own, which a masked main thread would leave the signal to.
+    The handlers are swapped rather than the signals masked: zarr writes from a thread of
+    its own, which a masked main thread would leave the signal to.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     got: list[int] = []
-    old = signal.signal(signal.SIGINT, lambda sig, frame: got.append(sig))
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    old = {sig: signal.signal(sig, lambda num, frame: got.append(num)) for sig in sigs}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     if got:
-        raise KeyboardInterrupt
+        signal.raise_signal(got[0])  # now handled as it would have been
 
 
 def _failures(path: Path) -> int:
@@ -272,13 +275,15 @@ def run_sweep(
         bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
     local = workers is None and scheduler is None
     with contextlib.ExitStack() as stack:
+        fd = lock_directory(out)  # a second sweep into this folder fails at once
+        stack.callback(os.close, fd)
         # the cluster first: a scheduler that cannot be reached leaves nothing behind
         client = None if local else stack.enter_context(_client(workers, scheduler, on_cluster))
         if not path.exists():
             scn = spec.scenario_at(spec.point(0))
             out.mkdir(parents=True, exist_ok=True)
             create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
-            (out / SWEEP_COPY).write_text(spec.text, encoding="utf-8")
+            write_new_file(out / SWEEP_COPY, spec.text, force=True)
         done = done_blocks(path)
         todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
         total = spec.n_runs
@@ -317,5 +322,8 @@ def run_sweep(
 
 
 def default_out(spec: SweepSpec) -> Path:
-    """Default folder of a sweep: ``runs/<name>``."""
-    return Path("runs") / spec.name
+    """Default folder of a sweep: ``runs/<name>`` (``name`` a plain file name)."""
+    from .._validate import check_run_name
+    from ..errors import OutputError
+
+    return Path("runs") / check_run_name(spec.name, "the sweep name", error=OutputError)
