@@ -2,7 +2,7 @@
 of fixed-wing UAV swarms, after Li, Sun, Chen, Wang and Shen.
 
 Layers (each imports only from those below it): ``formation`` → ``maneuver`` → ``models`` →
-``control`` → ``sim`` → ``analysis`` → ``scenario`` → ``viz`` → ``cli``.
+``control`` → ``sim`` → ``analysis`` → ``scenario`` → ``viz`` → ``sweep`` → ``cli``.
 """
 
 from .errors import (
@@ -14,6 +14,7 @@ from .errors import (
     ScenarioError,
     SimulationError,
     SlaftError,
+    SweepError,
 )
 
 __version__ = "0.1.0"
@@ -27,5 +28,6 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "SlaftError",
+    "SweepError",
     "__version__",
 ]

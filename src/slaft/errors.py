@@ -34,6 +34,7 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "SlaftError",
+    "SweepError",
     "format_key",
     "parse_key",
 ]
@@ -172,3 +173,7 @@ class ResourceError(SlaftError):
 class OutputError(SlaftError):
     """An output location is unusable (bad run name, symbolic link, not writable, locked by
     another run, disk full)."""
+
+
+class SweepError(SlaftError):
+    """A sweep file, a sweep store or a sweep's options are invalid."""

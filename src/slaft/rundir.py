@@ -40,6 +40,7 @@ __all__ = [
     "RUN_EXTRAS",
     "RUN_FILES",
     "RunDirectory",
+    "lock_directory",
     "output_error",
     "write_bytes",
     "write_new_file",
@@ -164,24 +165,7 @@ class RunDirectory:
     def open(self) -> RunDirectory:
         """Check the target, take the lock, create the temporary directory (before simulating)."""
         self._check_target()
-        try:
-            self.parent.mkdir(parents=True, exist_ok=True)
-            lock = self.parent / f".{self.name}.lock"
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-        except OSError as exc:
-            raise output_error(exc, f"cannot write into {self.parent}") from None
-        try:
-            import fcntl
-
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise OutputError(f"{self.target}: another slaft run is writing into it (lock "
-                              f"{lock.name} is held); wait for it or choose another --out"
-                              ) from None  # fmt: skip
-        except ImportError:  # pragma: no cover - non-POSIX: no lock
-            pass
-        self._lock_fd = fd
+        self._lock_fd = lock_directory(self.target)
         try:
             for stale in self.parent.glob(f".{self.name}.tmp-*"):  # left by a killed run
                 if not stale.is_symlink():
@@ -251,6 +235,33 @@ class RunDirectory:
                 self.abort()
         finally:
             self.close()
+
+
+def lock_directory(target: Path) -> int:
+    """Take the exclusive lock ``.<name>.lock`` next to ``target`` (creating its parent).
+
+    Returns the lock's file descriptor (closing it releases the lock); a second writer into
+    the same directory fails at once with an :class:`OutputError`.
+    """
+    target = Path(os.path.abspath(target))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        lock = target.parent / f".{target.name}.lock"
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        raise output_error(exc, f"cannot write into {target.parent}") from None
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise OutputError(f"{target}: another slaft run is writing into it (lock "
+                          f"{lock.name} is held); wait for it or choose another --out"
+                          ) from None  # fmt: skip
+    except ImportError:  # pragma: no cover - non-POSIX: no lock
+        pass
+    return fd
 
 
 def write_new_file(

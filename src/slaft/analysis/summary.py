@@ -1,7 +1,7 @@
 """Summary of a simulation result: errors, convergence times, PE, Theorem 1 bound vs measured.
 
 Works on the :class:`xarray.Dataset` that :func:`slaft.sim.simulate` returns (or that was
-read back from NetCDF), single run only (select a run of a batch with ``ds.isel(run=k)``).
+read back from NetCDF): a single run gives one dict, a batch one dict per run.
 """
 
 from __future__ import annotations
@@ -19,11 +19,14 @@ from ..formation.graph import Formation
 from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["PE_SAMPLES_PER_WINDOW", "formation_from_result", "summarize"]
+__all__ = ["PE_SAMPLES_PER_WINDOW", "STEADY_WINDOW", "formation_from_result", "summarize"]
 
 #: The summary evaluates the PE condition only on a record with at least this many samples
 #: per window T (``sim.record_interval ≤ T / 20``).
 PE_SAMPLES_PER_WINDOW = 20
+
+#: Default window of the steady errors ``steady_*_rms``: the last 30 s of a run [s].
+STEADY_WINDOW = 30.0
 
 
 def formation_from_result(ds: xr.Dataset) -> Formation:
@@ -56,30 +59,63 @@ def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
     return [float(np.nanmin(v)) * scale, float(np.nanmax(v)) * scale]
 
 
+def _steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
+    """RMS over followers and over the last ``window`` seconds of an error (time, follower)."""
+    keep = t >= t[-1] - window
+    return float(np.sqrt(np.mean(err[keep] ** 2)))
+
+
+#: The variables a summary reads.
+_USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
+         "thrust", "lift", "load_factor", "speed_command")  # fmt: skip
+
+
+def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
+    """Run k of a batch as a single-run result (status attrs, no rows after its event)."""
+    one = ds.isel(run=k)
+    one.attrs = {**ds.attrs, "status": str(one["status"].values)}  # a copy: ds keeps its own
+    if "status_message" in one:
+        one.attrs["status_message"] = str(one["status_message"].values)
+    keep = np.isfinite(one["position"]).all(("agent", "axis")).values
+    return one.drop_vars(["status", "status_message", "event_time"], errors="ignore").isel(
+        time=np.flatnonzero(keep)
+    )
+
+
 def summarize(
     ds: xr.Dataset,
     *,
     loc_threshold: float = 1e-3,
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
-) -> dict[str, Any]:
-    """Key figures of one run, JSON-ready.
+    steady_window: float = STEADY_WINDOW,
+    pe_condition: bool = True,
+) -> dict[str, Any] | list[dict[str, Any]]:
+    """Key figures of a run (a dict), or of each run of a batch (a list of dicts), JSON-ready.
 
     Parameters
     ----------
     ds : xarray.Dataset
-        A single-run result.
+        A result: a single run, or a batch (dimension ``run``: one dict per run, in order).
     loc_threshold, track_threshold : float
         ``t_localized`` / ``t_tracked`` are the times after which max_i ‖δ_i‖ / max_i ‖p̃_i‖
         stay below these [m] (``None`` if never).
     pe_window : float, optional
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
+    steady_window : float
+        The steady errors are taken over the last ``steady_window`` seconds of the run [s].
+    pe_condition : bool
+        Evaluate the PE condition and Theorem 1's bound (an eigenvalue problem per window:
+        about half the cost of a summary; sweeps skip it).  If False those keys are None
+        and ``pe_skipped`` says so.
 
     Returns
     -------
-    dict
+    dict (a single run) or list of dict (a batch: one per run)
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
+        ``steady_tracking_rms`` / ``steady_localization_rms`` (RMS over the followers and
+        over the last ``steady_window`` seconds of ‖p_i − p_i*‖ / ‖p̂_i − p_i‖),
         ``t_localized``, ``t_tracked``, ``localized``, ``tracked`` (the final errors are
         below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
@@ -91,7 +127,15 @@ def summarize(
     if not isinstance(ds, xr.Dataset):
         raise SlaftError(f"summarize() takes an xarray.Dataset, got {type(ds).__name__}")
     if "run" in ds.dims:
-        raise SlaftError("summarize() takes one run: select it with ds.isel(run=k)")
+        if "position" not in ds or "status" not in ds:
+            raise SlaftError("summarize() needs a result of slaft.sim.simulate (a batch with "
+                             "position and status)")  # fmt: skip
+        opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
+                    pe_window=pe_window, steady_window=steady_window,
+                    pe_condition=pe_condition)  # fmt: skip
+        used = [v for v in (*_USED, "status", "status_message") if v in ds]
+        sub = ds[used]  # only what a summary reads: selecting runs is then cheaper
+        return [summarize(_one_run(sub, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
     missing = [k for k in ("nominal", "edges", "leaders", "stresses", "sensing", "sim",
                            "controller", "status") if k not in ds.attrs]  # fmt: skip
     if missing or "position" not in ds or "loc_error" not in ds:
@@ -99,6 +143,7 @@ def summarize(
         raise SlaftError(f"summarize() needs a result of slaft.sim.simulate (missing {what})")
     loc_threshold = check_number(loc_threshold, "loc_threshold", gt=0)
     track_threshold = check_number(track_threshold, "track_threshold", gt=0)
+    steady_window = check_number(steady_window, "steady_window", gt=0)
     if pe_window is not None:
         pe_window = check_number(pe_window, "pe_window", gt=0)
     f = formation_from_result(ds)
@@ -121,6 +166,9 @@ def summarize(
         "final_localization_error": float(loc_max[-1]),
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
+        "steady_tracking_rms": _steady_rms(t, trk, steady_window),
+        "steady_localization_rms": _steady_rms(t, loc, steady_window),
+        "steady_window": float(steady_window),
         "t_localized": _first_time_below(t, loc_max, loc_threshold),
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,
@@ -138,7 +186,9 @@ def summarize(
     # of sim.record_interval or are not given (pe_skipped says why)
     interval = float(np.max(np.diff(t))) if t.size > 1 else np.inf
     fine = interval <= window / PE_SAMPLES_PER_WINDOW
-    if not fine:
+    if not pe_condition:
+        out["pe_skipped"] = "not evaluated (pe_condition=False)"
+    elif not fine:
         out["pe_skipped"] = (
             f"the record (every {interval:g} s) is too coarse for the PE window T = {window:g} "
             f"s: use sim.record_interval ≤ {window / PE_SAMPLES_PER_WINDOW:g} s"

@@ -86,9 +86,11 @@ class RunCost:
 
 def estimate_cost(
     n: int, d: int, n_f: int, plant: str, t_end: float, dt: float, record_interval: float,
-    batch: int = 1, *, record_eigenvalues: bool = True,
+    batch: int = 1, *, record_eigenvalues: bool | None = True,
 ) -> RunCost:  # fmt: skip
     """The cost of simulating ``batch`` runs of ``n`` agents (``n_f`` followers) in ``d``-D.
+
+    ``record_eigenvalues=None`` is the engine's default: recorded for a single run only.
 
     Mirrors :func:`slaft.sim.engine.record_times` and the variables of ``docs/results.md``.
     """
@@ -99,6 +101,8 @@ def estimate_cost(
     # per record and run: position, estimate, velocity (n·d each), target (shared), speed,
     # errors and the plant's inputs/angles (about 8 per agent), the raw state and inputs
     per = 3 * n * d + 8 * n + n_f * (S + 4)
+    if record_eigenvalues is None:
+        record_eigenvalues = batch == 1
     if record_eigenvalues and d * n_f <= _MAX_EIG:
         per += d * n_f
     record = 8 * records * (per * batch + n * d)
