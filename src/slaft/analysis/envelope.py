@@ -1,0 +1,141 @@
+"""What the *target* asks of a fixed-wing aircraft, against its flight envelope.
+
+An aircraft that flies exactly on its target p_i*(t) needs, at every instant, the speed
+|ṗ_i*|, the flight-path angle asin(ż_i*/|ṗ_i*|), and the thrust, lift and bank of eqs.
+3D_Trans1-3 applied to the virtual inputs τ = h·p̈_i*, ω = h × p̈_i*/v (the exact
+feedforward of docs/clarifications.md §2): the bank is the atan2 of the lateral
+acceleration over g cos γ plus the normal acceleration, the thrust comes from the
+along-track acceleration, the drag and gravity.  :func:`target_envelope_checks` compares
+these with the limits of an :class:`~slaft.models.envelope.Envelope` and names the stage,
+time and agent of the worst excess (docs/envelope.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..checks import Check
+from ..errors import ModelError
+from ..formation.graph import Formation
+from ..maneuver.plan import AffineManeuver
+from ..models.airframe import Airframe
+from ..models.envelope import Envelope
+from ..models.fixedwing import virtual_to_real_array
+
+__all__ = ["target_demands", "target_envelope_checks"]
+
+
+def target_demands(
+    formation: Formation, maneuver: AffineManeuver, airframe: Airframe, times: ArrayLike
+) -> dict[str, NDArray[np.float64]]:
+    """Speed, flight-path angle, thrust, signed lift, bank and load factor on the target.
+
+    Returns arrays of shape (time, agent): ``speed`` [m/s], ``flight_path`` [rad],
+    ``thrust`` [N], ``lift`` [N] (signed, so that |bank| ≤ 90°), ``bank`` [rad],
+    ``load_factor`` [1].
+
+    Examples
+    --------
+    >>> from slaft.formation import paper_3d_formation
+    >>> from slaft.maneuver.plan import paper_3d_maneuver
+    >>> dem = target_demands(paper_3d_formation(), paper_3d_maneuver(), Airframe(), [0.0])
+    >>> round(float(dem["speed"][0, 0]), 6), round(float(dem["load_factor"][0, 0]), 6)
+    (15.0, 1.0)
+    """
+    if formation.d != 3:
+        raise ModelError("the flight envelope applies to 3-D (fixed-wing) formations")
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    _, v, a = maneuver.targets(formation.nominal, t)
+    speed = np.linalg.norm(v, axis=-1)
+    if np.any(speed <= 0):
+        raise ModelError("the target is at rest somewhere: a fixed-wing cannot fly it")
+    h = v / speed[..., None]
+    alpha = np.arcsin(np.clip(h[..., 2], -1.0, 1.0))
+    beta = np.arctan2(h[..., 1], h[..., 0])
+    tau = np.einsum("...c,...c->...", h, a)
+    w = np.cross(h, a) / speed[..., None]
+    af = airframe
+    T, L, bank, _, _ = virtual_to_real_array(
+        speed, alpha, beta, tau, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g, af.drag_coeff
+    )
+    flip = np.abs(bank) > 0.5 * np.pi  # the same force with signed lift and |ϱ| ≤ 90°
+    bank = np.where(flip, bank - np.pi * np.sign(bank), bank)
+    L = np.where(flip, -L, L)
+    return {
+        "speed": speed,
+        "flight_path": alpha,
+        "thrust": T,
+        "lift": L,
+        "bank": bank,
+        "load_factor": L / af.weight,
+    }
+
+
+def _where(maneuver: AffineManeuver, t: float) -> str:
+    k = int(maneuver.stage_label([t])[0])
+    return "the cruise" if k == 0 else f"maneuver.stages[{k - 1}]"
+
+
+def target_envelope_checks(
+    formation: Formation,
+    maneuver: AffineManeuver,
+    airframe: Airframe,
+    envelope: Envelope,
+    times: ArrayLike,
+) -> list[Check]:
+    """One :class:`Check` per limit set in ``envelope``: does the target stay inside it?
+
+    A failing check names the stage, the time and the agent of the worst excess, e.g.
+    ``"maneuver.stages[2] needs bank 62° > bank_max_deg 45 at t = 95.2 s (agent 5)"``;
+    its ``value`` is the margin (limit minus demand, negative when violated).
+
+    Examples
+    --------
+    >>> from slaft.formation import paper_3d_formation
+    >>> from slaft.maneuver.plan import paper_3d_maneuver
+    >>> env = Envelope(speed_max=14.0)
+    >>> c = target_envelope_checks(paper_3d_formation(), paper_3d_maneuver(), Airframe(), env,
+    ...                            [0.0, 10.0])[0]
+    >>> c.name, c.passed
+    ('envelope.target.speed_max', False)
+    >>> c.detail
+    'the cruise needs speed 15 m/s > speed_max 14 at t = 0 s (agent 0)'
+    """
+    dem = target_demands(formation, maneuver, airframe, times)
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    deg = 180.0 / np.pi
+    # (limit key, demanded quantity, scale for display, unit, upper bound?)
+    table = (
+        ("thrust_min", "thrust", dem["thrust"], "N", False),
+        ("thrust_max", "thrust", dem["thrust"], "N", True),
+        ("bank_max_deg", "bank", np.abs(dem["bank"]) * deg, "°", True),
+        ("load_factor_min", "load factor", dem["load_factor"], "", False),
+        ("load_factor_max", "load factor", dem["load_factor"], "", True),
+        ("speed_min", "speed", dem["speed"], " m/s", False),
+        ("speed_max", "speed", dem["speed"], " m/s", True),
+        ("flight_path_max_deg", "flight-path angle", np.abs(dem["flight_path"]) * deg, "°", True),
+    )
+    out: list[Check] = []
+    for key, what, q, unit, upper in table:
+        limit = getattr(envelope, key)
+        if limit is None:
+            continue
+        margin = (limit - q) if upper else (q - limit)
+        k, agent = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        worst = float(margin[k, agent])
+        val = float(q[k, agent])
+        name = f"envelope.target.{key}"
+        if worst >= 0:
+            detail = (
+                f"the target needs {what} {'≤' if upper else '≥'} {val:.3g}{unit} ({key} {limit:g})"
+            )
+            out.append(Check(name, True, worst, detail))
+        else:
+            rel = ">" if upper else "<"
+            detail = (
+                f"{_where(maneuver, float(t[k]))} needs {what} {val:.3g}{unit} {rel} {key} "
+                f"{limit:g} at t = {float(t[k]):.4g} s (agent {int(agent)})"
+            )
+            out.append(Check(name, False, worst, detail))
+    return out

@@ -1,0 +1,414 @@
+r"""Flight envelope of a fixed-wing UAV: limits, presets, and the saturated input conversion.
+
+A real autopilot never flies the raw command of a formation law. slaft's fixed-wing plants
+take the controller's virtual inputs :math:`(\tau, \boldsymbol\omega)` through three steps
+(docs/envelope.md gives the derivations and the sources of the presets):
+
+1. **Guidance shaping** (speed and flight-path limits, eq. ``env_cbf`` of docs/envelope.md).
+   The speed and the flight-path angle are kept inside
+   :math:`[v_{min}, v_{max}]` and :math:`[-\gamma_{max}, \gamma_{max}]` by clamping their
+   commanded rates with first-order barrier bounds of rate :math:`k` (``guidance_rate``):
+
+   .. math::
+      -k (v - v_{min}) \le \tau \le k (v_{max} - v), \qquad
+      -k (\alpha + \gamma_{max}) \le \dot\alpha \le k (\gamma_{max} - \alpha),
+
+   so that the sets :math:`v \ge v_{min}`, ... are invariant and are re-entered at rate
+   :math:`k` from outside. :math:`\dot\alpha` is the part of :math:`\dot{\mathbf h}` along
+   :math:`\mathbf e_\alpha = \partial\mathbf h/\partial\alpha`; the turn part along
+   :math:`\mathbf e_\beta` is kept, and :math:`\boldsymbol\omega = \mathbf h \times
+   \dot{\mathbf h}` is rebuilt (only :math:`\boldsymbol\omega \perp \mathbf h` matters).
+2. **Conversion** to thrust, lift and bank, eqs. 3D_Trans1-3 (:func:`virtual_to_real`).
+3. **Clipping** of :math:`(T, L, \varrho)`. The lift is first written with a sign so that
+   :math:`|\varrho| \le 90°` (a push-over is negative lift, not a 180° roll: the same force).
+   A bank beyond ``bank_max`` is clipped *keeping the lift's component in the vertical plane
+   of the flight path* (:math:`L \cos\varrho`, the flight-path channel has priority, as in
+   PX4's and ArduPlane's roll limit under TECS): :math:`\varrho' = \pm\varrho_{max}`,
+   :math:`L' = L\cos\varrho / \cos\varrho'`. Then :math:`L'` is clipped to
+   :math:`[n_{min}, n_{max}]\, m g` and :math:`T` to :math:`[T_{min}, T_{max}]`.
+   With ``stall_prevention`` the bank limit also obeys ArduPlane's rule
+   :math:`1/\cos\varrho \le (v/v_{min})^2`.
+
+The plants fly the clipped inputs: the 6-state model (eq. 3d_unicycle) directly, the matrix
+model (eq. 3D_unicycle_matrix) through :math:`(\tau, \boldsymbol\omega)` recomputed from
+them by :func:`real_to_virtual`, the exact inverse of :func:`virtual_to_real` for
+:math:`\boldsymbol\omega \perp \mathbf h`.
+
+Every limit is optional; an :class:`Envelope` with no limit set changes nothing (the result
+is bit-for-bit the unclipped conversion).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..errors import ModelError
+from .airframe import Airframe
+from .fixedwing import virtual_to_real
+
+__all__ = [
+    "AIRFRAME_PRESETS",
+    "LIMIT_NAMES",
+    "SAT_BITS",
+    "Envelope",
+    "EnvelopeLimits",
+    "airframe_preset",
+    "apply_envelope",
+    "clip_real_inputs",
+    "real_to_virtual",
+    "shape_guidance",
+]
+
+_JIT = {"cache": True, "fastmath": False, "error_model": "numpy"}
+
+#: The limits, in the order of their saturation bits (``SAT_BITS[name]``); the names are the
+#: scenario keys of ``[plant.envelope]`` and the summary's ``saturation.<name>`` keys.
+LIMIT_NAMES: tuple[str, ...] = (
+    "thrust_min",
+    "thrust_max",
+    "bank_max_deg",
+    "load_factor_min",
+    "load_factor_max",
+    "speed_min",
+    "speed_max",
+    "flight_path_max_deg",
+)
+SAT_BITS: dict[str, int] = {name: 1 << k for k, name in enumerate(LIMIT_NAMES)}
+_B_TMIN, _B_TMAX, _B_BANK, _B_NMIN, _B_NMAX, _B_VMIN, _B_VMAX, _B_GAMMA = (
+    SAT_BITS[n] for n in LIMIT_NAMES
+)
+
+
+class EnvelopeLimits(NamedTuple):
+    """The limits as compiled code reads them (SI, radians; an absent limit is ±inf)."""
+
+    thrust_min: float
+    thrust_max: float
+    bank_max: float
+    n_min: float
+    n_max: float
+    speed_min: float
+    speed_max: float
+    gamma_max: float
+    guidance_rate: float
+    stall_prevention: float  # 1.0 or 0.0
+
+
+class Envelope(BaseModel):
+    """``[plant.envelope]``: limits of a fixed-wing UAV (all optional, off by default).
+
+    Examples
+    --------
+    >>> env = Envelope(thrust_min=0.0, thrust_max=20.0, bank_max_deg=45.0)
+    >>> env.limits().bank_max  # radians
+    0.7853981633974483
+    >>> Envelope().active
+    False
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    thrust_min: float | None = Field(default=None, description="Least thrust T [N].")
+    thrust_max: float | None = Field(default=None, description="Largest thrust T [N], ≥ 0.")
+    bank_max_deg: float | None = Field(
+        default=None, description="Largest |bank| ϱ [deg], in (0, 90)."
+    )
+    load_factor_min: float | None = Field(
+        default=None, description="Least load factor n = L/(m g) [1] (negative: push-over)."
+    )
+    load_factor_max: float | None = Field(
+        default=None, description="Largest load factor n = L/(m g) [1], > 0."
+    )
+    speed_min: float | None = Field(
+        default=None,
+        description="Guidance lower speed limit [m/s], > 0 (the stall stop stays sim.v_min).",
+    )
+    speed_max: float | None = Field(default=None, description="Guidance upper speed limit [m/s].")
+    flight_path_max_deg: float | None = Field(
+        default=None, description="Guidance limit of |flight-path angle| α [deg], in (0, 89)."
+    )
+    guidance_rate: float = Field(
+        default=1.0,
+        description="Rate k [1/s] of the speed and flight-path barrier bounds "
+        "(docs/envelope.md, eq. env_cbf). Default: 1.",
+    )
+    stall_prevention: bool = Field(
+        default=False,
+        description="ArduPlane's stall prevention: also limit the bank so that "
+        "1/cos ϱ ≤ (v/speed_min)² (needs speed_min). Default: false.",
+    )
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _real(cls, v: Any, info: Any) -> Any:
+        if info.field_name == "stall_prevention":
+            if not isinstance(v, bool):
+                raise ValueError(f"must be true or false, got {v!r}")
+            return v
+        if v is None:
+            return v
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise ValueError(f"must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ValueError(f"must be finite, got {v!r}")
+        return float(v)
+
+    @model_validator(mode="after")
+    def _ranges(self) -> Envelope:
+        def bad(key: str, msg: str) -> ValueError:
+            return ValueError(f"{key} {msg}")
+
+        if self.thrust_max is not None and self.thrust_max < 0:
+            raise bad("thrust_max", f"must be ≥ 0 N, got {self.thrust_max}")
+        for lo, hi in (
+            ("thrust_min", "thrust_max"),
+            ("load_factor_min", "load_factor_max"),
+            ("speed_min", "speed_max"),
+        ):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a > b:
+                raise bad(lo, f"= {a} is larger than {hi} = {b}")
+        if self.bank_max_deg is not None and not 0 < self.bank_max_deg < 90:
+            raise bad("bank_max_deg", f"must lie in (0, 90) degrees, got {self.bank_max_deg}")
+        if self.flight_path_max_deg is not None and not 0 < self.flight_path_max_deg < 89:
+            raise bad(
+                "flight_path_max_deg",
+                f"must lie in (0, 89) degrees, got {self.flight_path_max_deg}",
+            )
+        if self.load_factor_max is not None and self.load_factor_max <= 0:
+            raise bad("load_factor_max", f"must be > 0, got {self.load_factor_max}")
+        if self.speed_min is not None and self.speed_min <= 0:
+            raise bad("speed_min", f"must be > 0 m/s, got {self.speed_min}")
+        if self.speed_max is not None and self.speed_max <= 0:
+            raise bad("speed_max", f"must be > 0 m/s, got {self.speed_max}")
+        if self.guidance_rate <= 0:
+            raise bad("guidance_rate", f"must be > 0 1/s, got {self.guidance_rate}")
+        if self.stall_prevention and self.speed_min is None:
+            raise bad("stall_prevention", "needs speed_min")
+        return self
+
+    @classmethod
+    def make(cls, **kw: Any) -> Envelope:
+        """Validated constructor raising :class:`ModelError` (one line naming the key)."""
+        try:
+            return cls(**kw)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            loc = ".".join(str(x) for x in err["loc"])
+            msg = str(err["msg"]).removeprefix("Value error, ")
+            raise ModelError(
+                f"plant.envelope.{loc}: {msg}" if loc else f"plant.envelope.{msg}"
+            ) from None
+
+    @property
+    def active(self) -> bool:
+        """True if any limit is set."""
+        return any(getattr(self, n) is not None for n in LIMIT_NAMES)
+
+    def limits(self) -> EnvelopeLimits:
+        """The limits for compiled code: SI, radians, ±inf where absent."""
+        inf = math.inf
+
+        def get(name: str, default: float, scale: float = 1.0) -> float:
+            v = getattr(self, name)
+            return default if v is None else float(v) * scale
+
+        rad = math.pi / 180.0
+        return EnvelopeLimits(
+            thrust_min=get("thrust_min", -inf),
+            thrust_max=get("thrust_max", inf),
+            bank_max=get("bank_max_deg", inf, rad),
+            n_min=get("load_factor_min", -inf),
+            n_max=get("load_factor_max", inf),
+            speed_min=get("speed_min", -inf),
+            speed_max=get("speed_max", inf),
+            gamma_max=get("flight_path_max_deg", inf, rad),
+            guidance_rate=float(self.guidance_rate),
+            stall_prevention=1.0 if self.stall_prevention else 0.0,
+        )
+
+
+# -------------------------------------------------------------------------------- presets
+#: Named airframes with their envelopes (docs/envelope.md lists the sources of each value).
+#: ``paper``: the paper gives no airframe; slaft's default airframe with no limit.
+#: ``small-uav``: a 2.5 kg electric fixed-wing with PX4's default fixed-wing limits
+#: (FW_AIRSPD_MIN 10, FW_AIRSPD_MAX 20 m/s, FW_R_LIM 50°, FW_T_CLMB_MAX / FW_T_SINK_MAX 5 m/s
+#: at FW_AIRSPD_TRIM 15 m/s → |γ| ≤ asin(5/15) ≈ 19.5°) and ArduPlane's stall prevention.
+AIRFRAME_PRESETS: dict[str, tuple[Airframe, Envelope]] = {
+    "paper": (Airframe(), Envelope()),
+    "small-uav": (
+        Airframe(mass=2.5, wing_area=0.5, cd0=0.03),
+        Envelope(
+            thrust_min=0.0,
+            thrust_max=20.0,
+            bank_max_deg=50.0,
+            load_factor_min=-1.0,
+            load_factor_max=3.0,
+            speed_min=10.0,
+            speed_max=20.0,
+            flight_path_max_deg=float(np.rad2deg(np.arcsin(5.0 / 15.0))),
+            stall_prevention=True,
+        ),
+    ),
+}
+
+
+def airframe_preset(name: str) -> tuple[Airframe, Envelope]:
+    """The ``(Airframe, Envelope)`` of a preset name (``plant.airframe`` in a scenario).
+
+    Examples
+    --------
+    >>> af, env = airframe_preset("small-uav")
+    >>> af.mass, env.bank_max_deg, env.speed_max
+    (2.5, 50.0, 20.0)
+    """
+    if not isinstance(name, str) or name not in AIRFRAME_PRESETS:
+        raise ModelError(f"plant.airframe must be one of {sorted(AIRFRAME_PRESETS)}, got {name!r}")
+    return AIRFRAME_PRESETS[name]
+
+
+# ------------------------------------------------------------------------ compiled kernels
+@njit(**_JIT)
+def real_to_virtual(v, alpha, beta, thrust, lift, bank, mass, g, drag_coeff):
+    r"""Virtual inputs (τ, ω) that the real inputs (T, L, ϱ) produce (eq. 3d_unicycle).
+
+    The inverse of :func:`virtual_to_real` (docs/envelope.md, eq. env_inverse):
+    :math:`\tau = (T - k_D v^2)/m - g\sin\alpha`,
+    :math:`\dot\alpha = (L\cos\varrho - m g\cos\alpha)/(m v)`,
+    :math:`\dot\beta = L\sin\varrho / (m v \cos\alpha)`,
+    :math:`\dot{\mathbf h} = \dot\alpha\,\mathbf e_\alpha + \cos\alpha\,\dot\beta\,\mathbf e_\beta`
+    and :math:`\boldsymbol\omega = \mathbf h \times \dot{\mathbf h}` (the ω ⊥ h that gives
+    :math:`\dot{\mathbf h} = \boldsymbol\omega\times\mathbf h`).
+
+    Returns (τ, ω_x, ω_y, ω_z).
+    """
+    ca = math.cos(alpha)
+    sa = math.sin(alpha)
+    cb = math.cos(beta)
+    sb = math.sin(beta)
+    tau = (thrust - drag_coeff * v * v) / mass - g * sa
+    alphad = (lift * math.cos(bank) - mass * g * ca) / (mass * v)
+    turn = lift * math.sin(bank) / (mass * v)  # cos α · β̇
+    hx = ca * cb
+    hy = ca * sb
+    hz = sa
+    hdx = -sa * cb * alphad - sb * turn
+    hdy = -sa * sb * alphad + cb * turn
+    hdz = ca * alphad
+    return hy * hdz - hz * hdy, hz * hdx - hx * hdz, hx * hdy - hy * hdx, tau
+
+
+@njit(**_JIT)
+def shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim):
+    r"""Speed and flight-path limits on the command (τ, ω), eq. env_cbf of docs/envelope.md.
+
+    Returns (τ', ω_x', ω_y', ω_z', flags) with ``flags`` the saturation bits of
+    ``speed_min``, ``speed_max`` and ``flight_path_max_deg`` that were active.  Without
+    those limits the input is returned unchanged (bit for bit).
+    """
+    flags = 0
+    k = lim.guidance_rate
+    lo = -k * (v - lim.speed_min)
+    hi = k * (lim.speed_max - v)
+    if tau < lo:
+        tau = lo
+        flags |= _B_VMIN
+    elif tau > hi:
+        tau = hi
+        flags |= _B_VMAX
+    if lim.gamma_max < math.inf:
+        ca = math.cos(alpha)
+        sa = math.sin(alpha)
+        cb = math.cos(beta)
+        sb = math.sin(beta)
+        hx = ca * cb
+        hy = ca * sb
+        hz = sa
+        # ḣ = ω × h, split into α̇ e_α + (cos α β̇) e_β
+        hdx = wy * hz - wz * hy
+        hdy = wz * hx - wx * hz
+        hdz = wx * hy - wy * hx
+        ex = -sa * cb
+        ey = -sa * sb
+        ez = ca
+        alphad = ex * hdx + ey * hdy + ez * hdz
+        turn = -sb * hdx + cb * hdy
+        a_lo = -k * (alpha + lim.gamma_max)
+        a_hi = k * (lim.gamma_max - alpha)
+        if alphad < a_lo or alphad > a_hi:
+            alphad = a_lo if alphad < a_lo else a_hi
+            flags |= _B_GAMMA
+            hdx = ex * alphad - sb * turn
+            hdy = ey * alphad + cb * turn
+            hdz = ez * alphad
+            # keep ω's component along h (it does not move h)
+            wh = wx * hx + wy * hy + wz * hz
+            wx = hy * hdz - hz * hdy + wh * hx
+            wy = hz * hdx - hx * hdz + wh * hy
+            wz = hx * hdy - hy * hdx + wh * hz
+    return tau, wx, wy, wz, flags
+
+
+@njit(**_JIT)
+def clip_real_inputs(v, thrust, lift, bank, mass, g, lim):
+    r"""Clip (T, L, ϱ) to the envelope (step 3 of the module docstring).
+
+    Returns (T', L', ϱ', flags).  When a bank or load-factor limit is set, ``L'`` is signed
+    with :math:`|\varrho'| \le 90°`; otherwise (L, ϱ) are returned as given.
+    """
+    flags = 0
+    bmax = lim.bank_max
+    if lim.stall_prevention > 0.0:
+        ratio = lim.speed_min / v
+        c = ratio * ratio  # cos ϱ ≥ (v_min/v)²
+        bstall = math.acos(c) if c < 1.0 else 0.0
+        if bstall < bmax:
+            bmax = bstall
+    weight = mass * g
+    if bmax < math.inf or lim.n_min > -math.inf or lim.n_max < math.inf:
+        # the same force with signed lift and |ϱ| ≤ 90° (inside a bank limit nothing flips,
+        # so an input inside the envelope passes bit for bit)
+        half = 0.5 * math.pi
+        if bank > half:
+            bank -= math.pi
+            lift = -lift
+        elif bank < -half:
+            bank += math.pi
+            lift = -lift
+        if bank > bmax or bank < -bmax:
+            vert = lift * math.cos(bank)
+            bank = bmax if bank > 0.0 else -bmax
+            lift = vert / math.cos(bank)
+            flags |= _B_BANK
+        if lift < lim.n_min * weight:
+            lift = lim.n_min * weight
+            flags |= _B_NMIN
+        elif lift > lim.n_max * weight:
+            lift = lim.n_max * weight
+            flags |= _B_NMAX
+    if thrust < lim.thrust_min:
+        thrust = lim.thrust_min
+        flags |= _B_TMIN
+    elif thrust > lim.thrust_max:
+        thrust = lim.thrust_max
+        flags |= _B_TMAX
+    return thrust, lift, bank, flags
+
+
+@njit(**_JIT)
+def apply_envelope(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff, lim):
+    """Shape, convert and clip one agent's command (the three steps of the module docstring).
+
+    Returns ``(T, L, ϱ, T_d, L_d, ϱ_d, flags)``: the clipped inputs the plant flies, the
+    demanded ones (eqs. 3D_Trans1-3 of the shaped command, before clipping) and the
+    saturation bits (:data:`SAT_BITS`).
+    """
+    tau, wx, wy, wz, flags = shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim)
+    td, ld, bd, _, _ = virtual_to_real(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff)
+    thrust, lift, bank, f2 = clip_real_inputs(v, td, ld, bd, mass, g, lim)
+    return thrust, lift, bank, td, ld, bd, flags | f2
