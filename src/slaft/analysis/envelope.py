@@ -107,8 +107,8 @@ def target_envelope_checks(
     deg = 180.0 / np.pi
     # (limit key, demanded quantity, scale for display, unit, upper bound?)
     table = (
-        ("thrust_min", "thrust", dem["thrust"], "N", False),
-        ("thrust_max", "thrust", dem["thrust"], "N", True),
+        ("thrust_min", "thrust", dem["thrust"], " N", False),
+        ("thrust_max", "thrust", dem["thrust"], " N", True),
         ("bank_max_deg", "bank", np.abs(dem["bank"]) * deg, "°", True),
         ("load_factor_min", "load factor", dem["load_factor"], "", False),
         ("load_factor_max", "load factor", dem["load_factor"], "", True),
