@@ -31,7 +31,7 @@ from slaft.control import ControllerConfig
 from slaft.errors import OutputError, ResourceError, SimulationError, SlaftError
 from slaft.formation import paper_2d_formation
 from slaft.maneuver.plan import paper_2d_maneuver
-from slaft.rundir import RunDirectory
+from slaft.rundir import RunDirectory, SignalHold
 from slaft.scenario import bundled_scenarios, load_scenario
 from slaft.sim import InitialConditions, SimConfig, simulate
 from slaft.sim.cost import DEFAULT_LIMITS, check_cost, estimate_cost
@@ -333,6 +333,49 @@ def test_concurrent_runs_into_one_directory(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- interruptions
+def test_a_signal_during_the_hold_is_delivered_after_it() -> None:
+    """The hold is a Python-level handler: a signal that another thread takes still waits."""
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with SignalHold():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler has run: it only recorded the signal
+            done.append(1)
+    assert done == [1]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.parametrize(
+    ("where", "sig", "code", "late"),
+    [("_write_outputs", signal.SIGINT, 130, False), ("commit", signal.SIGINT, 130, True),
+     ("commit", signal.SIGTERM, 143, True), ("_write_outputs", signal.SIGTERM, 143, False)],
+)  # fmt: skip
+def test_a_signal_before_or_during_the_swap(where: str, sig: int, code: int, late: bool,
+                                            tmp_path: Path, monkeypatch) -> None:  # fmt: skip
+    """Before the swap: the previous run is kept; from the swap on: the new run is kept and
+    the one line says so; both exit 130 / 143."""
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
+    previous = assert_complete_run(out)["run_id"]
+    owner = RunDirectory if where == "commit" else cli
+    real = getattr(owner, where)
+
+    def signalled(*a: object) -> object:
+        os.kill(os.getpid(), sig)
+        time.sleep(0.05)
+        return real(*a)
+
+    monkeypatch.setattr(owner, where, signalled)
+    res = invoke("run", tmp_path / "base.toml", "--out", out, "-q")
+    word = "interrupted" if sig == signal.SIGINT else "terminated (SIGTERM)"
+    err = one_line_error(res, code, word)
+    assert ("after the run completed" in err) == late, err
+    assert (assert_complete_run(out)["run_id"] != previous) == late
+    assert leftovers(tmp_path) == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 @pytest.mark.slow
 def test_interrupted_writes_leave_a_complete_run(tmp_path: Path) -> None:
     """≥ 20 runs killed by SIGINT, SIGTERM or SIGKILL at random moments (seeded)."""
@@ -353,36 +396,35 @@ def test_interrupted_writes_leave_a_complete_run(tmp_path: Path) -> None:
 
     p, t0 = start()
     assert p.wait(timeout=300) == 0, p.communicate()
-    span = time.monotonic() - t0  # simulating + writing + swapping, here
+    span = time.monotonic() - t0  # simulating + writing + swapping + exiting, here
     ids = {assert_complete_run(out)["run_id"]}
     rng = random.Random(20261216)
-    codes = {signal.SIGINT: (130,), signal.SIGTERM: (143,), signal.SIGKILL: (-9,)}
+    codes = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGKILL: -9}
+    words = {signal.SIGINT: "error: interrupted", signal.SIGTERM: "error: terminated (SIGTERM)"}
     sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL]
     outcomes: list[str] = []
-    # until 21 runs were interrupted (7 per signal), at most 60 runs: a run that finished
+    # until 21 runs observed their signal (7 per signal), at most 60 runs: a run that finished
     # before its signal shortens the span the next signals are drawn from
-    while sum(o in ("SIGINT", "SIGTERM", "SIGKILL") for o in outcomes) < 21:
+    while sum(o != "done" for o in outcomes) < 21:
         assert len(outcomes) < 60, outcomes
         sig = sigs[sum(o != "done" for o in outcomes) % 3]
         p, t0 = start()
         time.sleep(max(0.0, t0 + rng.uniform(0.0, span) - time.monotonic()))
-        p.send_signal(sig)  # while it simulates, writes or swaps (or just after)
+        p.send_signal(sig)  # while it simulates, writes, swaps or exits (or just after)
         _, err = p.communicate(timeout=300)
-        if p.returncode == 0:
+        new = assert_complete_run(out)["run_id"]  # the previous or the new run, complete
+        if p.returncode == 0:  # finished (or deciding its outcome) before the signal: ignored
+            assert err == "" and new not in ids, err
             span = min(span, time.monotonic() - t0)
-        run_id = assert_complete_run(out)["run_id"]  # the previous or the new run, complete
-        if p.returncode in codes[sig]:
-            if sig != signal.SIGKILL:
-                assert err.count("\n") == 1 and err.startswith("error: "), err
-                assert ("interrupted" if sig == signal.SIGINT else "terminated") in err
-            outcomes.append(sig.name)
-        elif p.returncode == 0:  # finished before the signal: a new complete run
             outcomes.append("done")
-        else:  # the signal came as the finished run exited (handlers gone): a new run
-            assert p.returncode in (-sig, 1), (sig, p.returncode, err)
-            assert run_id not in ids, (sig, p.returncode, err)
-            outcomes.append("exiting")
-        ids.add(run_id)
+        else:
+            assert p.returncode == codes[sig], (sig, p.returncode, err)
+            late = new not in ids  # the signal came once the new run was in place
+            if sig != signal.SIGKILL:  # one line, saying whether the run completed
+                assert err.count("\n") == 1 and err.startswith(words[sig]), err
+                assert ("after the run completed" in err) == late, err
+            outcomes.append(sig.name + (" after completion" if late else ""))
+        ids.add(new)
     print("outcomes:", outcomes)
     p, _ = start()  # the next run cleans up what SIGKILL left behind
     assert p.wait(timeout=300) == 0

@@ -82,6 +82,7 @@ def _one_line(text: object) -> str:
 
 
 def _report_error(msg: object) -> None:
+    _SIGNALS.reported = True
     _err().print(f"[bold red]error:[/] {escape(_one_line(msg))}")
 
 
@@ -89,51 +90,154 @@ class Terminated(BaseException):
     """SIGTERM, raised in the main thread (a BaseException: no ``except Exception`` eats it)."""
 
 
-def _on_sigterm(signum: int, frame: Any) -> None:
-    raise Terminated
+class Interrupted(BaseException):
+    """SIGINT, raised in the main thread instead of ``KeyboardInterrupt``: CPython marks a
+    ``KeyboardInterrupt`` that ends a string ``exec``/``eval`` (dataclasses, namedtuples, ...
+    made during a lazy import) as unhandled even when it is caught, and then ends a
+    ``python -m`` process with -SIGINT whatever its exit code."""
+
+
+class _Signals:
+    """What SIGINT and SIGTERM do while a command runs (docs/cli.md, "Interruptions").
+
+    Until the command's outcome is decided the first signal raises (:class:`Interrupted` or
+    :class:`Terminated`) and the command reports it; from then on (``decided``: after that
+    first signal, after an error, once ``slaft run`` starts to swap its results into place)
+    a signal is only recorded, never raised, so no second exception can escape after the
+    error line.  :func:`_settle` turns a recorded signal into the one line and the exit code.
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.decided = False
+        self.received: int | None = None
+        self.reported = False  # one line ``error: ...`` was printed
+        self.completed: Path | None = None  # the run directory, once the new run is in place
+
+    def handler(self, signum: int, frame: Any) -> None:
+        if self.received is None:
+            self.received = signum
+        if not self.decided:
+            self.decided = True
+            raise Interrupted if signum == signal.SIGINT else Terminated
+
+    def install(self) -> dict[int, Any] | None:
+        """Set the handlers (main thread only); the previous ones, or None if left alone."""
+        previous: dict[int, Any] = {}
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, self.handler)
+        except ValueError:  # not the main thread
+            for sig, h in previous.items():
+                signal.signal(sig, h)
+            return None
+        return previous
+
+
+_SIGNALS = _Signals()
+
+
+def _settle(code: int) -> int:
+    """The exit code once the command is over: a signal observed and not yet reported is
+    reported (one line) and gives 130 (SIGINT) or 143 (SIGTERM), also after the run completed
+    (the message then says so); after an error line it changes nothing."""
+    s = _SIGNALS
+    s.decided = True
+    if s.received is None or s.reported:
+        return code
+    what = "interrupted" if s.received == signal.SIGINT else "terminated (SIGTERM)"
+    if s.completed is not None:
+        what += f" after the run completed; its results are in {s.completed}"
+    _report_error(what)
+    return 130 if s.received == signal.SIGINT else 143
 
 
 def _guard(fn: F) -> F:
     """Turn bad input into ``error: ...`` + exit 2 (``--debug`` re-raises); SIGINT -> 130,
-    SIGTERM -> 143; numpy's RuntimeWarnings (overflow in a diverging run, ...) are not shown:
-    the run's status and the error messages say what happened."""
+    SIGTERM -> 143 (:class:`_Signals`); numpy's RuntimeWarnings (overflow in a diverging run,
+    ...) are not shown: the run's status and the error messages say what happened."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        owned = signal.getsignal(signal.SIGINT) != _SIGNALS.handler  # not under main()
+        if owned:
+            _SIGNALS.reset()
+        previous = _SIGNALS.install() if owned else None
+        try:
+            raise typer.Exit(_settle(_outcome(fn, args, kwargs)))
+        finally:
+            for sig, h in (previous or {}).items():
+                signal.signal(sig, h)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _outcome(fn: Callable[..., Any], args: Any, kwargs: Any) -> int:
+    """Run a command; its exit code, the error (if any) reported as one line."""
+    try:
         try:
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 if not _STATE["debug"]:
                     warnings.simplefilter("ignore", RuntimeWarning)
-                return fn(*args, **kwargs)
-        except (typer.Exit, typer.Abort):
+                fn(*args, **kwargs)
+                return 0
+        finally:
+            _SIGNALS.decided = True  # from here on a signal is recorded, never raised
+    except typer.Exit as exc:
+        return int(exc.exit_code)
+    except typer.Abort:
+        raise
+    except (KeyboardInterrupt, Interrupted, Terminated) as exc:
+        if _SIGNALS.received is None:  # raised by hand, not by a signal
+            _SIGNALS.received = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        return 1  # _settle reports it: 130 / 143
+    except (SlaftError, UnicodeDecodeError) as exc:
+        if _STATE["debug"]:
             raise
-        except Terminated:
-            _report_error("terminated (SIGTERM)")
-            raise typer.Exit(143) from None
-        except (SlaftError, UnicodeDecodeError) as exc:
-            if _STATE["debug"]:
-                raise
-            _report_error(exc)
-            raise typer.Exit(2) from None
-        except OSError as exc:
-            if _STATE["debug"]:
-                raise
-            where = f"{exc.filename}: " if exc.filename else ""
-            _report_error(f"{where}{exc.strerror or exc}")
-            raise typer.Exit(2) from None
-        except KeyboardInterrupt:
-            _report_error("interrupted")
-            raise typer.Exit(130) from None
-        except Exception as exc:
-            if _STATE["debug"]:
-                raise
-            _report_error(
-                f"internal error ({type(exc).__name__}: {exc}); this is a bug in slaft - "
-                "rerun with --debug for the traceback"
-            )
-            raise typer.Exit(3) from None
+        _report_error(exc)
+        return 2
+    except OSError as exc:
+        if _STATE["debug"]:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        _report_error(f"{where}{exc.strerror or exc}")
+        return 2
+    except Exception as exc:
+        if _STATE["debug"]:
+            raise
+        _report_error(
+            f"internal error ({type(exc).__name__}: {exc}); this is a bug in slaft - "
+            "rerun with --debug for the traceback"
+        )
+        return 3
 
-    return wrapper  # type: ignore[return-value]
+
+def main(argv: list[str] | None = None) -> None:
+    """The ``slaft`` program.  Its SIGINT/SIGTERM handlers are set before the command runs and
+    are never removed: once the outcome is decided a late signal is recorded and reported
+    (:func:`_settle`), then ignored while the interpreter exits (a Python handler is gone
+    during finalisation, and a signal there would kill the process with -SIGINT)."""
+    _SIGNALS.reset()
+    _SIGNALS.install()
+    code: Any = 0
+    try:
+        try:
+            app(args=argv, prog_name="slaft")
+        except SystemExit as exc:
+            code = exc.code
+        finally:
+            _SIGNALS.decided = True
+    except (Interrupted, Terminated):  # before a command started (parsing the command line)
+        code = 1  # _settle reports it: 130 / 143
+    if code is None:
+        code = 0
+    if isinstance(code, int):
+        code = _settle(code)
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the outcome is decided
+        signal.signal(sig, signal.SIG_IGN)
+    sys.exit(code)
 
 
 def _version(value: bool) -> None:
@@ -450,27 +554,21 @@ def run(
     else:
         outdir = out
     cost = _run_cost(scn)
-    previous = signal.getsignal(signal.SIGTERM)
-    try:
-        signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread: leave SIGTERM alone
-        previous = None
-    try:
-        with RunDirectory(outdir) as rd:
-            csv_bytes = cost.records * scn.formation.n * 25 * (3 + 3 * scn.dim) // 2
-            rd.check_space(cost.record_bytes + (csv_bytes if scn.config.outputs.csv else 0))
-            ds = _simulate(scn, quiet)
-            run_id = uuid.uuid4().hex
-            try:
-                summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id)
-            except OSError as exc:
-                from .rundir import output_error
+    with RunDirectory(outdir) as rd:
+        csv_bytes = cost.records * scn.formation.n * 25 * (3 + 3 * scn.dim) // 2
+        rd.check_space(cost.record_bytes + (csv_bytes if scn.config.outputs.csv else 0))
+        ds = _simulate(scn, quiet)
+        run_id = uuid.uuid4().hex
+        try:
+            summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id)
+        except OSError as exc:
+            from .rundir import output_error
 
-                raise output_error(exc, f"cannot write the results into {outdir}") from None
-            replaced = rd.commit()
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+            raise output_error(exc, f"cannot write the results into {outdir}") from None
+        # from the swap on a signal no longer stops the run: it is reported after it
+        _SIGNALS.decided = True
+        replaced = rd.commit()
+        _SIGNALS.completed = outdir
     status = summary["status"]
     if not quiet:
         con = _out()
@@ -738,4 +836,4 @@ def schema(
 
 
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    main()

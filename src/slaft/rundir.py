@@ -11,9 +11,9 @@
   directory fails at once) and creates the temporary sibling ``.<name>.tmp-<id>/``;
 - every output is written into the temporary directory; ``commit()`` swaps it into place
   with one atomic ``renameat2(RENAME_EXCHANGE)`` (or two renames where that is missing) and
-  deletes the previous run, with SIGINT/SIGTERM held off meanwhile.  A reader sees the
-  previous complete run or the new complete run, never a mix; ``summary.json`` is written
-  last and marks a complete run;
+  deletes the previous run, with SIGINT/SIGTERM held off meanwhile (:class:`SignalHold`).
+  A reader sees the previous complete run or the new complete run, never a mix;
+  ``summary.json`` is written last and marks a complete run;
 - ``abort()`` (any error, Ctrl-C, SIGTERM) removes the temporary directory; leftovers of a
   killed run (SIGKILL) are removed by the next run into the same directory.
 
@@ -31,12 +31,19 @@ import os
 import shutil
 import signal
 import uuid
-from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from .errors import OutputError
 
-__all__ = ["RUN_FILES", "RunDirectory", "output_error", "write_bytes", "write_new_file"]
+__all__ = [
+    "RUN_FILES",
+    "RunDirectory",
+    "SignalHold",
+    "output_error",
+    "write_bytes",
+    "write_new_file",
+]
 
 #: What a run directory may hold (anything else: not a run directory, not replaced).
 RUN_FILES = frozenset({"result.nc", "summary.json", "trajectories.csv", "figures"})
@@ -62,19 +69,47 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM off (delivered on exit) around a step that must complete."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    except (AttributeError, ValueError, OSError):  # pragma: no cover - non-POSIX
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+class SignalHold:
+    """Hold SIGINT and SIGTERM off around a step that must complete (docs/cli.md, "Run
+    directory").
+
+    A Python-level handler records the signal instead of acting on it; leaving the block
+    restores the previous handlers and hands them the recorded signal.  (A thread mask would
+    not do: a process-directed signal goes to another thread that does not block it, e.g. a
+    numba worker, and Python still runs its handler in the main thread at once.)  Outside the
+    main thread signal handlers cannot be set: the block then holds nothing off.
+    """
+
+    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _record(self, signum: int, frame: object) -> None:
+        if self.received is None:
+            self.received = signum
+
+    def __enter__(self) -> SignalHold:
+        try:
+            for sig in self._SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._record)
+        except ValueError:  # not the main thread
+            pass
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+        sig, self.received = self.received, None
+        if sig is None:
+            return
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            handler(sig, None)  # e.g. raises KeyboardInterrupt, now that the step is done
+        elif handler == signal.SIG_DFL:  # pragma: no cover - no Python handler installed
+            signal.raise_signal(sig)
 
 
 def _rmtree(p: Path) -> None:
@@ -181,6 +216,11 @@ class RunDirectory:
         except OSError as exc:
             self.close()
             raise output_error(exc, f"cannot write into {self.parent}") from None
+        except BaseException:  # Ctrl-C or SIGTERM while opening: leave nothing behind
+            with SignalHold():
+                _rmtree(self.tmp)
+                self.close()
+            raise
         return self
 
     def check_space(self, nbytes: int) -> None:
@@ -201,7 +241,7 @@ class RunDirectory:
     # ------------------------------------------------------------------ end
     def commit(self) -> bool:
         """Swap the temporary directory into place; True if a previous run was replaced."""
-        with _signals_held():
+        with SignalHold():
             try:
                 if self.target.exists() or self.target.is_symlink():
                     self._check_target()
@@ -220,7 +260,7 @@ class RunDirectory:
 
     def abort(self) -> None:
         """Remove the temporary directory (the target is untouched)."""
-        with _signals_held():
+        with SignalHold():
             _rmtree(self.tmp)
 
     def close(self) -> None:
