@@ -333,6 +333,34 @@ def test_concurrent_runs_into_one_directory(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- interruptions
+class _SignalsInDel:
+    def __init__(self, sig: int) -> None:
+        self.sig = sig
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), self.sig)
+        time.sleep(0.05)  # the handler raises here, and Python drops the exception
+
+
+def test_a_signal_python_drops_is_still_reported(tmp_path: Path, monkeypatch) -> None:
+    """A signal whose exception Python drops (raised in ``__del__`` or a weakref callback):
+    the run goes on, then ends with the one line and 130, no traceback."""
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    real = cli._write_outputs
+
+    def signalled(*a: object) -> object:
+        _SignalsInDel(signal.SIGINT)  # dropped at once: __del__ runs
+        return real(*a)
+
+    monkeypatch.setattr(cli, "_write_outputs", signalled)
+    hook = sys.unraisablehook
+    res = invoke("run", tmp_path / "base.toml", "--out", out, "-q")
+    one_line_error(res, 130, "interrupted after the run completed", str(out))
+    assert_complete_run(out)
+    assert sys.unraisablehook is hook
+
+
 def test_a_signal_during_the_hold_is_delivered_after_it() -> None:
     """The hold is a Python-level handler: a signal that another thread takes still waits."""
     done = []

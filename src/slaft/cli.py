@@ -111,6 +111,7 @@ class _Signals:
         self.reset()
 
     def reset(self) -> None:
+        self._hook: Callable[[Any], Any] = sys.unraisablehook
         self.decided = False
         self.received: int | None = None
         self.reported = False  # one line ``error: ...`` was printed
@@ -123,6 +124,15 @@ class _Signals:
             self.decided = True
             raise Interrupted if signum == signal.SIGINT else Terminated
 
+    def unraisable(self, info: Any) -> None:
+        """``sys.unraisablehook``: the handler ran inside a weakref callback or ``__del__``,
+        whose exceptions Python prints and drops.  The command goes on; the signal stays
+        recorded (reported by :func:`_settle`) and the next signal raises again."""
+        if isinstance(info.exc_value, Interrupted | Terminated):
+            self.decided = False
+            return
+        self._hook(info)
+
     def install(self) -> dict[int, Any] | None:
         """Set the handlers (main thread only); the previous ones, or None if left alone."""
         previous: dict[int, Any] = {}
@@ -133,7 +143,15 @@ class _Signals:
             for sig, h in previous.items():
                 signal.signal(sig, h)
             return None
+        self._hook, sys.unraisablehook = sys.unraisablehook, self.unraisable
         return previous
+
+    def uninstall(self, previous: dict[int, Any] | None) -> None:
+        """Restore what :meth:`install` replaced."""
+        if previous is not None:
+            for sig, h in previous.items():
+                signal.signal(sig, h)
+            sys.unraisablehook = self._hook
 
 
 _SIGNALS = _Signals()
@@ -168,8 +186,7 @@ def _guard(fn: F) -> F:
         try:
             raise typer.Exit(_settle(_outcome(fn, args, kwargs)))
         finally:
-            for sig, h in (previous or {}).items():
-                signal.signal(sig, h)
+            _SIGNALS.uninstall(previous)
 
     return wrapper  # type: ignore[return-value]
 

@@ -70,8 +70,8 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 class SignalHold:
-    """Hold SIGINT and SIGTERM off around a step that must complete (docs/cli.md, "Run
-    directory").
+    """Hold SIGINT and SIGTERM off around a step that must complete (docs/cli.md,
+    "Interruptions").
 
     A Python-level handler records the signal instead of acting on it; leaving the block
     restores the previous handlers and hands them the recorded signal.  (A thread mask would
