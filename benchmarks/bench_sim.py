@@ -37,7 +37,7 @@ from slaft.control import ControllerConfig
 from slaft.formation import circuit_formation
 from slaft.maneuver import AffineManeuver
 from slaft.sim import InitialConditions, SimConfig, engine, simulate
-from slaft.sim import kernel as K
+from slaft.sim.status import ST_OK
 
 HERE = Path(__file__).resolve().parent
 
@@ -99,7 +99,7 @@ _COLD = textwrap.dedent(
 def cold_compile() -> tuple[float, float] | None:
     """First 1-s run of each study in a fresh process with an empty numba cache."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp, SLAFT_CACHE_DIR=tmp)
         res = subprocess.run(
             [sys.executable, "-c", _COLD.format(here=str(HERE))],
             env=env, capture_output=True, text=True, timeout=600,
@@ -153,8 +153,9 @@ def bench_vs_naive(quick: bool) -> None:
     print(f"first simulate() call in this process (numba cache on disk warm): {firsts}")
     if cold is not None:
         print(
-            f"cold JIT compile (fresh process, empty NUMBA_CACHE_DIR, 1-s runs): first 2-D "
-            f"run {cold[0]:.1f} s, then first 3-D run {cold[1]:.1f} s (same compiled kernel)"
+            f"cold JIT compile (fresh process, empty numba cache, 1-s runs): first 2-D run "
+            f"{cold[0]:.1f} s, then first 3-D run {cold[1]:.1f} s (one compiled loop per "
+            "combination of components: unicycle/slaft, then matrix/slaft)"
         )
     print()
 
@@ -182,12 +183,12 @@ def bench_scaling(quick: bool) -> None:
         steps = max(100, int(4e5 // n)) // (2 if quick else 1)
         sim = SimConfig(t_end=steps * dt, dt=dt, record_interval=steps * dt, chunk_steps=steps)
         t0 = time.perf_counter()
-        setup = engine._prepare(f, man, "matrix", None, ctrl, ic, sim)
+        setup = engine._prepare(f, man, "matrix", None, ctrl, None, None, ic, sim, None, None)
         t_prep = time.perf_counter() - t0
         reps = 2 if quick else (5 if n <= 1000 else 3)
         wall, out = _best(lambda setup=setup: engine._run_rk4(setup, None), reps)
-        if not (out[3] == K.ST_OK).all():
-            raise RuntimeError(f"n = {n}: run ended with status {out[3]}")
+        if not (out.status == ST_OK).all():
+            raise RuntimeError(f"n = {n}: run ended with status {out.status}")
         rows.append((n, f.m, steps, wall / steps, t_build, t_prep))
     hdr = (f"{'agents':>7s} {'edges':>7s} {'steps':>6s} {'µs/step':>10s} "
            f"{'ns/edge/step':>13s} {'build [s]':>10s} {'set-up+check [s]':>17s}")  # fmt: skip

@@ -6,7 +6,6 @@ read back from NetCDF), single run only (select a run of a batch with ``ds.isel(
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
@@ -14,22 +13,10 @@ import xarray as xr
 
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
-from ..formation.graph import Formation
-from ..sim.engine import MAX_EIG_SIZE
+from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = ["formation_from_result", "summarize"]
-
-
-def formation_from_result(ds: xr.Dataset) -> Formation:
-    """Rebuild the :class:`Formation` stored in a result's attributes."""
-    return Formation(
-        np.array(json.loads(ds.attrs["nominal"])),
-        np.array(json.loads(ds.attrs["edges"])),
-        json.loads(ds.attrs["leaders"]),
-        np.array(json.loads(ds.attrs["stresses"])),
-        np.array(json.loads(ds.attrs["sensing"]), dtype=bool),
-    )
 
 
 def _first_time_below(t: np.ndarray, err: np.ndarray, thr: float) -> float | None:
@@ -94,12 +81,11 @@ def summarize(
     e = f.edges
     dist = np.linalg.norm(pos[:, e[:, 1]] - pos[:, e[:, 0]], axis=-1)
     k_t, k_e = np.unravel_index(int(np.argmin(dist)), dist.shape)
-    sim = json.loads(ds.attrs["sim"])
-    ctrl = json.loads(ds.attrs["controller"])
-    window = float(pe_window if pe_window is not None else sim["pe_window"])
+    info = ResultInfo.of(ds)
+    window = float(pe_window if pe_window is not None else info.sim["pe_window"])
     out: dict[str, Any] = {
-        "status": ds.attrs["status"],
-        "status_message": ds.attrs.get("status_message", ""),
+        "status": info.status,
+        "status_message": info.status_message,
         "final_localization_error": float(loc_max[-1]),
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
@@ -120,7 +106,9 @@ def summarize(
             pe_holds=bool(pe.holds),
             pe_t_worst=pe.t_worst,
             l_bm=pe.l_bm,
-            rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, ctrl["k_delta"]),
+            rate_bound=rate_bound(
+                pe.alpha if pe.holds else 0.0, window, pe.l_bm, info.controller["k_delta"]
+            ),
         )
     out.setdefault("pe_alpha", None)
     out.setdefault("pe_window", window)
@@ -130,8 +118,8 @@ def summarize(
     out["measured_rate"] = measured_decay_rate(t, delta_f)
     if not np.isfinite(out["measured_rate"]):
         out["measured_rate"] = None
-    out["wall_time_s"] = float(ds.attrs.get("wall_time_s", np.nan))
-    out["steps"] = int(ds.attrs.get("steps", 0))
+    out["wall_time_s"] = info.wall_time_s
+    out["steps"] = info.steps
     out["speed_range"] = _rng(ds, "speed")
     deg = float(np.rad2deg(1.0))
     out["flight_path_angle_range_deg"] = _rng(ds, "flight_path_angle", deg)

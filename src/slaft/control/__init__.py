@@ -1,5 +1,8 @@
-"""Estimator and control laws of the paper (compiled kernels) and their configuration."""
+"""Controllers as components (each with its on-board estimator): compiled laws, configs and
+the registry ``scheme → module`` (contract: :mod:`slaft.control.template`)."""
 
-from .config import ControllerConfig
+from __future__ import annotations
 
-__all__ = ["ControllerConfig"]
+from .config import CONTROLLERS, ControllerConfig, ControllerSettings
+
+__all__ = ["CONTROLLERS", "ControllerConfig", "ControllerSettings"]

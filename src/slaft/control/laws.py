@@ -31,14 +31,19 @@ __all__ = [
     "FF_FULL",
     "FF_NONE",
     "FF_PAPER",
+    "HFF_DESIRED",
+    "HFF_PAPER",
     "add_relative_velocity_term",
     "bearing_mismatch",
+    "estimate_rates",
     "estimator_rate",
+    "fixedwing_command",
     "kappa",
     "perturbation",
     "slaft2d_inputs",
     "slaft3d_inputs",
     "stress_feedback",
+    "unicycle_command",
 ]
 
 FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
@@ -49,12 +54,16 @@ _JIT = {"cache": True, "error_model": "numpy"}
 
 
 @njit(**_JIT)
-def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):
+def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader, k_delta,
+                   reciprocal, out):  # fmt: skip
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
-    ``phat``, ``vel`` (n, 3, B): estimates (leaders' rows = true positions) and velocities;
-    ``g`` (m_s, 3, B): measured bearings of the sensing edges (sens_i[k], sens_j[k]).
-    Writes ``out`` (n, 3, B).
+    ``phat``, ``vel`` (n, 3, B): own estimates (leaders' rows = true positions) and velocities.
+    Directed sensing edges: 2k = i->j and 2k+1 = j->i of edge k = (sens_i[k], sens_j[k]);
+    ``g`` (2 m_s, 3, B) and ``present`` (2 m_s, B) are the measurements; what receiver i
+    knows of neighbour j is row ``nrow[e]`` of ``nphat``.  ``reciprocal``: the measurements
+    satisfy g_ji = -g_ij, all present, and ``nphat``/``nrow`` are the true estimates (ideal
+    sensing and communication): one projection serves both directions.  Writes ``out``.
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -66,33 +75,61 @@ def estimator_rate(phat, vel, g, sens_i, sens_j, is_leader, k_delta, out):
         j = sens_j[k]
         li = is_leader[i]
         lj = is_leader[j]
+        e = 2 * k
+        ri = nrow[e]
+        if reciprocal:
+            for b in range(B):
+                dx = phat[i, 0, b] - nphat[ri, 0, b]
+                dy = phat[i, 1, b] - nphat[ri, 1, b]
+                dz = phat[i, 2, b] - nphat[ri, 2, b]
+                gx = g[e, 0, b]
+                gy = g[e, 1, b]
+                gz = g[e, 2, b]
+                gd = gx * dx + gy * dy + gz * dz
+                px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
+                py = k_delta * (dy - gy * gd)
+                pz = k_delta * (dz - gz * gd)
+                if not li:
+                    out[i, 0, b] -= px
+                    out[i, 1, b] -= py
+                    out[i, 2, b] -= pz
+                if not lj:
+                    out[j, 0, b] += px
+                    out[j, 1, b] += py
+                    out[j, 2, b] += pz
+            continue
+        rj = nrow[e + 1]
         for b in range(B):
-            dx = phat[i, 0, b] - phat[j, 0, b]
-            dy = phat[i, 1, b] - phat[j, 1, b]
-            dz = phat[i, 2, b] - phat[j, 2, b]
-            gx = g[k, 0, b]
-            gy = g[k, 1, b]
-            gz = g[k, 2, b]
-            gd = gx * dx + gy * dy + gz * dz
-            px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
-            py = k_delta * (dy - gy * gd)
-            pz = k_delta * (dz - gz * gd)
-            if not li:
-                out[i, 0, b] -= px
-                out[i, 1, b] -= py
-                out[i, 2, b] -= pz
-            if not lj:
-                out[j, 0, b] += px
-                out[j, 1, b] += py
-                out[j, 2, b] += pz
+            if not li and present[e, b]:
+                _project_into(phat, nphat, g, i, ri, e, b, k_delta, out)
+            if not lj and present[e + 1, b]:
+                _project_into(phat, nphat, g, j, rj, e + 1, b, k_delta, out)
 
 
 @njit(**_JIT)
-def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
+def _project_into(phat, nphat, g, i, r, e, b, k_delta, out):
+    """out_i -= k_δ π_{g_e} (p̂_i - nphat_r) for one directed edge e in run b."""
+    dx = phat[i, 0, b] - nphat[r, 0, b]
+    dy = phat[i, 1, b] - nphat[r, 1, b]
+    dz = phat[i, 2, b] - nphat[r, 2, b]
+    gx = g[e, 0, b]
+    gy = g[e, 1, b]
+    gz = g[e, 2, b]
+    gd = gx * dx + gy * dy + gz * dz
+    out[i, 0, b] -= k_delta * (dx - gx * gd)
+    out[i, 1, b] -= k_delta * (dy - gy * gd)
+    out[i, 2, b] -= k_delta * (dz - gz * gd)
+
+
+@njit(**_JIT)
+def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, k_v,
+                    reciprocal, out):  # fmt: skip
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
 
-    With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Writes ``out``
-    (n, 3, B).
+    With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Neighbour
+    values come from the messages ``nphat``/``nvel`` row ``nrow[e]`` of directed stress edge
+    e (2k = i->j, 2k+1 = j->i); ``reciprocal``: they are the true values (ideal
+    communication), one difference serves both ends.  Writes ``out`` (n, 3, B).
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -106,23 +143,37 @@ def stress_feedback(phat, vel, str_i, str_j, str_w, is_leader, k_p, k_v, out):
         lj = is_leader[j]
         wp = str_w[k] * k_p
         wv = str_w[k] * k_v
+        ri = nrow[2 * k]
+        if reciprocal:
+            for b in range(B):
+                fx = wp * (phat[i, 0, b] - nphat[ri, 0, b]) + wv * (vel[i, 0, b] - nvel[ri, 0, b])
+                fy = wp * (phat[i, 1, b] - nphat[ri, 1, b]) + wv * (vel[i, 1, b] - nvel[ri, 1, b])
+                fz = wp * (phat[i, 2, b] - nphat[ri, 2, b]) + wv * (vel[i, 2, b] - nvel[ri, 2, b])
+                if not li:
+                    out[i, 0, b] += fx
+                    out[i, 1, b] += fy
+                    out[i, 2, b] += fz
+                if not lj:
+                    out[j, 0, b] -= fx
+                    out[j, 1, b] -= fy
+                    out[j, 2, b] -= fz
+            continue
+        rj = nrow[2 * k + 1]
         for b in range(B):
-            fx = wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
-            fy = wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
-            fz = wp * (phat[i, 2, b] - phat[j, 2, b]) + wv * (vel[i, 2, b] - vel[j, 2, b])
-            if not li:
-                out[i, 0, b] += fx
-                out[i, 1, b] += fy
-                out[i, 2, b] += fz
-            if not lj:
-                out[j, 0, b] -= fx
-                out[j, 1, b] -= fy
-                out[j, 2, b] -= fz
+            for a, r, la in ((i, ri, li), (j, rj, lj)):
+                if not la:
+                    for c in range(3):
+                        out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
+                            vel[a, c, b] - nvel[r, c, b]
+                        )
 
 
 @njit(**_JIT)
-def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):
-    """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j)."""
+def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, out):
+    """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j).
+
+    ṗ_j is the message ``nvel[nrow[e]]`` of directed stress edge e (2k = i->j, 2k+1 = j->i).
+    """
     B = vel.shape[2]
     for k in range(str_i.shape[0]):
         i = str_i[k]
@@ -130,48 +181,49 @@ def add_relative_velocity_term(vel, str_i, str_j, str_w, is_leader, k_p, out):
         li = is_leader[i]
         lj = is_leader[j]
         w = k_p * str_w[k]
+        ri = nrow[2 * k]
+        rj = nrow[2 * k + 1]
         for b in range(B):
-            vx = w * (vel[i, 0, b] - vel[j, 0, b])
-            vy = w * (vel[i, 1, b] - vel[j, 1, b])
-            vz = w * (vel[i, 2, b] - vel[j, 2, b])
             if not li:
-                out[i, 0, b] += vx
-                out[i, 1, b] += vy
-                out[i, 2, b] += vz
+                out[i, 0, b] += w * (vel[i, 0, b] - nvel[ri, 0, b])
+                out[i, 1, b] += w * (vel[i, 1, b] - nvel[ri, 1, b])
+                out[i, 2, b] += w * (vel[i, 2, b] - nvel[ri, 2, b])
             if not lj:
-                out[j, 0, b] -= vx
-                out[j, 1, b] -= vy
-                out[j, 2, b] -= vz
+                out[j, 0, b] -= w * (nvel[rj, 0, b] - vel[j, 0, b])
+                out[j, 1, b] -= w * (nvel[rj, 1, b] - vel[j, 1, b])
+                out[j, 2, b] -= w * (nvel[rj, 2, b] - vel[j, 2, b])
 
 
 @njit(**_JIT)
-def bearing_mismatch(phat, g, sens_i, sens_j, out):
+def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, out):
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
-    ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ (leaders: true positions); an edge whose two estimates
+    ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ with p̂_j the message ``nphat[nrow[e]]`` (leaders: true
+    positions) over the present directed sensing edges e; an edge whose two estimates
     coincide contributes 0 (ĝ undefined).  Writes ``out`` (n, B).
     """
     n, _, B = phat.shape
     for a in range(n):
         for b in range(B):
             out[a, b] = 0.0
-    for k in range(sens_i.shape[0]):
-        i = sens_i[k]
-        j = sens_j[k]
+    for e in range(2 * sens_i.shape[0]):
+        k = e // 2
+        i = sens_i[k] if e % 2 == 0 else sens_j[k]
+        r = nrow[e]
         for b in range(B):
-            ex = phat[j, 0, b] - phat[i, 0, b]
-            ey = phat[j, 1, b] - phat[i, 1, b]
-            ez = phat[j, 2, b] - phat[i, 2, b]
+            if not present[e, b]:
+                continue
+            ex = nphat[r, 0, b] - phat[i, 0, b]
+            ey = nphat[r, 1, b] - phat[i, 1, b]
+            ez = nphat[r, 2, b] - phat[i, 2, b]
             nrm = np.sqrt(ex * ex + ey * ey + ez * ez)
             if nrm < 1e-12:
                 continue
             inv = 1.0 / nrm
-            err = np.sqrt(
-                (ex * inv - g[k, 0, b]) ** 2 + (ey * inv - g[k, 1, b]) ** 2
-                + (ez * inv - g[k, 2, b]) ** 2
+            out[i, b] += np.sqrt(
+                (ex * inv - g[e, 0, b]) ** 2 + (ey * inv - g[e, 1, b]) ** 2
+                + (ez * inv - g[e, 2, b]) ** 2
             )  # fmt: skip
-            out[i, b] += err
-            out[j, b] += err  # ‖ĝ_ji - g_ji‖ = ‖ĝ_ij - g_ij‖
 
 
 @njit(**_JIT)
@@ -246,3 +298,80 @@ def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
     h^⊥ = [-sin θ, cos θ].  Returns (v, ω).
     """
     return hx * qx + hy * qy, -hy * qx + hx * qy + omega_ff
+
+
+HFF_DESIRED, HFF_PAPER = 0, 1
+
+
+@njit(**_JIT)
+def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap, eps, CMD):
+    """eq. 2D_LAF for every follower: CMD[k] = (v, ω) from q = -F_i + ṗ_i* (- ð_i).
+
+    ``F`` = k_p [Ω̄ p̂]_i (:func:`stress_feedback` with k_v = 0); ``hff``: ``HFF_DESIRED``
+    (ω feedforward = heading rate of p_i*) or ``HFF_PAPER`` (the constant ``omega_r``);
+    ``perturbed``: the 2-D analogue of eq. LAF_per's ð_i with ς ``sig`` and κ ``kap``.
+    """
+    B = F.shape[2]
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        vx = TV[a, 0]
+        vy = TV[a, 1]
+        if hff == HFF_DESIRED:
+            sp2 = vx * vx + vy * vy
+            wff = (vx * TA[a, 1] - vy * TA[a, 0]) / sp2 if sp2 > 1e-12 else 0.0
+        else:
+            wff = omega_r
+        for b in range(B):
+            hx = H[a, 0, b]
+            hy = H[a, 1, b]
+            qx = -F[a, 0, b] + vx
+            qy = -F[a, 1, b] + vy
+            if perturbed:
+                # 2-D analogue of ð_i: velocity error of the unperturbed command h hᵀ q
+                hq = hx * qx + hy * qy
+                qx -= perturbation(hq * hx - vx, sig[a, b], kap[0], eps)
+                qy -= perturbation(hq * hy - vy, sig[a, b], kap[1], eps)
+            v, om = slaft2d_inputs(hx, hy, qx, qy, wff)
+            CMD[k, 0, b] = v
+            CMD[k, 1, b] = om
+
+
+@njit(**_JIT)
+def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap, eps, CMD):
+    """eq. SLAF_ori (eqs. 3D_AffineCtrl1_1-2) for every follower: CMD[k] = (τ, ω).
+
+    u = -f_i (- ð_i of eq. LAF_per if ``perturbed``) with the own velocity ``VEL``, heading
+    ``H`` and speed ``SPD[a, 0]``; ``ff`` the feedforward mode of :func:`slaft3d_inputs`.
+    """
+    B = F.shape[2]
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        ax = TA[a, 0]
+        ay = TA[a, 1]
+        az = TA[a, 2]
+        for b in range(B):
+            ux = -F[a, 0, b]
+            uy = -F[a, 1, b]
+            uz = -F[a, 2, b]
+            if perturbed:
+                ux -= perturbation(VEL[a, 0, b] - TV[a, 0], sig[a, b], kap[0], eps)
+                uy -= perturbation(VEL[a, 1, b] - TV[a, 1], sig[a, b], kap[1], eps)
+                uz -= perturbation(VEL[a, 2, b] - TV[a, 2], sig[a, b], kap[2], eps)
+            tau, wx, wy, wz = slaft3d_inputs(
+                H[a, 0, b], H[a, 1, b], H[a, 2, b], SPD[a, 0, b], ux, uy, uz, ax, ay, az, ff
+            )
+            CMD[k, 0, b] = tau
+            CMD[k, 1, b] = wx
+            CMD[k, 2, b] = wy
+            CMD[k, 3, b] = wz
+
+
+@njit(**_JIT)
+def estimate_rates(EST, followers, c0, d, dX):
+    """Copy the estimator rates of the followers into their state columns c0 .. c0+d-1."""
+    B = dX.shape[2]
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        for c in range(d):
+            for b in range(B):
+                dX[k, c0 + c, b] = EST[a, c, b]

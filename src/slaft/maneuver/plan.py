@@ -286,11 +286,20 @@ class AffineManeuver:
             M, M1, M2 = st.stage_factor(sig, d)
             Md = M1 * sd[:, None, None]
             Mdd = M2 * (sd * sd)[:, None, None] + M1 * sdd[:, None, None]
-            P, dP, ddP = (
-                M @ P,
-                Md @ P + M @ dP,
-                Mdd @ P + 2.0 * (Md @ dP) + M @ ddP,
+            # Outside the window Ṁ = M̈ = 0: the product rule reduces to (M P, M Ṗ, M P̈), and
+            # before it M = I leaves (P, Ṗ, P̈) as they are (the same numbers, fewer products).
+            inside = (sd != 0.0) | (sdd != 0.0)
+            keep = ~inside & (M == np.eye(d)).all(axis=(1, 2))
+            hold = ~inside & ~keep
+            k = inside
+            P[k], dP[k], ddP[k] = (
+                M[k] @ P[k],
+                Md[k] @ P[k] + M[k] @ dP[k],
+                Mdd[k] @ P[k] + 2.0 * (Md[k] @ dP[k]) + M[k] @ ddP[k],
             )
+            if hold.any():
+                Mh = M[hold]
+                P[hold], dP[hold], ddP[hold] = Mh @ P[hold], Mh @ dP[hold], Mh @ ddP[hold]
         return AffineState(
             t=tt, A=P, dA=dP, ddA=ddP, b=b, db=db, ddb=ddb, stage=self.stage_label(tt)
         )

@@ -36,7 +36,7 @@ from pydantic import ValidationError
 
 from ..analysis.theory import pe_alpha, proposition1
 from ..checks import Check, CheckReport
-from ..control.config import ControllerConfig
+from ..control import ControllerSettings
 from ..errors import ScenarioError, SlaftError
 from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
 from ..formation.graph import Formation
@@ -45,8 +45,8 @@ from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
-from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig, simulate
-from .schema import STAGE_KINDS, ScenarioConfig
+from ..sim.engine import InitialConditions, SimConfig, default_v_min, simulate
+from .schema import COMPONENT_TABLES, STAGE_KINDS, ScenarioConfig
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -325,8 +325,16 @@ def _from_validation_error(src: _Source, exc: ValidationError) -> ScenarioError:
         # discriminated unions insert the tag ("shear") after the list index
         if isinstance(part, str) and part in STAGE_KINDS and k > 0 and isinstance(raw[k - 1], int):
             continue
+        # ... and the component's kind after its table ([plant], [controller])
+        if k == 1 and raw[0] in COMPONENT_TABLES and part in COMPONENT_TABLES[raw[0]]:
+            continue
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
+    if err["type"] == "union_tag_invalid" and tuple(loc) in {(t,) for t in COMPONENT_TABLES}:
+        tag = "scheme" if loc[0] == "controller" else "kind"
+        loc.append(tag)
+        ctx = err.get("ctx", {})
+        msg = f"must be one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag', '?')!r}"
     if err["type"] == "extra_forbidden":
         msg = f"unknown key {loc[-1]!r} (not part of the scenario format; see docs/scenarios.md)"
     more = len(errors) - 1
@@ -486,7 +494,8 @@ class Scenario:
     plant : str
         ``"unicycle"``, ``"matrix"`` or ``"sixstate"``.
     airframe : Airframe
-    controller : ControllerConfig
+    controller : controller config
+        The ``[controller]`` table (``slaft.control.ControllerConfig``).
     sim : SimConfig
     initial : InitialConditions
     design : StressDesign or None
@@ -503,7 +512,7 @@ class Scenario:
     maneuver: AffineManeuver
     plant: str
     airframe: Airframe
-    controller: ControllerConfig
+    controller: ControllerSettings
     sim: SimConfig
     initial: InitialConditions
     design: StressDesign | None = None
@@ -524,7 +533,7 @@ class Scenario:
         """Effective stall speed [m/s] (``sim.v_min``, or the plant's default)."""
         if self.sim.v_min is not None:
             return float(self.sim.v_min)
-        return 0.0 if self.plant == "unicycle" else FIXED_WING_V_MIN
+        return default_v_min(self.plant)
 
     def simulate(self, progress: Any = None) -> xr.Dataset:
         """Run :func:`slaft.sim.simulate` on this scenario.
@@ -536,8 +545,7 @@ class Scenario:
             self.formation,
             self.maneuver,
             self.initial,
-            plant=self.plant,  # type: ignore[arg-type]
-            airframe=self.airframe,
+            plant=self.config.plant,
             controller=self.controller,
             sim=self.sim,
             progress=progress,
@@ -1000,11 +1008,8 @@ class _Builder:
             raise self.fail(("plant", m.group(1)) if m else ("plant",), str(exc)) from None
         return kind, af
 
-    def controller(self) -> ControllerConfig:
-        try:
-            return ControllerConfig(**self.cfg.controller.model_dump())
-        except SlaftError as exc:
-            raise self.fail(_loc_from_message(str(exc), ("controller",)), str(exc)) from None
+    def controller(self) -> ControllerSettings:
+        return self.cfg.controller
 
     def sim(self) -> SimConfig:
         try:
@@ -1015,11 +1020,9 @@ class _Builder:
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
             vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
-        elif plant != "unicycle":
-            vmin = FIXED_WING_V_MIN
-            origin = f"sim.v_min = {vmin:g} m/s (the default for fixed-wing plants)"
         else:
-            return
+            vmin = default_v_min(plant)
+            origin = f"sim.v_min = {vmin:g} m/s (the default of plant {plant!r})"
         if vmin <= 0:
             return
         try:
@@ -1135,8 +1138,7 @@ class _Builder:
         ctrl = self.controller()
         sim = self.sim()
         self.check_speed(f, man, sim, plant)
-        vmin = float(sim.v_min) if sim.v_min is not None else (
-            0.0 if plant == "unicycle" else FIXED_WING_V_MIN)  # fmt: skip
+        vmin = float(sim.v_min) if sim.v_min is not None else default_v_min(plant)
         init = self.initial(f, man, plant, vmin)
         return Scenario(
             name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,

@@ -27,7 +27,6 @@ import math
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
@@ -35,15 +34,18 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from .._config import ConfigModel
+from ..control import CONTROLLERS, ControllerSettings
+from ..models.plants import PLANTS, PlantSettings
+
 __all__ = [
+    "COMPONENT_TABLES",
     "STAGE_KINDS",
-    "ControllerSpec",
     "DesignSpec",
     "FormationSpec",
     "InitialSpec",
     "ManeuverSpec",
     "OutputsSpec",
-    "PlantSpec",
     "RotationStage",
     "ScalingStage",
     "ScenarioConfig",
@@ -57,10 +59,7 @@ __all__ = [
 STAGE_KINDS = ("rotation", "scaling", "shear", "translation")
 
 
-class _Model(BaseModel):
-    """Common configuration: unknown keys are errors, no type coercion, no NaN/inf."""
-
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+_Model = ConfigModel
 
 
 # ----------------------------------------------------------------------------- value checks
@@ -274,80 +273,13 @@ class ManeuverSpec(_Model):
     )
 
 
-# ----------------------------------------------------------------------------- plant
-class PlantSpec(_Model):
-    """``[plant]``: the agents' dynamics and airframe."""
-
-    kind: Literal["unicycle", "matrix", "sixstate"] | None = Field(
-        default=None,
-        description='"unicycle" (2-D), "matrix" (3-D fixed-wing, eq. 3D_unicycle_matrix) or '
-        '"sixstate" (3-D fixed-wing eq. 3d_unicycle driven by thrust, lift and bank). '
-        'Default: "unicycle" in 2-D, "matrix" in 3-D.',
-    )
-    mass: float = Field(default=1.5, gt=0, description="Airframe mass [kg]. Default: 1.5.")
-    wing_area: float = Field(
-        default=0.3, gt=0, description="Wing (reference) area [m²]. Default: 0.3."
-    )
-    cd0: float = Field(
-        default=0.03, ge=0, description="Constant drag coefficient [1]. Default: 0.03."
-    )
-    rho: float = Field(default=1.225, gt=0, description="Air density [kg/m³]. Default: 1.225.")
-    g: float = Field(
-        default=9.81, gt=0, description="Gravitational acceleration [m/s²]. Default: 9.81."
-    )
-
-
-# ----------------------------------------------------------------------------- controller
-class ControllerSpec(_Model):
-    """``[controller]``: scheme, gains and options (mirrors ControllerConfig)."""
-
-    scheme: Literal["slaft", "perturbed"] = Field(
-        default="slaft",
-        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF) or "perturbed" (eq. LAF_per). '
-        'Default: "slaft".',
-    )
-    k_delta: float = Field(default=1.0, gt=0, description="Estimator gain k_δ [1/s]. Default: 1.")
-    k_p: float = Field(default=1.0, gt=0, description="Position gain k_p [1/s]. Default: 1.")
-    k_v: float = Field(
-        default=2.0, gt=0, description="Velocity gain k_v (3-D only) [1/s]. Default: 2."
-    )
-    feedforward: Literal["full", "paper", "none"] = Field(
-        default="full",
-        description='3-D acceleration feedforward: "full" (exact for any C² maneuver), "paper" '
-        '(only the part of p̈* perpendicular to the heading) or "none". Default: "full".',
-    )
-    heading_feedforward: Literal["desired", "paper"] = Field(
-        default="desired",
-        description='2-D turn-rate feedforward: "desired" (heading rate of p_i*(t)) or '
-        '"paper" (the constant omega_r). Default: "desired".',
-    )
-    omega_r: float = Field(
-        default=0.0,
-        description="Constant leader turn rate ω_r of the paper [rad/s] (2-D, with "
-        'heading_feedforward = "paper"). Default: 0.',
-    )
-    kappa_scale: float = Field(
-        default=0.9,
-        gt=0,
-        lt=1,
-        description="Scale c in (0, 1) of the perturbation κ_i(t) (scheme perturbed) [1]. "
-        "Default: 0.9.",
-    )
-    kappa_decay: float = Field(
-        default=0.05,
-        ge=0,
-        description="Decay rate γ_i of κ_i(t) (scheme perturbed) [1/s]. Default: 0.05.",
-    )
-    extra_estimator_term: bool = Field(
-        default=True,
-        description="Keep the term Σ k_p ϖ_ij (ṗ_i - ṗ_j) of eq. LAF_per's estimator (scheme "
-        "perturbed). Default: true.",
-    )
-    sign_epsilon: float | None = Field(
-        default=None,
-        gt=0,
-        description="If given, sgn(x) of eq. LAF_per is replaced by tanh(x/ε) [1]. Default: sgn.",
-    )
+# ----------------------------------------------------------------------------- components
+# [plant] and [controller] are the components' own configs (slaft.models.plants,
+# slaft.control): their keys, defaults and checks are defined there, once.
+COMPONENT_TABLES: dict[str, tuple[str, ...]] = {
+    "plant": tuple(PLANTS),
+    "controller": tuple(CONTROLLERS),
+}
 
 
 # ----------------------------------------------------------------------------- initial
@@ -468,6 +400,12 @@ class SimSpec(_Model):
         description="Steps per compiled chunk (progress is reported between chunks). "
         "Default: 5000.",
     )
+    seed: int = Field(
+        default=0,
+        ge=0,
+        description="Seed of the run's random streams (sensing noise, dropout, messages); a "
+        "run's key is (seed, index). Default: 0.",
+    )
 
 
 class OutputsSpec(_Model):
@@ -520,10 +458,33 @@ class ScenarioConfig(_Model):
     maneuver: ManeuverSpec = Field(
         default_factory=ManeuverSpec, description="The affine target maneuver."
     )
-    plant: PlantSpec = Field(default_factory=PlantSpec, description="Plant and airframe.")
-    controller: ControllerSpec = Field(
-        default_factory=ControllerSpec, description="Controller scheme, gains, options."
+    plant: PlantSettings | None = Field(
+        default=None,
+        description='The plant (`kind`) and airframe. Default: kind "unicycle" in 2-D, '
+        '"matrix" in 3-D.',
     )
+    controller: ControllerSettings = Field(
+        default_factory=lambda: CONTROLLERS["slaft"].Config(),
+        description="Controller scheme, gains, options.",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_plant_kind(cls, data: Any) -> Any:
+        """``[plant] kind`` defaults by dimension (2-D "unicycle", 3-D "matrix")."""
+        if not isinstance(data, dict):
+            return data
+        plant = data.get("plant", {})
+        if isinstance(plant, dict) and "kind" not in plant:
+            dim = data.get("dim")
+            if dim not in (2, 3):
+                nominal = (data.get("formation") or {}).get("nominal") if isinstance(
+                    data.get("formation"), dict) else None  # fmt: skip
+                row = nominal[0] if isinstance(nominal, list) and nominal else None
+                dim = len(row) if isinstance(row, list) else 2
+            data = {**data, "plant": {**plant, "kind": "matrix" if dim == 3 else "unicycle"}}
+        return data
+
     initial: InitialSpec = Field(
         default_factory=InitialSpec, description="Follower initial conditions."
     )

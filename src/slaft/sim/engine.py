@@ -1,38 +1,46 @@
-"""The simulation engine: set-up validation, the chunked RK4 loop, and the result Dataset.
+"""The simulation engine: set-up validation and the chunked RK4 loop over components.
 
 :func:`simulate` is one function over explicit parts: a formation (with stresses), a
-maneuver, a plant, a controller configuration, initial conditions and run settings.  The
-time loop runs compiled (:mod:`slaft.sim.kernel`), in chunks, so that progress can be
-reported between chunks; one code path serves a single run and a batch of B runs.
+maneuver, the components (plant, controller with its estimator, sensor, communication; see
+``docs/architecture.md``), initial conditions and run settings.  The time loop runs compiled
+(:mod:`slaft.sim.loop`, generated per combination by :mod:`slaft.sim.compile`), in chunks,
+so that progress can be reported between chunks; one code path serves a single run and a
+batch of B runs.  The result Dataset is built by :mod:`slaft.sim.results`.
 """
 
 from __future__ import annotations
 
-import json
 import time as _time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from typing import Literal
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from types import ModuleType
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike, NDArray
+from pydantic import ValidationError
 
 from .._validate import as_finite_array
-from ..control.config import ControllerConfig
-from ..control.laws import FF_FULL, FF_NONE, FF_PAPER
+from ..control import CONTROLLERS, ControllerConfig, ControllerSettings
 from ..errors import SimulationError
-from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
-from ..models.fixedwing import ALPHA_SINGULAR, virtual_to_real_array
-from . import kernel as K
-from .status import RunStatus, StatusReport
+from ..models.fixedwing import ALPHA_SINGULAR
+from ..models.plants import PLANTS, get_plant
+from .communication import COMMUNICATION
+from .compile import loop_module
+from .randomness import run_keys, run_streams
+from .results import MAX_EIG_SIZE, Record, build_dataset
+from .sensors import SENSORS
+from .signals import Graph, Memory, Parameters
+from .status import ST_DIVERGED, ST_OK, ST_PAD
 
 __all__ = [
-    "FIXED_WING_V_MIN",
+    "MAX_EIG_SIZE",
     "InitialConditions",
     "PlantKind",
     "SimConfig",
@@ -41,18 +49,12 @@ __all__ = [
 ]
 
 PlantKind = Literal["unicycle", "matrix", "sixstate"]
-_MODES = {"unicycle": K.MODE_UNICYCLE, "matrix": K.MODE_MATRIX, "sixstate": K.MODE_SIXSTATE}
-
-#: Above this size of L_Bff (d·n_f) its eigenvalues are not recorded (dense eigvalsh cost).
-MAX_EIG_SIZE = 300
-
-#: Default stall speed of the fixed-wing plants [m/s] (``SimConfig.v_min``); the unicycle's is 0.
-FIXED_WING_V_MIN = 3.0
 
 
 def default_v_min(plant: str) -> float:
-    """Default ``SimConfig.v_min`` of a plant: 0 for the unicycle, 3 m/s for fixed-wing."""
-    return 0.0 if plant == "unicycle" else FIXED_WING_V_MIN
+    """Default ``SimConfig.v_min`` of a plant (its ``V_MIN``: 0 for the unicycle, 3 m/s for
+    the fixed-wing plants)."""
+    return float(get_plant(plant).V_MIN)
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,9 @@ class SimConfig:
         when d·n_f ≤ 300).  Large batches spend most of their post-processing here.
     chunk_steps : int
         Steps per compiled chunk (progress is reported between chunks).
+    seed : int
+        Seed of the run's random streams (non-negative; a run's key is (seed, index),
+        ``slaft.sim.randomness``).  The ideal components draw nothing.
     """
 
     t_end: float = 170.0
@@ -100,6 +105,7 @@ class SimConfig:
     pe_window: float = 10.0
     record_eigenvalues: bool = True
     chunk_steps: int = 5000
+    seed: int = 0
 
     def __post_init__(self) -> None:
         for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
@@ -124,6 +130,16 @@ class SimConfig:
             raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
         if self.chunk_steps < 1:
             raise SimulationError("sim.chunk_steps must be ≥ 1")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, int | np.integer)
+            or (self.seed < 0)
+        ):
+            raise SimulationError(f"sim.seed must be a non-negative integer, got {self.seed!r}")
+
+    def as_dict(self) -> dict[str, object]:
+        """The settings as a JSON-ready dict."""
+        return asdict(self)
 
     @property
     def n_steps(self) -> int:
@@ -248,36 +264,70 @@ class InitialConditions:
 class _Setup:
     formation: Formation
     maneuver: AffineManeuver
-    plant: str
-    airframe: Airframe
-    controller: ControllerConfig
+    plant: ModuleType
+    plant_config: Any
+    controller: ModuleType
+    controller_config: Any
+    sensor: ModuleType
+    sensor_config: Any
+    comm: ModuleType
+    comm_config: Any
     sim: SimConfig
-    mode: int
-    X0: NDArray[np.float64]  # (B, n_f, S)
-    arrays: dict[str, NDArray]  # graph and index arrays of the kernel
-    par: NDArray[np.float64]  # float parameters (kernel.P_*)
-    opt: NDArray[np.int64]  # integer options (kernel.O_*)
+    X0: NDArray[np.float64]  # (B, n_f, S): plant columns, then the controller's
+    r: NDArray[np.float64]
+    G: Graph
+    all_i: NDArray[np.int64]
+    all_j: NDArray[np.int64]
+    rows: tuple[NDArray, NDArray]  # communication rows (sensing, stress)
+    par: Parameters  # the components' parameters by name
     lim: NDArray[np.float64]  # safety distance, v_min, sin(alpha_max)
+    keys: tuple[NDArray[np.int64], NDArray[np.int64]]  # per-run (seed, index)
+
+
+def _plant_config(plant: Any, airframe: Airframe | None, d: int) -> Any:
+    if plant is None or isinstance(plant, str):
+        kind = plant or ("unicycle" if d == 2 else "matrix")
+        af = asdict(airframe) if airframe is not None else {}
+        try:
+            return get_plant(kind).Config(kind=kind, **af)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            raise SimulationError(f"plant.{err['loc'][0]}: {err['msg']}") from None
+    if airframe is not None:
+        raise SimulationError("give the airframe in the plant config, not as airframe=")
+    return plant
 
 
 def _prepare(
     formation: Formation,
     maneuver: AffineManeuver,
-    plant: str,
+    plant: Any,
     airframe: Airframe | None,
-    controller: ControllerConfig,
+    controller: Any,
+    sensor: Any,
+    communication: Any,
     initial: InitialConditions,
     sim: SimConfig,
+    seeds: ArrayLike | None,
+    indices: ArrayLike | None,
 ) -> _Setup:
     f = formation
-    if plant not in _MODES:
-        raise SimulationError(f"plant must be one of {sorted(_MODES)}, got {plant!r}")
-    mode = _MODES[plant]
-    if (f.d == 2) != (mode == K.MODE_UNICYCLE):
+    pc = _plant_config(plant, airframe, f.d)
+    P = get_plant(pc.kind)
+    if f.d != P.DIM:
         raise SimulationError(
-            f"plant {plant!r} does not fit a {f.d}-D formation "
-            "(2-D uses 'unicycle', 3-D 'matrix' or 'sixstate')"
+            f"plant {pc.kind!r} does not fit a {f.d}-D formation (2-D plants: "
+            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 2)}, 3-D: "
+            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 3)})"
         )
+    C = CONTROLLERS[controller.scheme]
+    if P.INPUT not in C.INPUTS:
+        raise SimulationError(
+            f"controller {controller.scheme!r} cannot drive plant {pc.kind!r} (input {P.INPUT!r})"
+        )
+    sc = sensor if sensor is not None else SENSORS["ideal"].Config()
+    mc = communication if communication is not None else COMMUNICATION["ideal"].Config()
+    Sn, M = SENSORS[sc.kind], COMMUNICATION[mc.kind]
     if maneuver.d != f.d:
         raise SimulationError(f"maneuver is {maneuver.d}-D but the formation is {f.d}-D")
     stresses = f.require_stresses()
@@ -293,61 +343,42 @@ def _prepare(
         )
     if sim.method == "solve_ivp" and B != 1:
         raise SimulationError("sim.method = 'solve_ivp' runs one run at a time (batch = 1)")
-    S = K.STATE_SIZE[mode]
-    X0 = np.zeros((B, nf, S))
-    X0[..., :d] = initial.positions
-    X0[..., K.PHAT_COL[mode] : K.PHAT_COL[mode] + d] = initial.estimates
-    if mode == K.MODE_UNICYCLE:
-        X0[..., 2] = np.cos(initial.headings)
-        X0[..., 3] = np.sin(initial.headings)
-    else:
-        al, be = initial.headings[..., 0], initial.headings[..., 1]
-        if np.any(np.abs(al) >= np.deg2rad(sim.alpha_max_deg)):
-            raise SimulationError(
-                f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)"
-            )
-        if mode == K.MODE_MATRIX:
-            X0[..., 3] = np.cos(al) * np.cos(be)
-            X0[..., 4] = np.cos(al) * np.sin(be)
-            X0[..., 5] = np.sin(al)
-            X0[..., 6] = initial.speeds
-        else:
-            X0[..., 3] = initial.speeds
-            X0[..., 4] = al
-            X0[..., 5] = be
+    if d == 3 and np.any(np.abs(initial.headings[..., 0]) >= np.deg2rad(sim.alpha_max_deg)):
+        raise SimulationError(
+            f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)"
+        )
+    X0 = np.concatenate(
+        [
+            P.initial_state(initial.positions, initial.headings, initial.speeds),
+            C.initial_state(initial.estimates),
+        ],
+        axis=-1,
+    )
+    v_min = sim.v_min if sim.v_min is not None else float(P.V_MIN)
+    if initial.speeds is not None and np.any(initial.speeds <= v_min):
+        raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
     sens = f.sensing_edges
     on = stresses != 0
-    arrays = {
-        "r": np.ascontiguousarray(f.nominal, dtype=float),
-        "is_leader": f.is_leader.copy(),
-        "followers": f.followers.copy(),
-        "sens_i": np.ascontiguousarray(sens[:, 0]),
-        "sens_j": np.ascontiguousarray(sens[:, 1]),
-        "str_i": np.ascontiguousarray(f.edges[on, 0]),
-        "str_j": np.ascontiguousarray(f.edges[on, 1]),
-        "str_w": np.ascontiguousarray(stresses[on], dtype=float),
-        "all_i": np.ascontiguousarray(f.edges[:, 0]),
-        "all_j": np.ascontiguousarray(f.edges[:, 1]),
-    }
-    af = airframe if airframe is not None else Airframe()
-    c = controller
-    par = np.zeros(K.N_PAR)
-    par[K.P_KDELTA], par[K.P_KP], par[K.P_KV] = c.k_delta, c.k_p, c.k_v
-    par[K.P_KSCALE], par[K.P_KDECAY] = c.kappa_scale, c.kappa_decay
-    par[K.P_EPS] = 0.0 if c.sign_epsilon is None else c.sign_epsilon
-    par[K.P_OMEGAR] = c.omega_r
-    par[K.P_MASS], par[K.P_G], par[K.P_DRAG] = af.mass, af.g, af.drag_coeff
-    opt = np.zeros(K.N_OPT, dtype=np.int64)
-    opt[K.O_MODE] = mode
-    opt[K.O_SCHEME] = K.SCHEME_PERTURBED if c.scheme == "perturbed" else K.SCHEME_SLAFT
-    opt[K.O_FF] = {"full": FF_FULL, "paper": FF_PAPER, "none": FF_NONE}[c.feedforward]
-    opt[K.O_HFF] = K.HFF_DESIRED if c.heading_feedforward == "desired" else K.HFF_PAPER
-    opt[K.O_EXTRA] = int(c.extra_estimator_term)
-    v_min = sim.v_min if sim.v_min is not None else default_v_min(plant)
-    if mode != K.MODE_UNICYCLE and np.any(initial.speeds <= v_min):
-        raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
+    strs = f.edges[on]
+    G = Graph(
+        f.is_leader.copy(),
+        f.followers.copy(),
+        np.ascontiguousarray(sens[:, 0]),
+        np.ascontiguousarray(sens[:, 1]),
+        np.ascontiguousarray(strs[:, 0]),
+        np.ascontiguousarray(strs[:, 1]),
+        np.ascontiguousarray(stresses[on], dtype=float),
+    )
+    par = Parameters(
+        P.params(pc), C.params(controller), Sn.params(sc, f, sim), M.params(mc, f, sim)
+    )
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
-    return _Setup(f, maneuver, plant, af, c, sim, mode, X0, arrays, par, opt, lim)
+    return _Setup(
+        f, maneuver, P, pc, C, controller, Sn, sc, M, mc, sim, X0,
+        np.ascontiguousarray(f.nominal, dtype=float), G,
+        np.ascontiguousarray(f.edges[:, 0]), np.ascontiguousarray(f.edges[:, 1]),
+        M.rows(f, sens, strs), par, lim, run_keys(sim.seed, B, seeds, indices),
+    )  # fmt: skip
 
 
 def record_times(sim: SimConfig) -> NDArray[np.float64]:
@@ -374,71 +405,96 @@ def _blocks(B: int) -> tuple[int, int]:
     return nblk, -(-B // nblk)
 
 
-def _run_rk4(
-    s: _Setup, progress: Callable[[int, int], None] | None
-) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+def _to_blocks(a: NDArray, nblk: int, Bb: int) -> NDArray:
+    """(B, ...) runs first -> (n_blocks, ..., runs per block), the last run repeated as padding."""
+    B = a.shape[0]
+    pad = nblk * Bb - B
+    if pad:
+        a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
+    a = a.reshape(nblk, Bb, *a.shape[1:])
+    return np.ascontiguousarray(np.moveaxis(a, 1, -1))
+
+
+def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     sim = s.sim
     N, re = sim.n_steps, sim.record_every
     t_rec = record_times(sim)
     R = t_rec.size
     B, nf, S = s.X0.shape
     nblk, Bb = _blocks(B)
-    pad = nblk * Bb - B
-    X0 = np.concatenate([s.X0, np.repeat(s.X0[-1:], pad, axis=0)]) if pad else s.X0
+    loop = loop_module(s.plant, s.controller, s.sensor, s.comm, nblk > 1)
     # runs innermost: (blocks, followers, state, runs of the block)
-    X = X0.reshape(nblk, Bb, nf, S).transpose(0, 2, 3, 1).copy()  # C order, never a view
+    X = _to_blocks(s.X0, nblk, Bb)
     recX = np.full((nblk, R, nf, S, Bb), np.nan)
     recU = np.full((nblk, R, nf, 4, Bb), np.nan)
     status = np.zeros(nblk * Bb, dtype=np.int64)
-    status[B:] = K.ST_PAD
+    status[B:] = ST_PAD
     status = status.reshape(nblk, Bb)
     ev_t = np.full((nblk, Bb), np.nan)
     ev_i = np.full((nblk, Bb), -1, dtype=np.int64)
     ev_j = np.full((nblk, Bb), -1, dtype=np.int64)
-    a = s.arrays
-    done = 0
-    while done < N:
-        steps = min(sim.chunk_steps, N - done)
-        final = done + steps == N
-        t0 = done * sim.dt
-        grid = _grid(s.maneuver, t0 + 0.5 * sim.dt * np.arange(2 * steps + 1))
-        K.run_chunk(
-            X, t0, sim.dt, steps, done, re, final, *grid,
-            a["r"], a["is_leader"], a["followers"], a["sens_i"], a["sens_j"],
-            a["str_i"], a["str_j"], a["str_w"], a["all_i"], a["all_j"],
-            s.par, s.opt, s.lim, recX, recU, status, ev_t, ev_i, ev_j,
-        )  # fmt: skip
-        done += steps
-        if progress is not None:
-            progress(done, N)
-        if (status != K.ST_OK).all():
-            break
+    f = s.formation
+    mem = tuple(
+        tuple(np.zeros((nblk, *shape, Bb)) for shape in c.memory(cfg, f, sim))
+        for c, cfg in ((s.sensor, s.sensor_config), (s.comm, s.comm_config))
+    )
+    draws_needed = bool(s.sensor.PURPOSES or s.comm.PURPOSES)
+    streams = run_streams(*s.keys) if draws_needed else None
+    chunks = [(k, min(sim.chunk_steps, N - k)) for k in range(0, N, sim.chunk_steps)]
+
+    def inputs(done: int, steps: int) -> tuple[tuple[NDArray, ...], tuple[tuple, tuple]]:
+        """The maneuver grid and the components' random numbers of one chunk."""
+        grid = _grid(s.maneuver, done * sim.dt + 0.5 * sim.dt * np.arange(2 * steps + 1))
+        draws = tuple(
+            tuple(_to_blocks(a, nblk, Bb) for a in c.draws(cfg, f, sim, streams, done, steps))
+            for c, cfg in ((s.sensor, s.sensor_config), (s.comm, s.comm_config))
+        )
+        return grid, draws  # type: ignore[return-value]
+
+    # the next chunk's inputs are computed (numpy, one thread, in order) while the compiled
+    # loop runs the current chunk without the GIL
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        nxt = pool.submit(inputs, *chunks[0])
+        for k, (done, steps) in enumerate(chunks):
+            grid, draws = nxt.result()
+            if k + 1 < len(chunks):
+                nxt = pool.submit(inputs, *chunks[k + 1])
+            loop.run_chunk(
+                X, done * sim.dt, sim.dt, steps, done, re, done + steps == N, grid, s.r, s.G,
+                s.all_i, s.all_j, *s.par, *mem, *draws, *s.rows, s.lim, recX, recU, status,
+                ev_t, ev_i, ev_j,
+            )  # fmt: skip
+            if progress is not None:
+                progress(done + steps, N)
+            if (status != ST_OK).all():
+                nxt.cancel()
+                break
 
     def runs_first(a: NDArray) -> NDArray:  # (blk, R, nf, c, Bb) -> (B, R, nf, c)
         return a.transpose(0, 4, 1, 2, 3).reshape(nblk * Bb, *a.shape[1:4])[:B]
 
     ev = np.stack([ev_i.ravel()[:B], ev_j.ravel()[:B]], -1)
-    return t_rec, runs_first(recX), runs_first(recU), status.ravel()[:B], ev_t.ravel()[:B], ev
+    return Record(
+        t_rec, runs_first(recX), runs_first(recU), status.ravel()[:B], ev_t.ravel()[:B], ev,
+        _limits(s), 0.0,
+    )  # fmt: skip
 
 
-def _run_solve_ivp(
-    s: _Setup, progress: Callable[[int, int], None] | None
-) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     from scipy.integrate import solve_ivp
 
     sim = s.sim
     t_rec = record_times(sim)
     X0 = s.X0[0]
     shape = X0.shape
-    a = s.arrays
+    loop = loop_module(s.plant, s.controller, s.sensor, s.comm, False)
+    if s.sensor.STEP_START or s.comm.STEP_START:
+        raise SimulationError("sim.method = 'solve_ivp' needs continuous (ideal) sensing")
+    mem = Memory((), ())
 
     def fun(t: float, y: NDArray) -> NDArray:
-        grid = _grid(s.maneuver, np.array([t]))
-        dX, _ = K.rhs_single(
-            t, y.reshape(shape), *(g[0] for g in grid), a["r"], a["is_leader"],
-            a["followers"], a["sens_i"], a["sens_j"], a["str_i"], a["str_j"], a["str_w"],
-            s.par, s.opt,
-        )  # fmt: skip
+        grid = tuple(g[0] for g in _grid(s.maneuver, np.array([t])))
+        dX, _ = loop.rhs_single(t, y.reshape(shape), grid, s.r, s.G, s.par, mem, s.rows)
         return dX.ravel()
 
     sol = solve_ivp(
@@ -458,26 +514,27 @@ def _run_solve_ivp(
     ev_t = np.full(1, np.nan)
     ev = np.full((1, 2), -1, dtype=np.int64)
     for k in range(sol.y.shape[1]):
-        grid = _grid(s.maneuver, t_rec[k : k + 1])
-        _, U = K.rhs_single(
-            t_rec[k], recX[0, k], *(g[0] for g in grid), a["r"], a["is_leader"], a["followers"],
-            a["sens_i"], a["sens_j"], a["str_i"], a["str_j"], a["str_w"], s.par, s.opt,
-        )  # fmt: skip
+        grid = tuple(g[0] for g in _grid(s.maneuver, t_rec[k : k + 1]))
+        _, U = loop.rhs_single(t_rec[k], recX[0, k], grid, s.r, s.G, s.par, mem, s.rows)
         recU[0, k] = U
-        code, ei, ej = K.events_single(
-            recX[0, k], grid[0][0], grid[3][0], a["r"], a["is_leader"], a["followers"],
-            a["all_i"], a["all_j"], s.mode, U, s.lim,
-        )  # fmt: skip
-        if code != K.ST_OK:
+        code, ei, ej = loop.events_single(
+            recX[0, k], grid[0], grid[3], s.r, s.G, s.all_i, s.all_j, U, s.lim
+        )
+        if code != ST_OK:
             status[0], ev_t[0], ev[0] = code, t_rec[k], (ei, ej)
             recX[0, k + 1 :] = np.nan
             recU[0, k + 1 :] = np.nan
             break
-    if not sol.success and status[0] == K.ST_OK:
-        status[0], ev_t[0] = K.ST_DIVERGED, float(sol.t[-1])
+    if not sol.success and status[0] == ST_OK:
+        status[0], ev_t[0] = ST_DIVERGED, float(sol.t[-1])
     if progress is not None:
         progress(sim.n_steps, sim.n_steps)
-    return t_rec, recX, recU, status, ev_t, ev
+    return Record(t_rec, recX, recU, status, ev_t, ev, _limits(s), 0.0)
+
+
+def _limits(s: _Setup) -> tuple[float | None, ...]:
+    """The limit reached, by status code (collision, stall, singular)."""
+    return (None, float(s.lim[0]), float(s.lim[1]), float(s.sim.alpha_max_deg), None)
 
 
 def simulate(
@@ -485,13 +542,17 @@ def simulate(
     maneuver: AffineManeuver,
     initial: InitialConditions,
     *,
-    plant: PlantKind | None = None,
+    plant: PlantKind | Any | None = None,
     airframe: Airframe | None = None,
-    controller: ControllerConfig | None = None,
+    controller: ControllerSettings | None = None,
+    sensor: Any | None = None,
+    communication: Any | None = None,
     sim: SimConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
+    seeds: ArrayLike | None = None,
+    indices: ArrayLike | None = None,
 ) -> xr.Dataset:
-    """Simulate the SLAFT closed loop (estimator + controller + plant) of a formation.
+    """Simulate the SLAFT closed loop (sensor, estimator + controller, plant) of a formation.
 
     Parameters
     ----------
@@ -501,17 +562,25 @@ def simulate(
         The target p_i*(t) = A(t) r_i + b(t); leaders follow it exactly.
     initial : InitialConditions
         Follower initial states; a leading batch axis B runs B runs at once.
-    plant : {"unicycle", "matrix", "sixstate"}, optional
-        Default: ``"unicycle"`` in 2-D, ``"matrix"`` (eq. 3D_unicycle_matrix) in 3-D;
-        ``"sixstate"`` integrates eq. 3d_unicycle driven by (T, L, ϱ) from eqs. 3D_Trans1-3.
+    plant : str or plant config, optional
+        A kind of :data:`slaft.models.plants.PLANTS` (``"unicycle"``, ``"matrix"``,
+        ``"sixstate"``) or its config.  Default: ``"unicycle"`` in 2-D, ``"matrix"``
+        (eq. 3D_unicycle_matrix) in 3-D; ``"sixstate"`` integrates eq. 3d_unicycle driven by
+        (T, L, ϱ) from eqs. 3D_Trans1-3.
     airframe : Airframe, optional
-        Mass and drag (3-D).
-    controller : ControllerConfig, optional
-        Scheme, gains and options; default eq. SLAF_ori / eq. 2D_LAF with full feedforward.
+        Mass and drag (3-D), with ``plant`` given by kind.
+    controller : controller config, optional
+        :func:`slaft.control.ControllerConfig`; default eq. SLAF_ori / eq. 2D_LAF with full
+        feedforward.
+    sensor, communication : component config, optional
+        Default: ideal (``slaft.sim.sensors``, ``slaft.sim.communication``).
     sim : SimConfig, optional
-        Step, duration, recording, limits.
+        Step, duration, recording, limits, seed.
     progress : callable, optional
         Called as ``progress(steps_done, steps_total)`` between compiled chunks.
+    seeds, indices : array_like of int, optional
+        Per-run keys of the random streams (default (sim.seed, b)); see
+        :mod:`slaft.sim.randomness`.
 
     Returns
     -------
@@ -519,195 +588,17 @@ def simulate(
         Dims ``time``, ``agent``, ``axis`` (and ``run`` for a batch), see
         ``docs/results.md``; ``attrs["status"]`` says how the run ended.
     """
-    controller = controller or ControllerConfig()
+    controller = controller if controller is not None else ControllerConfig()
     sim = sim or SimConfig()
-    plant = plant or ("unicycle" if formation.d == 2 else "matrix")
-    s = _prepare(formation, maneuver, plant, airframe, controller, initial, sim)
+    s = _prepare(
+        formation, maneuver, plant, airframe, controller, sensor, communication, initial, sim,
+        seeds, indices,
+    )  # fmt: skip
     t_start = _time.perf_counter()
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
-    t_rec, recX, recU, status, ev_t, ev = runner(s, progress)
-    wall = _time.perf_counter() - t_start
-    return _to_dataset(s, t_rec, recX, recU, status, ev_t, ev, wall, batched=initial.batched)
-
-
-def _to_dataset(
-    s: _Setup,
-    t: NDArray,
-    recX: NDArray,
-    recU: NDArray,
-    status: NDArray,
-    ev_t: NDArray,
-    ev: NDArray,
-    wall: float,
-    *,
-    batched: bool,
-) -> xr.Dataset:
-    f, d, mode = s.formation, s.formation.d, s.mode
-    B, R = recX.shape[:2]
-    n, fol, lead = f.n, f.followers, f.leaders
-    st = s.maneuver.evaluate(t)
-    r = f.nominal
-    p_star = np.einsum("tce,ae->tac", st.A, r) + st.b[:, None, :]
-    v_star = np.einsum("tce,ae->tac", st.dA, r) + st.db[:, None, :]
-    a_star = np.einsum("tce,ae->tac", st.ddA, r) + st.ddb[:, None, :]
-    pos = np.broadcast_to(p_star, (B, R, n, d)).copy()
-    est = pos.copy()
-    vel = np.broadcast_to(v_star, (B, R, n, d)).copy()
-    pos[:, :, fol] = recX[..., :d]
-    pc = K.PHAT_COL[mode]
-    est[:, :, fol] = recX[..., pc : pc + d]
-    if mode == K.MODE_UNICYCLE:
-        vel[:, :, fol] = recU[..., 0:1] * recX[..., 2:4]
-    elif mode == K.MODE_MATRIX:
-        vel[:, :, fol] = recX[..., 6:7] * recX[..., 3:6]
-    else:
-        al, be = recX[..., 4], recX[..., 5]
-        h = np.stack([np.cos(al) * np.cos(be), np.cos(al) * np.sin(be), np.sin(al)], -1)
-        vel[:, :, fol] = recX[..., 3:4] * h
-    # a run that stopped at an event has no state afterwards: leaders' rows too
-    stopped = ~np.isfinite(recX).all(axis=(2, 3))  # (B, R)
-    for arr in (pos, est, vel):
-        arr[stopped] = np.nan
-    speed = np.linalg.norm(vel, axis=-1)
-    axes = ["x", "y", "z"][:d]
-    coords: dict[str, object] = {"time": t, "agent": np.arange(n), "axis": axes}
-    lead_dims = ("run",) if batched else ()
-    sq = (lambda a: a) if batched else (lambda a: a[0])
-    dims3 = (*lead_dims, "time", "agent", "axis")
-    dims2 = (*lead_dims, "time", "agent")
-    data: dict[str, tuple] = {
-        "position": (dims3, sq(pos), {"units": "m", "long_name": "true position p_i"}),
-        "estimate": (dims3, sq(est), {"units": "m", "long_name": "estimated position p̂_i"}),
-        "target": (("time", "agent", "axis"), p_star, {"units": "m", "long_name": "target p_i*"}),
-        "velocity": (dims3, sq(vel), {"units": "m/s", "long_name": "velocity ṗ_i"}),
-        "speed": (dims2, sq(speed), {"units": "m/s", "long_name": "speed v_i"}),
-        "loc_error": (
-            dims2, sq(np.linalg.norm(est - pos, axis=-1)),
-            {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
-        ),
-        "track_error": (
-            dims2, sq(np.linalg.norm(pos - p_star, axis=-1)),
-            {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
-        ),
-        "stage": (("time",), st.stage, {"long_name": "active stage (index into stage_names)"}),
-        "is_leader": (("agent",), f.is_leader.astype(np.int8), {"long_name": "1 for leaders"}),
-    }  # fmt: skip
-    if mode == K.MODE_UNICYCLE:
-        theta = np.broadcast_to(np.arctan2(v_star[..., 1], v_star[..., 0]), (B, R, n)).copy()
-        theta[:, :, fol] = np.arctan2(recX[..., 3], recX[..., 2])
-        omega = np.zeros((B, R, n))
-        sp2 = np.maximum((v_star**2).sum(-1), 1e-300)
-        omega[:] = (v_star[..., 0] * a_star[..., 1] - v_star[..., 1] * a_star[..., 0]) / sp2
-        omega[:, :, fol] = recU[..., 1]
-        theta[stopped] = np.nan
-        omega[stopped] = np.nan
-        data["heading"] = (dims2, sq(theta), {"units": "rad", "long_name": "heading θ_i"})
-        data["turn_rate"] = (dims2, sq(omega), {"units": "rad/s", "long_name": "input ω_i"})
-        vcmd = speed.copy()
-        vcmd[:, :, fol] = recU[..., 0]
-        vcmd[stopped] = np.nan
-        data["speed_command"] = (
-            dims2, sq(vcmd), {"units": "m/s", "long_name": "input v_i = h_i·q_i (signed)"},
-        )  # fmt: skip
-    else:
-        hvec = vel / np.maximum(speed, 1e-300)[..., None]
-        alpha = np.arcsin(np.clip(hvec[..., 2], -1, 1))
-        beta = np.arctan2(hvec[..., 1], hvec[..., 0])
-        # leaders fly p_i* exactly: τ = h·p̈*, ω = h × p̈* / v
-        acc = np.broadcast_to(a_star, (B, R, n, d))
-        tau = np.einsum("...c,...c->...", hvec, acc)
-        w = np.cross(hvec, acc) / np.maximum(speed, 1e-300)[..., None]
-        af = s.airframe
-        T, L, bank, _, _ = virtual_to_real_array(
-            speed, alpha, beta, tau, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g,
-            af.drag_coeff,
-        )  # fmt: skip
-        T[:, :, fol], L[:, :, fol], bank[:, :, fol] = recU[..., 0], recU[..., 1], recU[..., 2]
-        tau[:, :, fol] = recU[..., 3]
-        data["flight_path_angle"] = (dims2, sq(alpha), {"units": "rad", "long_name": "α_i"})
-        data["heading_angle"] = (dims2, sq(beta), {"units": "rad", "long_name": "β_i"})
-        data["thrust"] = (dims2, sq(T), {"units": "N", "long_name": "thrust T_i"})
-        data["lift"] = (dims2, sq(L), {"units": "N", "long_name": "lift L_i"})
-        data["bank"] = (dims2, sq(bank), {"units": "rad", "long_name": "bank angle ϱ_i"})
-        data["load_factor"] = (
-            dims2,
-            sq(L / (af.mass * af.g)),
-            {"units": "1", "long_name": "L/(m g)"},
-        )
-        data["tau"] = (dims2, sq(tau), {"units": "m/s2", "long_name": "virtual thrust τ_i"})
-    q = d * f.n_f
-    if q <= MAX_EIG_SIZE and s.sim.record_eigenvalues:
-        eig = np.full((B * R, q), np.nan)
-        flat = pos.reshape(B * R, n, d)
-        ok = np.flatnonzero(np.isfinite(flat).all(axis=(-1, -2)))
-        step = max(1, int(2e7 // (d * n) ** 2))  # bound the dense stack of L_B
-        for k0 in range(0, ok.size, step):
-            sel = ok[k0 : k0 + step]
-            eig[sel] = np.linalg.eigvalsh(bearing_laplacian_ff(f, flat[sel]))
-        eig = eig.reshape(B, R, q)
-        coords["eig"] = np.arange(q)
-        data["eig_LBff"] = (
-            (*lead_dims, "time", "eig"), sq(eig),
-            {"units": "1", "long_name": "eigenvalues of L_Bff(t), ascending"},
-        )  # fmt: skip
-    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
-    ds["time"].attrs.update(units="s", long_name="time")
-    reports = [
-        StatusReport(
-            RunStatus.from_code(status[bb]),
-            None if status[bb] == K.ST_OK else float(ev_t[bb]),
-            None if ev[bb, 0] < 0 else int(ev[bb, 0]),
-            None if ev[bb, 1] < 0 else int(ev[bb, 1]),
-            _limit(s, int(status[bb])),
-        )
-        for bb in range(B)
-    ]
-    ctrl = asdict(s.controller)
-    ctrl["sign_epsilon"] = -1.0 if ctrl["sign_epsilon"] is None else ctrl["sign_epsilon"]
-    ds.attrs.update(
-        title="slaft simulation",
-        dimension=d,
-        plant=s.plant,
-        controller=json.dumps(ctrl),
-        sim=json.dumps(asdict(s.sim)),
-        airframe=json.dumps(asdict(s.airframe)),
-        stage_names=json.dumps(list(s.maneuver.stage_names)),
-        stage_windows=json.dumps(s.maneuver.stage_windows()),
-        leaders=json.dumps(lead.tolist()),
-        edges=json.dumps(f.edges.tolist()),
-        stresses=json.dumps(f.require_stresses().tolist()),
-        sensing=json.dumps(f.sensing.astype(int).tolist()),
-        nominal=json.dumps(f.nominal.tolist()),
-        dt=s.sim.dt,
-        steps=s.sim.n_steps,
-        wall_time_s=wall,
-        frame="inertial, right-handed: x east/forward, y north/left, z up; SI units",
-    )
-    if batched:
-        ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
-        ds["event_time"] = (
-            ("run",),
-            np.array([np.nan if rp.time is None else rp.time for rp in reports]),
-        )
-        ds.attrs["status"] = "ok" if all(rp.status is RunStatus.OK for rp in reports) else "mixed"
-    else:
-        rp = reports[0]
-        ds.attrs.update(status=rp.status.value, status_message=rp.message)
-        if rp.time is not None:
-            ds.attrs["event_time"] = rp.time
-            ds.attrs["event_agents"] = json.dumps(
-                [a for a in (rp.agent, rp.other) if a is not None]
-            )
-            keep = np.isfinite(ds["position"]).all(("agent", "axis")).values
-            ds = ds.isel(time=np.flatnonzero(keep))
-    return ds
-
-
-def _limit(s: _Setup, code: int) -> float | None:
-    if code == K.ST_COLLISION:
-        return float(s.lim[0])
-    if code == K.ST_STALL:
-        return float(s.lim[1])
-    if code == K.ST_SINGULAR:
-        return float(s.sim.alpha_max_deg)
-    return None
+    rec = runner(s, progress)
+    rec = replace(rec, wall=_time.perf_counter() - t_start)
+    return build_dataset(
+        s.formation, s.maneuver, s.plant, s.plant_config, s.controller, s.controller_config,
+        s.sim, rec, batched=initial.batched,
+    )  # fmt: skip

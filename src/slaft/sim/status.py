@@ -5,9 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from . import kernel as K
-
 __all__ = ["RunStatus", "StatusReport"]
+
+# integer codes of the compiled loop (plants return ST_STALL / ST_SINGULAR, see
+# slaft.models.plants.template); ST_PAD marks padding slots of a block of runs
+ST_OK, ST_COLLISION, ST_STALL, ST_SINGULAR, ST_DIVERGED = 0, 1, 2, 3, 4
+ST_PAD = -1
 
 
 class RunStatus(StrEnum):
@@ -23,11 +26,11 @@ class RunStatus(StrEnum):
     def from_code(cls, code: int) -> RunStatus:
         """Map the kernel's integer code to the enum."""
         return {
-            K.ST_OK: cls.OK,
-            K.ST_COLLISION: cls.COLLISION,
-            K.ST_STALL: cls.STALL,
-            K.ST_SINGULAR: cls.SINGULAR,
-            K.ST_DIVERGED: cls.DIVERGED,
+            ST_OK: cls.OK,
+            ST_COLLISION: cls.COLLISION,
+            ST_STALL: cls.STALL,
+            ST_SINGULAR: cls.SINGULAR,
+            ST_DIVERGED: cls.DIVERGED,
         }[int(code)]
 
 

@@ -6,7 +6,6 @@ Private to :mod:`slaft.viz`.  Everything here works on a Dataset as returned by
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -21,9 +20,10 @@ from matplotlib.patches import Patch
 from matplotlib.path import Path
 from numpy.typing import NDArray
 
-from ..analysis.summary import formation_from_result
 from ..errors import SlaftError
 from ..formation.graph import Formation
+from ..sim.results import attr_json as _json
+from ..sim.results import formation_from_result
 
 # -- style ------------------------------------------------------------------------------------
 
@@ -118,20 +118,6 @@ def icon_handles() -> list[Line2D]:
 
 
 # -- reading a result -------------------------------------------------------------------------
-
-
-def _json(attrs: Mapping[str, Any], key: str) -> Any:
-    v = attrs.get(key)
-    if v is None:
-        return None
-    if isinstance(v, bytes):
-        v = v.decode()
-    if isinstance(v, str):
-        try:
-            return json.loads(v)
-        except json.JSONDecodeError as exc:
-            raise SlaftError(f"dataset attribute {key!r} is not valid JSON: {exc}") from None
-    return np.asarray(v).tolist()
 
 
 def topology_of(source: Any) -> Formation:

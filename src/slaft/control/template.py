@@ -1,0 +1,62 @@
+"""The controller contract: what a controller module provides (copy this to add one).
+
+A controller runs on board each follower: its on-board estimator is part of it (its state
+``STATE`` — the estimate p̂_i — follows the plant's columns in ``X[k, :, b]``).  One module in
+:mod:`slaft.control` and one line in ``CONTROLLERS`` (``slaft/control/__init__.py``);
+``tests/test_components.py`` checks every registered controller against this contract.
+
+Module constants
+----------------
+KIND : str
+    Registry key and the value of ``[controller] scheme``.
+INPUTS : tuple of str
+    The plant command kinds it can drive (``"unicycle"``, ``"fixedwing"``; see
+    :mod:`slaft.models.plants.template`); for each, a kernel ``command_<input>``.
+STATE : tuple of str
+    Names of its state columns (the first d are used in d-D).
+Config : pydantic model
+    Its ``[controller]`` table, discriminated on ``scheme``.
+
+Python functions
+----------------
+params(config) -> NamedTuple
+    Parameters by name for the compiled kernels.
+initial_state(estimates) -> ndarray (B, n_f, d)
+
+Compiled kernels (``@njit``; arrays with the run axis last)
+-----------------------------------------------------------
+Arguments shared by the kernels:
+
+- ``G``: the graph (:class:`slaft.sim.signals.Graph`: is_leader, followers, sens_i, sens_j,
+  str_i, str_j, str_w);
+- ``bus`` (:class:`~slaft.sim.signals.Bus`: P, VEL, H, SPD, PHAT): true positions,
+  velocities, unit headings, speeds (``SPD[a, 0]``) and estimates (leaders' rows: true
+  positions) of all agents, (n, 3, B);
+- ``meas`` (:class:`~slaft.sim.signals.Measurements`: g, present, reciprocal): the sensor's
+  bearings per directed sensing edge (2k = i->j, 2k+1 = j->i) (2 m_s, 3, B), presence flags
+  (2 m_s, B) and whether they are ideal (g_ji = -g_ij, all present);
+- ``nb`` (:class:`~slaft.sim.signals.Neighbours`: phat, vel, rows_s, rows_e, reciprocal):
+  what a receiver knows of a neighbour: row ``rows_s[e]`` (directed sensing edge e) or
+  ``rows_e[e]`` (directed stress edge e) of ``phat``/``vel``; ``reciprocal`` when those are
+  the true values (ideal communication).
+
+workspace(n, B) -> tuple
+    Scratch arrays of one block of runs.
+estimates(X, c0, followers, d, PHAT)
+    Write the followers' estimates (state columns c0 ..) into their rows of ``PHAT``.
+command_<input>(t, T, G, par, bus, meas, nb, ws, CMD)
+    The command ``CMD[k, :, b]`` of every follower; ``T`` = (p*, ṗ*, p̈*) of all agents (3, n, 3).
+estimator(t, G, par, bus, meas, nb, ws, c0, d, dX)
+    The estimator's rates into ``dX[k, c0:c0+d, b]`` (``VEL`` holds the followers' own
+    velocities under the command, written by the plant).
+"""
+
+from __future__ import annotations
+
+__all__ = ["REQUIRED"]
+
+#: Names every controller module defines (checked by the contract test).
+REQUIRED = (
+    "KIND", "INPUTS", "STATE", "Config", "params", "initial_state", "workspace", "estimates",
+    "estimator",
+)  # fmt: skip

@@ -1,0 +1,44 @@
+"""Plants as components: one module per kind, a registry ``kind → module``.
+
+Every module follows the contract of :mod:`slaft.models.plants.template`; adding a plant is
+one module and one line here (``docs/architecture.md``).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import Annotated, Any, Union
+
+from pydantic import Discriminator, Tag
+
+from . import matrix, sixstate, unicycle
+
+__all__ = ["PLANTS", "PlantSettings", "get_plant"]
+
+#: kind → plant module.
+PLANTS: dict[str, ModuleType] = {
+    unicycle.KIND: unicycle,
+    matrix.KIND: matrix,
+    sixstate.KIND: sixstate,
+}
+
+
+def get_plant(kind: str) -> ModuleType:
+    """The plant module of ``kind`` (a :class:`~slaft.errors.SimulationError` if unknown)."""
+    from ...errors import SimulationError
+
+    try:
+        return PLANTS[kind]
+    except KeyError:
+        raise SimulationError(f"plant must be one of {sorted(PLANTS)}, got {kind!r}") from None
+
+
+def _kind(v: Any) -> Any:
+    return v.get("kind") if isinstance(v, dict) else getattr(v, "kind", None)
+
+
+#: Any plant config (``[plant]``), discriminated on ``kind``.
+PlantSettings = Annotated[
+    Union[tuple(Annotated[m.Config, Tag(k)] for k, m in PLANTS.items())],  # noqa: UP007
+    Discriminator(_kind),
+]

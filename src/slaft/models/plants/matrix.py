@@ -1,0 +1,155 @@
+"""Plant ``matrix``: the fixed-wing matrix model, eq. 3D_unicycle_matrix (3-D default).
+
+State ``(x, y, z, hx, hy, hz, v)``: ṗ = v h, ḣ = ω × h, v̇ = τ, h renormalised after every
+step.  Inputs are the virtual (τ, ω) (``INPUT = "fixedwing"``); the real thrust, lift and
+bank (eqs. 3D_Trans1-3) are computed only at record steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from pydantic import Field
+
+from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
+from ._common import (
+    AirframeParams,
+    PlantConfigBase,
+    airframe_params,
+    fixedwing_result_variables,
+)
+from .template import EVENT_NONE, EVENT_SINGULAR, EVENT_STALL
+
+KIND = "matrix"
+DIM = 3
+INPUT = "fixedwing"
+STATE = ("x", "y", "z", "hx", "hy", "hz", "v")
+INPUTS = ("thrust", "lift", "bank", "tau")
+V_MIN = 3.0
+
+_PX, _PY, _PZ, _HX, _HY, _HZ, _V = (STATE.index(c) for c in STATE)
+
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+class Config(PlantConfigBase):
+    """``[plant] kind = "matrix"``: eq. 3D_unicycle_matrix with the airframe keys."""
+
+    kind: Literal["matrix"] = Field(
+        default="matrix", description='"matrix": 3-D fixed-wing, eq. 3D_unicycle_matrix.'
+    )
+
+
+Params = AirframeParams
+
+
+def params(config: Config) -> AirframeParams:
+    """Mass, g and the drag constant (for the record of thrust, lift and bank)."""
+    return airframe_params(config)
+
+
+def initial_state(
+    positions: NDArray, headings: NDArray, speeds: NDArray | None
+) -> NDArray[np.float64]:
+    """(B, n_f, 7) from positions, headings (α, β) (B, n_f, 2) and speeds (B, n_f)."""
+    al, be = headings[..., 0], headings[..., 1]
+    X = np.zeros((*positions.shape[:2], len(STATE)))
+    X[..., _PX : _PZ + 1] = positions
+    X[..., _HX] = np.cos(al) * np.cos(be)
+    X[..., _HY] = np.cos(al) * np.sin(be)
+    X[..., _HZ] = np.sin(al)
+    X[..., _V] = speeds
+    return X
+
+
+def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
+    """ṗ = v h of the recorded followers, (B, R, n_f, 3)."""
+    return recX[..., _V : _V + 1] * recX[..., _HX : _HZ + 1]
+
+
+def result_variables(
+    recX: NDArray, recU: NDArray, star: tuple[NDArray, NDArray, NDArray],
+    followers: NDArray, stopped: NDArray, speed: NDArray, vel: NDArray, config: Config,
+) -> dict[str, tuple[NDArray, dict[str, Any]]]:  # fmt: skip
+    """The fixed-wing variables (angles, thrust, lift, bank, load factor, τ)."""
+    return fixedwing_result_variables(recU, vel, speed, star, followers, config)
+
+
+@njit(**_JIT)
+def kinematics(X, followers, P, VEL, H, SPD):
+    """Positions, headings h, speeds v and velocities v h."""
+    B = X.shape[2]
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        for c in range(3):
+            for b in range(B):
+                P[a, c, b] = X[k, _PX + c, b]
+                H[a, c, b] = X[k, _HX + c, b]
+                VEL[a, c, b] = X[k, _V, b] * X[k, _HX + c, b]
+        for b in range(B):
+            SPD[a, 0, b] = X[k, _V, b]
+
+
+@njit(**_JIT)
+def rates(X, CMD, followers, par, VEL, dX, U, want_u):
+    """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = (T, L, ϱ, τ) only if ``want_u``."""
+    B = X.shape[2]
+    for k in range(followers.shape[0]):
+        for b in range(B):
+            hx = X[k, _HX, b]
+            hy = X[k, _HY, b]
+            hz = X[k, _HZ, b]
+            v = X[k, _V, b]
+            tau = CMD[k, 0, b]
+            wx = CMD[k, 1, b]
+            wy = CMD[k, 2, b]
+            wz = CMD[k, 3, b]
+            r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
+            dX[k, _PX, b] = r0
+            dX[k, _PY, b] = r1
+            dX[k, _PZ, b] = r2
+            dX[k, _HX, b] = r3
+            dX[k, _HY, b] = r4
+            dX[k, _HZ, b] = r5
+            dX[k, _V, b] = r6
+            if want_u:
+                al, be = angles_from_heading(hx, hy, hz)
+                thrust, lift, bank, _, _ = virtual_to_real(
+                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
+                )
+                U[k, 0, b] = thrust
+                U[k, 1, b] = lift
+                U[k, 2, b] = bank
+                U[k, 3, b] = tau
+
+
+@njit(**_JIT)
+def project(X):
+    """Keep h on the unit sphere."""
+    nf, _, B = X.shape
+    for k in range(nf):
+        for b in range(B):
+            nrm = np.sqrt(X[k, _HX, b] ** 2 + X[k, _HY, b] ** 2 + X[k, _HZ, b] ** 2)
+            if nrm > 0.0:
+                X[k, _HX, b] /= nrm
+                X[k, _HY, b] /= nrm
+                X[k, _HZ, b] /= nrm
+
+
+@njit(**_JIT)
+def start_event(U, k, b, vmin, sin_amax):
+    """None (the speed is a state, checked after the step)."""
+    return EVENT_NONE
+
+
+@njit(**_JIT)
+def end_event(X, U, k, b, vmin, sin_amax):
+    """Stall (v ≤ v_min) or singular (|h_z| = |sin α| ≥ sin α_max)."""
+    if X[k, _V, b] <= vmin:
+        return EVENT_STALL
+    if abs(X[k, _HZ, b]) >= sin_amax:
+        return EVENT_SINGULAR
+    return EVENT_NONE

@@ -1,0 +1,150 @@
+"""Plant ``sixstate``: the fixed-wing point mass of eq. 3d_unicycle (thrust, lift, bank).
+
+State ``(x, y, z, v, alpha, beta)``.  It accepts the virtual inputs (τ, ω)
+(``INPUT = "fixedwing"``) and converts them to (T, L, ϱ) by eqs. 3D_Trans1-3 with the
+airframe — the conversion an autopilot makes on board — before integrating eq. 3d_unicycle.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from pydantic import Field
+
+from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
+from ._common import (
+    AirframeParams,
+    PlantConfigBase,
+    airframe_params,
+    fixedwing_result_variables,
+)
+from .template import EVENT_NONE, EVENT_SINGULAR, EVENT_STALL
+
+KIND = "sixstate"
+DIM = 3
+INPUT = "fixedwing"
+STATE = ("x", "y", "z", "v", "alpha", "beta")
+INPUTS = ("thrust", "lift", "bank", "tau")
+V_MIN = 3.0
+
+_PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
+
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+class Config(PlantConfigBase):
+    """``[plant] kind = "sixstate"``: eq. 3d_unicycle with the airframe keys."""
+
+    kind: Literal["sixstate"] = Field(
+        default="sixstate",
+        description='"sixstate": 3-D fixed-wing eq. 3d_unicycle driven by thrust, lift and bank.',
+    )
+
+
+Params = AirframeParams
+
+
+def params(config: Config) -> AirframeParams:
+    """Mass, g and the drag constant of eqs. 3D_Trans1-3 and eq. 3d_unicycle."""
+    return airframe_params(config)
+
+
+def initial_state(
+    positions: NDArray, headings: NDArray, speeds: NDArray | None
+) -> NDArray[np.float64]:
+    """(B, n_f, 6) from positions, headings (α, β) (B, n_f, 2) and speeds (B, n_f)."""
+    X = np.zeros((*positions.shape[:2], len(STATE)))
+    X[..., _PX : _PZ + 1] = positions
+    X[..., _V] = speeds
+    X[..., _AL] = headings[..., 0]
+    X[..., _BE] = headings[..., 1]
+    return X
+
+
+def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
+    """ṗ = v h(α, β) of the recorded followers, (B, R, n_f, 3)."""
+    al, be = recX[..., _AL], recX[..., _BE]
+    h = np.stack([np.cos(al) * np.cos(be), np.cos(al) * np.sin(be), np.sin(al)], -1)
+    return recX[..., _V : _V + 1] * h
+
+
+def result_variables(
+    recX: NDArray, recU: NDArray, star: tuple[NDArray, NDArray, NDArray],
+    followers: NDArray, stopped: NDArray, speed: NDArray, vel: NDArray, config: Config,
+) -> dict[str, tuple[NDArray, dict[str, Any]]]:  # fmt: skip
+    """The fixed-wing variables (angles, thrust, lift, bank, load factor, τ)."""
+    return fixedwing_result_variables(recU, vel, speed, star, followers, config)
+
+
+@njit(**_JIT)
+def kinematics(X, followers, P, VEL, H, SPD):
+    """Positions, headings h(α, β), speeds and velocities v h."""
+    B = X.shape[2]
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        for c in range(3):
+            for b in range(B):
+                P[a, c, b] = X[k, _PX + c, b]
+        for b in range(B):
+            hx, hy, hz = heading_from_angles(X[k, _AL, b], X[k, _BE, b])
+            v = X[k, _V, b]
+            H[a, 0, b] = hx
+            H[a, 1, b] = hy
+            H[a, 2, b] = hz
+            VEL[a, 0, b] = v * hx
+            VEL[a, 1, b] = v * hy
+            VEL[a, 2, b] = v * hz
+            SPD[a, 0, b] = v
+
+
+@njit(**_JIT)
+def rates(X, CMD, followers, par, VEL, dX, U, want_u):
+    """(τ, ω) → (T, L, ϱ) (eqs. 3D_Trans1-3), then eq. 3d_unicycle; U = (T, L, ϱ, τ)."""
+    B = X.shape[2]
+    for k in range(followers.shape[0]):
+        for b in range(B):
+            v = X[k, _V, b]
+            al = X[k, _AL, b]
+            be = X[k, _BE, b]
+            tau = CMD[k, 0, b]
+            thrust, lift, bank, _, _ = virtual_to_real(
+                v, al, be, tau, CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b], par.mass, par.g,
+                par.drag,
+            )  # fmt: skip
+            r0, r1, r2, r3, r4, r5 = fixedwing_rates(
+                v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
+            )
+            dX[k, _PX, b] = r0
+            dX[k, _PY, b] = r1
+            dX[k, _PZ, b] = r2
+            dX[k, _V, b] = r3
+            dX[k, _AL, b] = r4
+            dX[k, _BE, b] = r5
+            U[k, 0, b] = thrust
+            U[k, 1, b] = lift
+            U[k, 2, b] = bank
+            U[k, 3, b] = tau
+
+
+@njit(**_JIT)
+def project(X):
+    """Nothing to project (angles)."""
+
+
+@njit(**_JIT)
+def start_event(U, k, b, vmin, sin_amax):
+    """None (the speed is a state, checked after the step)."""
+    return EVENT_NONE
+
+
+@njit(**_JIT)
+def end_event(X, U, k, b, vmin, sin_amax):
+    """Stall (v ≤ v_min) or singular (|sin α| ≥ sin α_max)."""
+    if X[k, _V, b] <= vmin:
+        return EVENT_STALL
+    if abs(np.sin(X[k, _AL, b])) >= sin_amax:
+        return EVENT_SINGULAR
+    return EVENT_NONE

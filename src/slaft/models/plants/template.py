@@ -1,0 +1,67 @@
+"""The plant contract: what a plant module provides (copy this file to add a plant).
+
+A plant is one module in :mod:`slaft.models.plants` and one line in its registry
+(``PLANTS`` in ``slaft/models/plants/__init__.py``).  The engine and the compiled loop know a
+plant only through the names below; ``tests/test_components.py`` checks every registered plant
+against this contract.  See ``docs/architecture.md`` ("Adding a plant").
+
+Module constants
+----------------
+KIND : str
+    The registry key and the value of ``[plant] kind``.
+DIM : int
+    Space dimension (2 or 3).
+INPUT : str
+    The command the plant accepts from a controller: ``"unicycle"`` (speed v, turn rate ω:
+    ``CMD[k] = (v, ω, 0, 0)``) or ``"fixedwing"`` (virtual inputs of eq. 3D_unicycle_matrix,
+    ``CMD[k] = (τ, ω_x, ω_y, ω_z)``).  A controller provides ``command_<INPUT>``.
+STATE : tuple of str
+    Names of the follower state columns (the plant's part of ``X[k, :, b]``; the first
+    ``DIM`` are the position).  Column indices are derived from it, never written by hand.
+INPUTS : tuple of str
+    Names of the 4 recorded input columns ``U[k, :, b]`` (``""`` for an unused column).
+V_MIN : float
+    Default stall speed ``sim.v_min`` [m/s].
+Config : pydantic model
+    The ``[plant]`` table of this kind (``kind`` literal + keys), the single definition of
+    its defaults and validation.
+
+Python functions
+----------------
+params(config) -> NamedTuple
+    Parameters by name for the compiled kernels.
+initial_state(positions, headings, speeds) -> ndarray (B, n_f, len(STATE))
+    From initial positions, headings (2-D θ; 3-D (α, β)) and speeds (3-D).
+result_variables(recX, recU, star, followers, stopped, config) -> (velocity, dict)
+    Recorded follower velocities (B, R, n_f, d) and the plant's extra result variables
+    (``docs/results.md``), vectorised over the record.
+
+Compiled kernels (``@njit``, arrays with the run axis last)
+----------------------------------------------------------
+kinematics(X, followers, P, VEL, H, SPD)
+    Write true positions ``P[a]``, unit headings ``H[a]``, speeds ``SPD[a, 0]`` and, when the
+    state determines it, velocities ``VEL[a]`` of the followers (rows a = followers[k]).
+rates(X, CMD, followers, par, VEL, dX, U, want_u)
+    State derivative ``dX[k, :len(STATE)]`` under the command ``CMD``; the velocity rows if
+    they depend on the command; the recorded inputs ``U`` (always, or only if ``want_u``).
+project(X)
+    After a step: map the state back onto its manifold (e.g. renormalise a heading vector).
+start_event(U, k, b, vmin, sin_amax) -> int
+    Event code of follower k in run b checked at a step start (after the first evaluation).
+end_event(X, U, k, b, vmin, sin_amax) -> int
+    Event code after a step.  Codes: :data:`EVENT_NONE`, :data:`EVENT_STALL`,
+    :data:`EVENT_SINGULAR` (non-finite states and collisions are checked by the loop).
+"""
+
+from __future__ import annotations
+
+__all__ = ["EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"]
+
+#: Event codes a plant kernel may return (the run statuses of :mod:`slaft.sim.status`).
+EVENT_NONE, EVENT_STALL, EVENT_SINGULAR = 0, 2, 3
+
+#: Names every plant module defines (checked by the contract test).
+REQUIRED = (
+    "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "Config", "params", "initial_state",
+    "result_variables", "kinematics", "rates", "project", "start_event", "end_event",
+)  # fmt: skip

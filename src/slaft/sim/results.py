@@ -1,0 +1,278 @@
+"""The result Dataset: the one writer and reader of its variables and attributes.
+
+:func:`build_dataset` makes the Dataset of a run (or a batch) from the compiled loop's
+record; :class:`ResultInfo` reads its attributes back, typed (formation, controller, sim,
+status, ...); :func:`open_result` / :func:`save_result` read and write NetCDF.  The layout
+(dims, variables, units, attributes) is documented in ``docs/results.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from ..errors import SlaftError
+from ..formation.bearing import bearing_laplacian_ff
+from ..formation.graph import Formation
+from .status import RunStatus, StatusReport
+
+if TYPE_CHECKING:
+    from ..maneuver.plan import AffineManeuver
+
+__all__ = [
+    "MAX_EIG_SIZE",
+    "ResultInfo",
+    "attr_json",
+    "build_dataset",
+    "formation_from_result",
+    "open_result",
+    "save_result",
+]
+
+#: Above this size of L_Bff (d·n_f) its eigenvalues are not recorded (dense eigvalsh cost).
+MAX_EIG_SIZE = 300
+
+FRAME = "inertial, right-handed: x east/forward, y north/left, z up; SI units"
+
+
+@dataclass(frozen=True)
+class Record:
+    """What the loop recorded: times, follower states and inputs, statuses, events."""
+
+    t: NDArray[np.float64]  # (R,)
+    X: NDArray[np.float64]  # (B, R, n_f, S)
+    U: NDArray[np.float64]  # (B, R, n_f, 4)
+    status: NDArray[np.int64]  # (B,)
+    event_time: NDArray[np.float64]  # (B,)
+    event_agents: NDArray[np.int64]  # (B, 2)
+    limits: tuple[float | None, ...]  # by status code: the limit that was reached
+    wall: float
+
+
+def build_dataset(
+    formation: Formation,
+    maneuver: AffineManeuver,
+    plant: Any,
+    plant_config: Any,
+    controller: Any,
+    controller_config: Any,
+    sim: Any,
+    rec: Record,
+    *,
+    batched: bool,
+    extra_attrs: dict[str, Any] | None = None,
+) -> xr.Dataset:
+    """The result Dataset of a run (``batched=False``) or a batch (dims ``run`` first)."""
+    f, d = formation, formation.d
+    t, recX, recU = rec.t, rec.X, rec.U
+    B, R = recX.shape[:2]
+    n, fol, lead = f.n, f.followers, f.leaders
+    st = maneuver.evaluate(t)
+    r = f.nominal
+    p_star = np.einsum("tce,ae->tac", st.A, r) + st.b[:, None, :]
+    v_star = np.einsum("tce,ae->tac", st.dA, r) + st.db[:, None, :]
+    a_star = np.einsum("tce,ae->tac", st.ddA, r) + st.ddb[:, None, :]
+    star = (p_star, v_star, a_star)
+    pos = np.broadcast_to(p_star, (B, R, n, d)).copy()
+    est = pos.copy()
+    vel = np.broadcast_to(v_star, (B, R, n, d)).copy()
+    pos[:, :, fol] = recX[..., :d]
+    c0 = len(plant.STATE)
+    est[:, :, fol] = recX[..., c0 : c0 + d]
+    vel[:, :, fol] = plant.record_velocity(recX, recU)
+    # a run that stopped at an event has no state afterwards: leaders' rows too
+    stopped = ~np.isfinite(recX).all(axis=(2, 3))  # (B, R)
+    for arr in (pos, est, vel):
+        arr[stopped] = np.nan
+    speed = np.linalg.norm(vel, axis=-1)
+    axes = ["x", "y", "z"][:d]
+    coords: dict[str, object] = {"time": t, "agent": np.arange(n), "axis": axes}
+    lead_dims = ("run",) if batched else ()
+    sq = (lambda a: a) if batched else (lambda a: a[0])
+    dims3 = (*lead_dims, "time", "agent", "axis")
+    dims2 = (*lead_dims, "time", "agent")
+    data: dict[str, tuple] = {
+        "position": (dims3, sq(pos), {"units": "m", "long_name": "true position p_i"}),
+        "estimate": (dims3, sq(est), {"units": "m", "long_name": "estimated position p̂_i"}),
+        "target": (("time", "agent", "axis"), p_star, {"units": "m", "long_name": "target p_i*"}),
+        "velocity": (dims3, sq(vel), {"units": "m/s", "long_name": "velocity ṗ_i"}),
+        "speed": (dims2, sq(speed), {"units": "m/s", "long_name": "speed v_i"}),
+        "loc_error": (
+            dims2, sq(np.linalg.norm(est - pos, axis=-1)),
+            {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
+        ),
+        "track_error": (
+            dims2, sq(np.linalg.norm(pos - p_star, axis=-1)),
+            {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
+        ),
+        "stage": (("time",), st.stage, {"long_name": "active stage (index into stage_names)"}),
+        "is_leader": (("agent",), f.is_leader.astype(np.int8), {"long_name": "1 for leaders"}),
+    }  # fmt: skip
+    extra = plant.result_variables(recX, recU, star, fol, stopped, speed, vel, plant_config)
+    for name, (arr, attrs) in extra.items():
+        data[name] = (dims2, sq(arr), attrs)
+    q = d * f.n_f
+    if q <= MAX_EIG_SIZE and sim.record_eigenvalues:
+        eig = np.full((B * R, q), np.nan)
+        flat = pos.reshape(B * R, n, d)
+        ok = np.flatnonzero(np.isfinite(flat).all(axis=(-1, -2)))
+        step = max(1, int(2e7 // (d * n) ** 2))  # bound the dense stack of L_B
+        for k0 in range(0, ok.size, step):
+            sel = ok[k0 : k0 + step]
+            eig[sel] = np.linalg.eigvalsh(bearing_laplacian_ff(f, flat[sel]))
+        eig = eig.reshape(B, R, q)
+        coords["eig"] = np.arange(q)
+        data["eig_LBff"] = (
+            (*lead_dims, "time", "eig"), sq(eig),
+            {"units": "1", "long_name": "eigenvalues of L_Bff(t), ascending"},
+        )  # fmt: skip
+    ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
+    ds["time"].attrs.update(units="s", long_name="time")
+    reports = [
+        StatusReport(
+            RunStatus.from_code(rec.status[bb]),
+            None if rec.status[bb] == 0 else float(rec.event_time[bb]),
+            None if rec.event_agents[bb, 0] < 0 else int(rec.event_agents[bb, 0]),
+            None if rec.event_agents[bb, 1] < 0 else int(rec.event_agents[bb, 1]),
+            rec.limits[int(rec.status[bb])],
+        )
+        for bb in range(B)
+    ]
+    ds.attrs.update(
+        title="slaft simulation",
+        dimension=d,
+        plant=plant.KIND,
+        plant_config=plant_config.model_dump_json(),
+        controller=controller_config.model_dump_json(),
+        sim=json.dumps(sim.as_dict()),
+        airframe=json.dumps(
+            {k: getattr(plant_config, k) for k in ("mass", "wing_area", "cd0", "rho", "g")}
+        ),
+        stage_names=json.dumps(list(maneuver.stage_names)),
+        stage_windows=json.dumps(maneuver.stage_windows()),
+        leaders=json.dumps(lead.tolist()),
+        edges=json.dumps(f.edges.tolist()),
+        stresses=json.dumps(f.require_stresses().tolist()),
+        sensing=json.dumps(f.sensing.astype(int).tolist()),
+        nominal=json.dumps(f.nominal.tolist()),
+        dt=sim.dt,
+        steps=sim.n_steps,
+        wall_time_s=rec.wall,
+        frame=FRAME,
+        **(extra_attrs or {}),
+    )
+    if batched:
+        ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
+        ds["event_time"] = (
+            ("run",),
+            np.array([np.nan if rp.time is None else rp.time for rp in reports]),
+        )
+        ds.attrs["status"] = "ok" if all(rp.status is RunStatus.OK for rp in reports) else "mixed"
+    else:
+        rp = reports[0]
+        ds.attrs.update(status=rp.status.value, status_message=rp.message)
+        if rp.time is not None:
+            ds.attrs["event_time"] = rp.time
+            ds.attrs["event_agents"] = json.dumps(
+                [a for a in (rp.agent, rp.other) if a is not None]
+            )
+            keep = np.isfinite(ds["position"]).all(("agent", "axis")).values
+            ds = ds.isel(time=np.flatnonzero(keep))
+    return ds
+
+
+def attr_json(attrs: Mapping[str, Any], key: str, default: Any = None) -> Any:
+    """A JSON attribute of a result (``default`` if absent); bytes and arrays are accepted."""
+    v = attrs.get(key)
+    if v is None:
+        return default
+    if isinstance(v, bytes):
+        v = v.decode()
+    if isinstance(v, str):
+        try:
+            return json.loads(v)
+        except json.JSONDecodeError as exc:
+            raise SlaftError(f"dataset attribute {key!r} is not valid JSON: {exc}") from None
+    return np.asarray(v).tolist()
+
+
+def _json(ds: xr.Dataset, key: str, default: Any = None) -> Any:
+    return attr_json(ds.attrs, key, default)
+
+
+def formation_from_result(ds: xr.Dataset) -> Formation:
+    """Rebuild the :class:`Formation` stored in a result's attributes."""
+    return Formation(
+        np.array(_json(ds, "nominal")),
+        np.array(_json(ds, "edges")),
+        _json(ds, "leaders"),
+        np.array(_json(ds, "stresses")),
+        np.array(_json(ds, "sensing"), dtype=bool),
+    )
+
+
+@dataclass(frozen=True)
+class ResultInfo:
+    """The attributes of a result, typed.
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> ResultInfo.of(xr.Dataset(attrs={"status": "ok", "sim": '{"dt": 0.01}'})).sim["dt"]
+    0.01
+    """
+
+    status: str
+    status_message: str
+    plant: str | None
+    dimension: int | None
+    controller: dict[str, Any]
+    sim: dict[str, Any]
+    leaders: list[int]
+    stage_names: list[str]
+    event_time: float | None
+    event_agents: list[int]
+    wall_time_s: float
+    steps: int
+    scenario_name: str | None
+
+    @classmethod
+    def of(cls, ds: xr.Dataset) -> ResultInfo:
+        """Read the attributes of ``ds``."""
+        a = ds.attrs
+        ev = a.get("event_time")
+        return cls(
+            status=str(a.get("status", "ok")),
+            status_message=str(a.get("status_message", "")),
+            plant=a.get("plant"),
+            dimension=int(a["dimension"]) if "dimension" in a else None,
+            controller=_json(ds, "controller", {}),
+            sim=_json(ds, "sim", {}),
+            leaders=_json(ds, "leaders", []),
+            stage_names=_json(ds, "stage_names", []),
+            event_time=None if ev is None else float(ev),
+            event_agents=_json(ds, "event_agents", []),
+            wall_time_s=float(a.get("wall_time_s", np.nan)),
+            steps=int(a.get("steps", 0)),
+            scenario_name=a.get("scenario_name"),
+        )
+
+
+def save_result(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write a result to NetCDF (``path``); returns the path."""
+    p = Path(path)
+    ds.to_netcdf(p, engine="h5netcdf")
+    return p
+
+
+def open_result(path: str | Path) -> xr.Dataset:
+    """Read a result written by :func:`save_result` (loaded into memory, file closed)."""
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        return ds.load()

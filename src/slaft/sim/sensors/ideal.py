@@ -1,0 +1,81 @@
+"""Sensor ``ideal``: continuous, exact, omnidirectional bearings (the paper's sensing).
+
+g_ij = (p_j - p_i)/‖p_j - p_i‖ from the true positions of every right-hand-side evaluation,
+every measurement present; g_ji = -g_ij exactly (``RECIPROCAL``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+from numba import njit
+from pydantic import Field
+
+from ..._config import ConfigModel
+
+KIND = "ideal"
+RECIPROCAL = True
+STEP_START = False
+PURPOSES: tuple[str, ...] = ()
+
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+class Config(ConfigModel):
+    """Ideal bearing sensing (no keys besides ``kind``)."""
+
+    kind: Literal["ideal"] = Field(default="ideal", description='"ideal": exact bearings.')
+
+
+class IdealSensorParams(NamedTuple):
+    """No parameters."""
+
+
+def params(config: Config, formation: Any, sim: Any) -> IdealSensorParams:
+    """No parameters."""
+    return IdealSensorParams()
+
+
+def memory(config: Config, formation: Any, sim: Any) -> tuple[tuple[int, ...], ...]:
+    """Nothing is held."""
+    return ()
+
+
+def draws(
+    config: Config, formation: Any, sim: Any, streams: Any, step0: int, nsteps: int
+) -> tuple[np.ndarray, ...]:
+    """Nothing is drawn."""
+    return ()
+
+
+@njit(**_JIT)
+def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
+    """Nothing to sample."""
+
+
+@njit(**_JIT)
+def measure(t, blk, bus, G, par, mem, g, present):
+    """Unit bearings of the true positions ``bus.P``; ``present`` stays all True."""
+    P = bus.P
+    sens_i = G.sens_i
+    sens_j = G.sens_j
+    B = P.shape[2]
+    for k in range(sens_i.shape[0]):
+        i = sens_i[k]
+        j = sens_j[k]
+        e = 2 * k
+        for b in range(B):
+            ex = P[j, 0, b] - P[i, 0, b]
+            ey = P[j, 1, b] - P[i, 1, b]
+            ez = P[j, 2, b] - P[i, 2, b]
+            inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
+            gx = ex * inv
+            gy = ey * inv
+            gz = ez * inv
+            g[e, 0, b] = gx
+            g[e, 1, b] = gy
+            g[e, 2, b] = gz
+            g[e + 1, 0, b] = -gx
+            g[e + 1, 1, b] = -gy
+            g[e + 1, 2, b] = -gz

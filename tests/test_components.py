@@ -1,0 +1,247 @@
+"""Every registered component passes its part's contract (docs/architecture.md): plants,
+controllers, sensors and communication; the directed (general) law path equals the ideal
+(reciprocal) fast path; randomness keys follow the documented plumbing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import BaseModel, ValidationError
+
+from slaft.control import CONTROLLERS, ControllerConfig
+from slaft.control import laws as L
+from slaft.control import template as controller_template
+from slaft.errors import SimulationError
+from slaft.formation import paper_2d_formation, paper_3d_formation
+from slaft.maneuver.plan import paper_2d_maneuver, paper_3d_maneuver
+from slaft.models.plants import PLANTS
+from slaft.models.plants import template as plant_template
+from slaft.sim import InitialConditions, SimConfig, simulate
+from slaft.sim.communication import COMMUNICATION
+from slaft.sim.communication import template as comm_template
+from slaft.sim.randomness import PURPOSES, run_keys, run_streams
+from slaft.sim.sensors import SENSORS
+from slaft.sim.sensors import template as sensor_template
+from slaft.sim.signals import Bus, Graph
+
+RNG = np.random.default_rng(5)
+
+
+def _graph(f) -> Graph:
+    s = f.require_stresses()
+    on = s != 0
+    e = f.edges[on]
+    se = f.sensing_edges
+    return Graph(
+        f.is_leader, f.followers, se[:, 0].copy(), se[:, 1].copy(), e[:, 0].copy(),
+        e[:, 1].copy(), s[on].copy(),
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------------------------ plants
+@pytest.mark.parametrize("kind", sorted(PLANTS))
+def test_plant_contract(kind: str) -> None:
+    P = PLANTS[kind]
+    missing = [n for n in plant_template.REQUIRED if not hasattr(P, n)]
+    assert not missing, f"plant {kind} lacks {missing}"
+    assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in ("unicycle", "fixedwing")
+    assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) == 4 and P.V_MIN >= 0
+    assert issubclass(P.Config, BaseModel)
+    cfg = P.Config(kind=kind)
+    assert cfg.kind == kind
+    with pytest.raises(ValidationError):
+        P.Config(kind=kind, not_a_key=1)
+    assert isinstance(P.params(cfg), tuple) and hasattr(P.params(cfg), "_fields")
+
+
+@pytest.mark.parametrize("kind", sorted(PLANTS))
+def test_plant_velocity_is_position_rate(kind: str) -> None:
+    """Physics across plants: the first DIM state derivatives equal the velocity the plant
+    reports, and the initial state reproduces the given positions, headings and speeds."""
+    P = PLANTS[kind]
+    nf, B, d = 4, 3, P.DIM
+    pos = RNG.normal(size=(B, nf, d)) * 10
+    if d == 2:
+        head, spd = RNG.uniform(-3, 3, (B, nf)), None
+    else:
+        head = np.stack([RNG.uniform(-0.5, 0.5, (B, nf)), RNG.uniform(-3, 3, (B, nf))], -1)
+        spd = RNG.uniform(10, 20, (B, nf))
+    X0 = P.initial_state(pos, head, spd)
+    assert X0.shape == (B, nf, len(P.STATE))
+    X = np.ascontiguousarray(X0.transpose(1, 2, 0))  # (nf, S, B): runs last
+    fol = np.arange(nf)
+    Pa, VEL, H, SPD = (np.zeros((nf, 3, B)) for _ in range(4))
+    P.kinematics(X, fol, Pa, VEL, H, SPD)
+    np.testing.assert_array_equal(Pa[:, :d].transpose(2, 0, 1), pos)
+    np.testing.assert_allclose(np.linalg.norm(H, axis=1), 1.0, rtol=1e-12)
+    CMD = RNG.normal(size=(nf, 4, B)) * 0.3
+    if P.INPUT == "unicycle":
+        CMD[:, 0] = RNG.uniform(10, 20, (nf, B))
+    dX = np.zeros_like(X)
+    U = np.zeros((nf, 4, B))
+    P.rates(X, CMD, fol, P.params(P.Config(kind=kind)), VEL, dX, U, True)
+    np.testing.assert_allclose(dX[:, :d], VEL[:, :d], rtol=1e-12, atol=1e-12)
+    assert np.isfinite(dX).all() and np.isfinite(U).all()
+    v = np.linalg.norm(VEL, axis=1)
+    want = CMD[:, 0] if P.INPUT == "unicycle" else spd.T
+    np.testing.assert_allclose(v, np.abs(want), rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------------ controllers
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+def test_controller_contract(kind: str) -> None:
+    C = CONTROLLERS[kind]
+    missing = [n for n in controller_template.REQUIRED if not hasattr(C, n)]
+    assert not missing, f"controller {kind} lacks {missing}"
+    assert C.KIND == kind
+    for inp in C.INPUTS:
+        assert hasattr(C, f"command_{inp}")
+    cfg = ControllerConfig(scheme=kind)
+    assert isinstance(cfg, C.Config) and cfg.kind == kind
+    par = C.params(cfg)
+    assert set(par._fields) >= {"k_delta", "k_p"}
+
+
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+@pytest.mark.parametrize("plant", sorted(PLANTS))
+def test_every_controller_flies_every_plant(kind: str, plant: str) -> None:
+    """Each registered pair (controller, plant) localizes and tracks on the paper study."""
+    d = PLANTS[plant].DIM
+    f = paper_2d_formation() if d == 2 else paper_3d_formation()
+    m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()
+    ic = InitialConditions.from_target(f, m, estimate_offset=np.full((f.n_f, d), 3.0))
+    ds = simulate(f, m, ic, plant=plant, controller=ControllerConfig(scheme=kind),
+                  sim=SimConfig(t_end=20.0, dt=0.01, record_interval=0.5))  # fmt: skip
+    assert ds.attrs["status"] == "ok" and ds.attrs["plant"] == plant
+    loc = ds.loc_error.values[:, f.followers].max(axis=1)
+    assert loc[-1] < 0.2 * loc[0]
+
+
+def test_controller_config_single_definition() -> None:
+    """Defaults and checks live in the component config, and the scenario uses it."""
+    from slaft.scenario.schema import ScenarioConfig
+
+    assert ControllerConfig().k_delta == 1.0
+    with pytest.raises(SimulationError, match=r"controller\.k_delta"):
+        ControllerConfig(k_delta=0)
+    with pytest.raises(SimulationError, match=r"kappa_scale"):
+        ControllerConfig(kappa_scale=0.5)  # a key of the perturbed scheme only
+    cfg = ScenarioConfig.model_validate(
+        {"formation": {"nominal": [[0, 0, 0]], "leaders": [0], "edges": [[0, 0]]}}
+    )
+    assert type(cfg.controller) is CONTROLLERS["slaft"].Config
+    assert type(cfg.plant) is PLANTS["matrix"].Config  # default kind by dimension
+
+
+# ------------------------------------------------------------------------------------ laws
+@pytest.mark.parametrize("dim", [2, 3])
+def test_directed_law_path_equals_reciprocal_path(dim: int) -> None:
+    """With ideal measurements and messages, the general per-directed-edge path of the
+    estimator and the stress feedback gives the reciprocal fast path's numbers exactly."""
+    f = paper_2d_formation() if dim == 2 else paper_3d_formation()
+    G = _graph(f)
+    n, B = f.n, 5
+    P = np.zeros((n, 3, B))
+    P[:, :dim] = RNG.normal(size=(n, dim, B)) * 20
+    phat = P + np.pad(RNG.normal(size=(n, dim, B)), ((0, 0), (0, 3 - dim), (0, 0)))
+    vel = np.zeros((n, 3, B))
+    vel[:, :dim] = RNG.normal(size=(n, dim, B))
+    g = np.zeros((2 * G.sens_i.size, 3, B))
+    present = np.ones((g.shape[0], B), dtype=bool)
+    SENSORS["ideal"].measure(0.0, 0, Bus(P, vel, P, P, phat), G, (), (), g, present)
+    rows_s, rows_e = COMMUNICATION["ideal"].rows(
+        f, f.sensing_edges, np.stack([G.str_i, G.str_j], -1)
+    )
+    outs = []
+    for rec in (True, False):
+        est = np.zeros((n, 3, B))
+        L.estimator_rate(phat, vel, phat, rows_s, g, present, G.sens_i, G.sens_j,
+                         G.is_leader, 0.7, rec, est)  # fmt: skip
+        F = np.zeros((n, 3, B))
+        L.stress_feedback(phat, vel, phat, vel, rows_e, G.str_i, G.str_j, G.str_w,
+                          G.is_leader, 1.3, 2.0, rec, F)  # fmt: skip
+        outs.append((est, F))
+    for a, b in zip(outs[0], outs[1], strict=True):
+        np.testing.assert_array_equal(a[f.followers], b[f.followers])
+    # an absent measurement drops exactly its term
+    present[0] = False
+    est = np.zeros((n, 3, B))
+    L.estimator_rate(phat, vel, phat, rows_s, g, present, G.sens_i, G.sens_j, G.is_leader,
+                     0.7, False, est)  # fmt: skip
+    i = G.sens_i[0]
+    if not G.is_leader[i]:
+        assert not np.allclose(est[i], outs[0][0][i])
+
+
+# ------------------------------------------------------------------------------------ sensing
+@pytest.mark.parametrize("kind", sorted(SENSORS))
+def test_sensor_contract(kind: str) -> None:
+    S = SENSORS[kind]
+    missing = [n for n in sensor_template.REQUIRED if not hasattr(S, n)]
+    assert not missing, f"sensor {kind} lacks {missing}"
+    assert S.KIND == kind and set(S.PURPOSES) <= set(PURPOSES)
+    cfg = S.Config(kind=kind)
+    f = paper_3d_formation()
+    G = _graph(f)
+    n, B = f.n, 2
+    P = RNG.normal(size=(n, 3, B)) * 30
+    H = np.zeros((n, 3, B))
+    H[:, 0] = 1.0
+    bus = Bus(P, np.zeros_like(P), H, np.zeros_like(P), P.copy())
+    mem = tuple(np.zeros((1, *s, B)) for s in S.memory(cfg, f, SimConfig()))
+    streams = run_streams(*run_keys(0, B))
+    draws = tuple(np.ascontiguousarray(np.moveaxis(a, 0, -1))[None]
+                  for a in S.draws(cfg, f, SimConfig(), streams, 0, 1))  # fmt: skip
+    g = np.zeros((2 * G.sens_i.size, 3, B))
+    present = np.ones((g.shape[0], B), dtype=bool)
+    par = S.params(cfg, f, SimConfig())
+    S.step_start(0.0, 0, 0, 0, bus, G, par, mem, draws, g, present)
+    S.measure(0.0, 0, bus, G, par, mem, g, present)
+    norms = np.linalg.norm(g, axis=1)
+    np.testing.assert_allclose(norms[present], 1.0, rtol=1e-12)
+    if S.RECIPROCAL:
+        assert present.all()
+        np.testing.assert_array_equal(g[1::2], -g[0::2])
+
+
+@pytest.mark.parametrize("kind", sorted(COMMUNICATION))
+def test_communication_contract(kind: str) -> None:
+    M = COMMUNICATION[kind]
+    missing = [n for n in comm_template.REQUIRED if not hasattr(M, n)]
+    assert not missing, f"communication {kind} lacks {missing}"
+    f = paper_2d_formation()
+    rs, re = M.rows(f, f.sensing_edges, f.edges)
+    assert rs.shape == (2 * len(f.sensing_edges),) and re.shape == (2 * len(f.edges),)
+    if M.RECIPROCAL:
+        np.testing.assert_array_equal(rs[0::2], f.sensing_edges[:, 1])
+        np.testing.assert_array_equal(rs[1::2], f.sensing_edges[:, 0])
+
+
+# ------------------------------------------------------------------------------------ randomness
+def test_run_keys_and_streams_follow_the_contract() -> None:
+    s, i = run_keys(7, 3)
+    assert s.tolist() == [7, 7, 7] and i.tolist() == [0, 1, 2]
+    s, i = run_keys(0, 2, seeds=[10, 11])
+    assert s.tolist() == [10, 11] and i.tolist() == [0, 0]
+    with pytest.raises(SimulationError, match="seeds"):
+        run_keys(0, 2, seeds=[1])
+    a = run_streams([7, 7], [0, 1])
+    ref = np.random.SeedSequence(7).spawn(2)[1].spawn(len(PURPOSES))
+    assert a[1][3].random() == np.random.default_rng(ref[3]).random()
+    assert run_streams([7], [1])[0][0].random() == run_streams([7, 7], [0, 1])[1][0].random()
+    for bad in (-1, 1.5, True):
+        with pytest.raises(SimulationError, match=r"sim\.seed"):
+            SimConfig(seed=bad)
+
+
+def test_loop_is_generated_per_combination(tmp_path, monkeypatch) -> None:
+    """The generated module holds the chosen components; its name carries the source hash."""
+    from slaft.sim import compile as C
+
+    monkeypatch.setenv("SLAFT_CACHE_DIR", str(tmp_path))
+    src = C._source(PLANTS["matrix"], CONTROLLERS["perturbed"], SENSORS["ideal"],
+                    COMMUNICATION["ideal"], True)  # fmt: skip
+    assert "import slaft.models.plants.matrix as plant" in src
+    assert "import slaft.control.perturbed as controller" in src
+    assert "PARALLEL = True" in src and "from ..models" not in src
+    assert C.cache_dir() == tmp_path
