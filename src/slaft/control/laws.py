@@ -76,12 +76,11 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
         li = is_leader[i]
         lj = is_leader[j]
         e = 2 * k
-        ri = nrow[e]
-        if reciprocal:
+        if reciprocal:  # the true estimates: the neighbour's row is j
             for b in range(B):
-                dx = phat[i, 0, b] - nphat[ri, 0, b]
-                dy = phat[i, 1, b] - nphat[ri, 1, b]
-                dz = phat[i, 2, b] - nphat[ri, 2, b]
+                dx = phat[i, 0, b] - phat[j, 0, b]
+                dy = phat[i, 1, b] - phat[j, 1, b]
+                dz = phat[i, 2, b] - phat[j, 2, b]
                 gx = g[e, 0, b]
                 gy = g[e, 1, b]
                 gz = g[e, 2, b]
@@ -98,6 +97,7 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
                     out[j, 1, b] += py
                     out[j, 2, b] += pz
             continue
+        ri = nrow[e]
         rj = nrow[e + 1]
         for b in range(B):
             if not li and present[e, b]:
@@ -143,12 +143,11 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
         lj = is_leader[j]
         wp = str_w[k] * k_p
         wv = str_w[k] * k_v
-        ri = nrow[2 * k]
-        if reciprocal:
+        if reciprocal:  # the true values: the neighbour's row is j
             for b in range(B):
-                fx = wp * (phat[i, 0, b] - nphat[ri, 0, b]) + wv * (vel[i, 0, b] - nvel[ri, 0, b])
-                fy = wp * (phat[i, 1, b] - nphat[ri, 1, b]) + wv * (vel[i, 1, b] - nvel[ri, 1, b])
-                fz = wp * (phat[i, 2, b] - nphat[ri, 2, b]) + wv * (vel[i, 2, b] - nvel[ri, 2, b])
+                fx = wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
+                fy = wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
+                fz = wp * (phat[i, 2, b] - phat[j, 2, b]) + wv * (vel[i, 2, b] - vel[j, 2, b])
                 if not li:
                     out[i, 0, b] += fx
                     out[i, 1, b] += fy
@@ -158,6 +157,7 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                     out[j, 1, b] -= fy
                     out[j, 2, b] -= fz
             continue
+        ri = nrow[2 * k]
         rj = nrow[2 * k + 1]
         for b in range(B):
             for a, r, la in ((i, ri, li), (j, rj, lj)):

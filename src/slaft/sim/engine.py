@@ -412,7 +412,7 @@ def _to_blocks(a: NDArray, nblk: int, Bb: int) -> NDArray:
     if pad:
         a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
     a = a.reshape(nblk, Bb, *a.shape[1:])
-    return np.ascontiguousarray(np.moveaxis(a, 1, -1))
+    return np.moveaxis(a, 1, -1).copy()  # C order, never a view (the loop writes into it)
 
 
 def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:

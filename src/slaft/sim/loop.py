@@ -258,6 +258,8 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
         for bb in range(Bb):
             active[bb] = status[blk, bb] == ST_OK
         last = nsteps + 1 if final else nsteps
+        # a bool variable, not the literal False: one specialisation of rhs, not two
+        no_u = rec_every < 0
         for s in range(last):
             n_active = 0
             for bb in range(Bb):
@@ -301,15 +303,15 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
             _axpy(tmp, Xb, 0.5 * dt, k1)
             i1 = i0 + 1
             targets(A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, Tb)
-            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k2, U, False,
+            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k2, U, no_u,
                 blk)  # fmt: skip
             _axpy(tmp, Xb, 0.5 * dt, k2)
-            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k3, U, False,
+            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k3, U, no_u,
                 blk)  # fmt: skip
             _axpy(tmp, Xb, dt, k3)
             i2 = i0 + 2
             targets(A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, Tc)
-            rhs(t + dt, tmp, Tc, G, par, mem, W, g, present, rows, ws, CMD, k4, U, False, blk)
+            rhs(t + dt, tmp, Tc, G, par, mem, W, g, present, rows, ws, CMD, k4, U, no_u, blk)
             h6 = dt / 6.0
             for k in range(nf):
                 for c in range(S):
@@ -352,7 +354,8 @@ def rhs_single(t, X, grid, r, G, par, mem, rows):
     U = np.zeros((nf, 4, 1))
     CMD = np.zeros((nf, 4, 1))
     ws = controller.workspace(n, 1)
-    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, True, 0)
+    blk = nf - nf  # variables, not literals: the same specialisation of rhs as run_chunk's
+    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, blk == 0, blk)
     return dX[:, :, 0].copy(), U[:, :, 0].copy()
 
 
