@@ -7,6 +7,7 @@ from typing import Annotated, Any, Union
 
 from pydantic import Discriminator, Tag, TypeAdapter, ValidationError
 
+from .._config import error_message
 from ..errors import SimulationError
 from . import perturbed, slaft
 
@@ -42,6 +43,5 @@ def ControllerConfig(**settings: Any) -> Any:
     try:
         return _ADAPTER.validate_python(settings)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [str(x) for x in err["loc"][1:]] or [str(x) for x in err["loc"]]
-        raise SimulationError(f"controller.{'.'.join(loc)}: {err['msg']}") from None
+        tagged = len(exc.errors()[0]["loc"]) > 1  # (scheme, key)
+        raise SimulationError(error_message(exc, "controller", skip=int(tagged))) from None

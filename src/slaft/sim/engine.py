@@ -22,17 +22,27 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 from pydantic import ValidationError
 
-from .._validate import as_finite_array
+from .._config import error_message
+from .._validate import (
+    as_finite_array,
+    check_bool,
+    check_choice,
+    check_int,
+    check_number,
+    check_type,
+)
 from ..control import CONTROLLERS, ControllerConfig, ControllerSettings
 from ..errors import SimulationError
+from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
-from ..formation.stress import check_assumption1
+from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
 from ..models.plants import PLANTS, get_plant
 from .communication import COMMUNICATION
 from .compile import loop_module
+from .cost import check_memory, estimate_cost
 from .randomness import run_keys, run_streams
 from .results import MAX_EIG_SIZE, Record, build_dataset
 from .sensors import SENSORS
@@ -108,34 +118,32 @@ class SimConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        err = SimulationError
         for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
-            val = getattr(self, name)
-            if not (isinstance(val, int | float) and np.isfinite(val) and val > 0):
-                raise SimulationError(f"sim.{name} must be a positive number, got {val!r}")
+            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
+            object.__setattr__(self, name, val)
         if self.dt > self.t_end:
             raise SimulationError(f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}")
         if self.record_interval < self.dt:
             raise SimulationError(
                 f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
             )
-        if self.v_min is not None and not np.isfinite(self.v_min):
-            raise SimulationError("sim.v_min must be finite")
+        if self.v_min is not None:
+            object.__setattr__(self, "v_min", check_number(self.v_min, "sim.v_min", ge=0,
+                                                           error=err))  # fmt: skip
         a_max = float(np.rad2deg(ALPHA_SINGULAR))
-        if not 0 < self.alpha_max_deg <= a_max:
-            raise SimulationError(
-                f"sim.alpha_max_deg must lie in (0, {a_max:g}] (1/cos α in eq. 3d_unicycle), "
-                f"got {self.alpha_max_deg}"
-            )
-        if self.method not in ("rk4", "solve_ivp"):
-            raise SimulationError(f"sim.method must be 'rk4' or 'solve_ivp', got {self.method!r}")
-        if self.chunk_steps < 1:
-            raise SimulationError("sim.chunk_steps must be ≥ 1")
-        if (
-            isinstance(self.seed, bool)
-            or not isinstance(self.seed, int | np.integer)
-            or (self.seed < 0)
-        ):
-            raise SimulationError(f"sim.seed must be a non-negative integer, got {self.seed!r}")
+        alpha = check_number(self.alpha_max_deg, "sim.alpha_max_deg", gt=0, le=a_max, error=err)
+        object.__setattr__(self, "alpha_max_deg", alpha)
+        check_choice(self.method, "sim.method", ("rk4", "solve_ivp"), error=err)
+        for name in ("rtol", "atol"):
+            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
+            object.__setattr__(self, name, val)
+        check_bool(self.record_eigenvalues, "sim.record_eigenvalues", error=err)
+        check_int(self.chunk_steps, "sim.chunk_steps", ge=1, error=err)
+        check_int(self.seed, "sim.seed", ge=0, error=err)
+        if self.t_end / self.dt > 2**62:
+            raise SimulationError(f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is "
+                                  "out of range")  # fmt: skip
 
     def as_dict(self) -> dict[str, object]:
         """The settings as a JSON-ready dict."""
@@ -184,6 +192,9 @@ class InitialConditions:
         if p.ndim != 3 or p.shape[-1] not in (2, 3):
             raise SimulationError(f"initial.positions must have shape ([B,] n_f, d), got {p.shape}")
         B, nf, d = p.shape
+        if B == 0 or nf == 0:
+            raise SimulationError(f"initial.positions is empty (shape {p.shape}): at least one run "
+                                  "and one follower")  # fmt: skip
 
         def fit(x: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
             a = as_finite_array(x, f"initial.{name}", error=SimulationError)
@@ -235,7 +246,9 @@ class InitialConditions:
         f = formation
         p0, v0, _ = maneuver.targets(f.nominal[f.followers], [0.0])
         p0, v0 = p0[0], v0[0]
-        B = 1 if batch is None else int(batch)
+        B = 1 if batch is None else check_int(batch, "batch", ge=1, error=SimulationError)
+        for name, std in (("position_std", position_std), ("estimate_std", estimate_std)):
+            check_number(std, name, ge=0, error=SimulationError)
         rng = np.random.default_rng(seed)
         off = np.zeros_like(p0) if position_offset is None else np.asarray(position_offset, float)
         eoff = np.zeros_like(p0) if estimate_offset is None else np.asarray(estimate_offset, float)
@@ -291,8 +304,7 @@ def _plant_config(plant: Any, airframe: Airframe | None, d: int) -> Any:
         try:
             return get_plant(kind).Config(kind=kind, **af)
         except ValidationError as exc:
-            err = exc.errors()[0]
-            raise SimulationError(f"plant.{err['loc'][0]}: {err['msg']}") from None
+            raise SimulationError(error_message(exc, "plant")) from None
     if airframe is not None:
         raise SimulationError("give the airframe in the plant config, not as airframe=")
     return plant
@@ -357,6 +369,7 @@ def _prepare(
     v_min = sim.v_min if sim.v_min is not None else float(P.V_MIN)
     if initial.speeds is not None and np.any(initial.speeds <= v_min):
         raise SimulationError(f"an initial speed is at or below sim.v_min = {v_min} m/s")
+    _check_step(f, maneuver, initial, controller, sim)
     sens = f.sensing_edges
     on = stresses != 0
     strs = f.edges[on]
@@ -379,6 +392,46 @@ def _prepare(
         np.ascontiguousarray(f.edges[:, 0]), np.ascontiguousarray(f.edges[:, 1]),
         M.rows(f, sens, strs), par, lim, run_keys(sim.seed, B, seeds, indices),
     )  # fmt: skip
+
+
+#: RK4's stability region {|R(z)| ≤ 1} meets the negative real axis at -2.785 and lies in the
+#: disc |z| ≤ 2.96: a real mode with λ·dt beyond the first, any mode beyond the second grows.
+RK4_REAL_LIMIT = 2.785
+RK4_STABILITY_RADIUS = 2.96
+
+
+def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditions,
+                c: Any, sim: SimConfig) -> None:  # fmt: skip
+    """Refuse a step for which the linearised closed loop at t = 0 is RK4-unstable.
+
+    The estimator error obeys δ̇ = -k_δ L_Bff δ (eq. pos_esti) and the tracking error
+    p̃̇ = -k_p Ω_ff p̃ (2-D), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇ (3-D): with gains this stiff the
+    run would blow up in its first steps and end with a misleading event.
+    """
+    if f.d * f.n_f > MAX_EIG_SIZE:
+        return
+    pos = maneuver.targets(f.nominal, [0.0])[0][0]  # leaders on their targets at t = 0
+    pos[f.followers] = initial.positions[0]
+    with np.errstate(all="ignore"):
+        lam_b = float(np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[None])[0])[-1])
+        mu = float(np.linalg.eigvalsh(stress_blocks(f)[3])[-1])
+    # (name, |λ|, limit of |λ|·dt): the symmetric L_Bff and Ω_ff have real modes
+    rates = [("k_δ·λ_max(L_Bff)", c.k_delta * lam_b, RK4_REAL_LIMIT)]
+    if f.d == 2:  # eq. 2D_LAF: first order
+        rates.append(("k_p·λ_max(Ω_ff)", c.k_p * mu, RK4_REAL_LIMIT))
+    else:
+        disc = (c.k_v * mu) ** 2 - 4 * c.k_p * mu
+        root = abs((-c.k_v * mu - complex(disc) ** 0.5) / 2)
+        rates.append(("the fastest root of s² + k_v μ s + k_p μ (μ = λ_max(Ω_ff))", root,
+                      RK4_REAL_LIMIT if disc >= 0 else RK4_STABILITY_RADIUS))  # fmt: skip
+    what, rate, limit = max(rates, key=lambda x: x[1] * sim.dt / x[2])
+    if np.isfinite(rate) and rate * sim.dt > limit:
+        raise SimulationError(
+            f"sim.dt = {sim.dt:g} s is too large for the gains: the fastest mode of the "
+            f"closed loop, {what} = {rate:.3g} 1/s, gives |λ|·dt = {rate * sim.dt:.3g} > "
+            f"{limit} (RK4 is unstable there); use sim.dt < {limit / rate:.2g} s or smaller "
+            "gains"
+        )
 
 
 def record_times(sim: SimConfig) -> NDArray[np.float64]:
@@ -588,8 +641,32 @@ def simulate(
         Dims ``time``, ``agent``, ``axis`` (and ``run`` for a batch), see
         ``docs/results.md``; ``attrs["status"]`` says how the run ended.
     """
-    controller = controller if controller is not None else ControllerConfig()
-    sim = sim or SimConfig()
+    err = SimulationError
+    check_type(formation, "formation", Formation, error=err)
+    check_type(maneuver, "maneuver", AffineManeuver, error=err)
+    check_type(initial, "initial", InitialConditions, error=err)
+    controller = ControllerConfig() if controller is None else controller
+    sim = SimConfig() if sim is None else sim
+    configs = tuple(m.Config for m in CONTROLLERS.values())
+    check_type(controller, "controller", configs, error=err)
+    check_type(sim, "sim", SimConfig, error=err)
+    if airframe is not None:
+        check_type(airframe, "airframe", Airframe, error=err)
+    if progress is not None and not callable(progress):
+        raise SimulationError(f"progress must be a callable, got {type(progress).__name__}")
+    if plant is None:
+        kind: Any = "unicycle" if formation.d == 2 else "matrix"
+    else:
+        kind = plant if isinstance(plant, str) else getattr(plant, "kind", None)
+        configs = tuple(m.Config for m in PLANTS.values())
+        if not isinstance(plant, str) and not isinstance(plant, configs):
+            kind = None
+    if not isinstance(kind, str) or kind not in PLANTS:
+        raise SimulationError(f"plant must be one of {sorted(PLANTS)}, got {plant!r}")
+    cost = estimate_cost(formation.n, formation.d, formation.n_f, kind, sim.t_end, sim.dt,
+                         sim.record_interval, initial.batch,
+                         record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+    check_memory(cost)
     s = _prepare(
         formation, maneuver, plant, airframe, controller, sensor, communication, initial, sim,
         seeds, indices,

@@ -142,6 +142,7 @@ def build_dataset(
             None if rec.event_agents[bb, 0] < 0 else int(rec.event_agents[bb, 0]),
             None if rec.event_agents[bb, 1] < 0 else int(rec.event_agents[bb, 1]),
             rec.limits[int(rec.status[bb])],
+            plant.KIND,
         )
         for bb in range(B)
     ]
