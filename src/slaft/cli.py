@@ -47,7 +47,7 @@ app = typer.Typer(
     "fixed-wing UAV swarms: run, check and design scenarios.",
 )
 
-_STATE: dict[str, bool] = {"debug": False}
+_STATE: dict[str, Any] = {"debug": False}
 
 #: Keys of the summary printed by ``slaft run`` (label, unit).
 _SUMMARY_ROWS = (
@@ -235,15 +235,21 @@ PROGRESS_EVERY_S = 5.0
 
 
 def _kernels_cold() -> bool:
-    """True if the compiled time loop is neither loaded nor in numba's on-disk cache."""
+    """True if the compiled loop of the running scenario's components (``_STATE["scenario"]``;
+    default: the 2-D unicycle with the slaft controller) is neither loaded nor cached."""
+    scn = _STATE.get("scenario")
     try:
-        from .sim import kernel as K
+        from .control import CONTROLLERS
+        from .models.plants import PLANTS
+        from .sim.communication import COMMUNICATION
+        from .sim.compile import is_cold
+        from .sim.sensors import SENSORS
 
-        disp = K.run_chunk
-        if disp.signatures:
-            return False
-        index = Path(disp._cache._cache_file._index_path)  # numba's cache index of the kernel
-        return not (index.is_file() and index.stat().st_mtime >= Path(K.__file__).stat().st_mtime)
+        if scn is None:
+            return is_cold(PLANTS["unicycle"], CONTROLLERS["slaft"], SENSORS["ideal"],
+                           COMMUNICATION["ideal"], False)  # fmt: skip
+        return is_cold(PLANTS[scn.plant], CONTROLLERS[scn.controller.scheme], SENSORS["ideal"],
+                       COMMUNICATION["ideal"], False)  # fmt: skip
     except Exception:  # pragma: no cover - a numba without these internals: say nothing
         return False
 
@@ -268,8 +274,12 @@ def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
 
 def _simulate(scn: Any, quiet: bool) -> Any:
     console = Console(stderr=True)
+    from .sim import compile as _compile
+
+    _compile.NOTICE[0] = None  # the CLI says it in its own words (or not at all: --quiet)
     if quiet:
         return scn.simulate()
+    _STATE["scenario"] = scn
     if scn.sim.method == "rk4" and _kernels_cold():
         print("compiling kernels (first run only, ~20 s)", file=sys.stderr, flush=True)
     if not console.is_terminal:
@@ -384,11 +394,12 @@ def _write_outputs(
     """Write result.nc, trajectories.csv, figures/ and (last) summary.json into ``folder``."""
     from .analysis import summarize
     from .rundir import write_bytes
+    from .sim.results import result_bytes, tag_run
 
-    ds.attrs["run_id"] = run_id
+    tag_run(ds, run_id)
     # serialise in memory, then write with plain os.write: a full disk is an OSError here
     # (HDF5 writing straight to a full disk can crash the process)
-    write_bytes(folder / "result.nc", ds.to_netcdf(engine="h5netcdf"))
+    write_bytes(folder / "result.nc", result_bytes(ds))
     opts = scn.config.outputs
     summary: dict[str, Any] = {
         "run_id": run_id,
@@ -645,15 +656,14 @@ def plot(
     ],
 ) -> None:
     """(Re)draw the figures of a saved result into DIR/figures."""
-    import xarray as xr
+    from .sim.results import open_result
 
     nc = directory if directory.suffix == ".nc" else directory / "result.nc"
     folder = nc.parent / "figures"
     if not nc.is_file():
         raise SlaftError(f"{nc}: no such file (write it with `slaft run SCENARIO --out DIR`)")
     try:
-        with xr.open_dataset(nc, engine="h5netcdf") as handle:
-            ds = handle.load()
+        ds = open_result(nc)
     except Exception as exc:
         if _STATE["debug"]:
             raise

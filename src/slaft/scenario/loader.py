@@ -20,7 +20,6 @@ slaft.errors.ScenarioError: formation.edges: Input should be a valid list (scena
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import tomllib
@@ -49,6 +48,7 @@ from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
 from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import InitialConditions, SimConfig, default_v_min, simulate
+from ..sim.results import tag_scenario
 from .schema import COMPONENT_TABLES, STAGE_KINDS, ScenarioConfig
 
 if TYPE_CHECKING:
@@ -598,9 +598,7 @@ class Scenario:
             sim=self.sim,
             progress=progress,
         )
-        ds.attrs["scenario"] = self.text
-        ds.attrs["scenario_name"] = self.name
-        ds.attrs["scenario_overrides"] = json.dumps(list(self.overrides))
+        tag_scenario(ds, self.text, self.name, list(self.overrides))
         return ds
 
     # ------------------------------------------------------------------ checks

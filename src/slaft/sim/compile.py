@@ -25,7 +25,11 @@ from types import ModuleType
 
 import numba
 
-__all__ = ["cache_dir", "loop_module"]
+__all__ = ["NOTICE", "cache_dir", "is_cold", "loop_module"]
+
+#: Where the compile notice goes: ``NOTICE[0](text)``; ``None`` silences it (the CLI says
+#: it in its own words, or not at all with --quiet).
+NOTICE: list = [lambda text: print(text, file=sys.stderr, flush=True)]
 
 _PKG = Path(__file__).resolve().parent.parent  # src/slaft
 _TEMPLATE = Path(__file__).with_name("loop.py")
@@ -80,14 +84,35 @@ def _is_cached(mod: ModuleType) -> bool:
         return False
 
 
-@cache
+def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
+            comm: ModuleType, parallel: bool) -> bool:  # fmt: skip
+    """True if the loop of this combination is neither compiled in this process nor cached
+    on disk (its first run will compile)."""
+    mod = _module(plant, controller, sensor, comm, parallel)
+    return not (mod.run_chunk.signatures or _is_cached(mod))
+
+
 def loop_module(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
                 comm: ModuleType, parallel: bool) -> ModuleType:  # fmt: skip
     """The compiled loop module of a combination (generated, imported, cached on disk).
 
-    Prints one line to stderr when its kernels have to be compiled (the first run of the
+    Says so (:data:`NOTICE`) when its kernels have to be compiled (the first run of the
     combination on this machine).
     """
+    mod = _module(plant, controller, sensor, comm, parallel)
+    if NOTICE[0] is not None and not (mod.run_chunk.signatures or _is_cached(mod)):
+        NOTICE[0](
+            f"slaft: compiling the simulation kernels for plant {plant.KIND!r}, controller "
+            f"{controller.KIND!r}, sensor {sensor.KIND!r}, communication {comm.KIND!r}"
+            f"{' (parallel)' if parallel else ''} — once per combination, cached in "
+            f"{cache_dir() / 'loops'}"
+        )
+    return mod
+
+
+@cache
+def _module(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
+            comm: ModuleType, parallel: bool) -> ModuleType:  # fmt: skip
     stem = "_".join((
         "loop", plant.KIND, controller.KIND, sensor.KIND, comm.KIND,
         "par" if parallel else "ser", _sources_hash(),
@@ -106,13 +131,4 @@ def loop_module(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
-    if not _is_cached(mod):
-        print(
-            f"slaft: compiling the simulation kernels for plant {plant.KIND!r}, controller "
-            f"{controller.KIND!r}, sensor {sensor.KIND!r}, communication {comm.KIND!r}"
-            f"{' (parallel)' if parallel else ''} — once per combination, cached in "
-            f"{folder}",
-            file=sys.stderr,
-            flush=True,
-        )
     return mod

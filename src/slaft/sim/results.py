@@ -33,7 +33,10 @@ __all__ = [
     "build_dataset",
     "formation_from_result",
     "open_result",
+    "result_bytes",
     "save_result",
+    "tag_run",
+    "tag_scenario",
 ]
 
 #: Above this size of L_Bff (d·n_f) its eigenvalues are not recorded (dense eigvalsh cost).
@@ -266,10 +269,28 @@ class ResultInfo:
         )
 
 
+def tag_scenario(ds: xr.Dataset, text: str, name: str, overrides: list[str]) -> None:
+    """Record the scenario a result came from (attributes ``scenario``, ``scenario_name``,
+    ``scenario_overrides``)."""
+    ds.attrs["scenario"] = text
+    ds.attrs["scenario_name"] = name
+    ds.attrs["scenario_overrides"] = json.dumps(list(overrides))
+
+
+def tag_run(ds: xr.Dataset, run_id: str) -> None:
+    """Record the id of the ``slaft run`` that wrote the result (attribute ``run_id``)."""
+    ds.attrs["run_id"] = run_id
+
+
+def result_bytes(ds: xr.Dataset) -> bytes:
+    """The NetCDF (HDF5) bytes of a result, serialised in memory."""
+    return bytes(ds.to_netcdf(engine="h5netcdf"))
+
+
 def save_result(ds: xr.Dataset, path: str | Path) -> Path:
     """Write a result to NetCDF (``path``); returns the path."""
     p = Path(path)
-    ds.to_netcdf(p, engine="h5netcdf")
+    p.write_bytes(result_bytes(ds))
     return p
 
 
