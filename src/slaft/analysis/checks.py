@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..checks import Check, CheckReport
-from ..control.config import ControllerConfig
+from ..control import ControllerConfig
 from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1, stress_blocks

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..analysis.checks import effective_v_min
-from ..control.config import ControllerConfig
+from ..control import ControllerSettings
 from ..errors import ScenarioError, SlaftError, format_key
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
@@ -28,7 +28,7 @@ from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
 from ..sim.cost import Limits, check_cost, estimate_cost
-from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig
+from ..sim.engine import InitialConditions, SimConfig, default_v_min
 from .locate import Source
 from .model import Scenario
 from .schema import ScenarioConfig
@@ -289,11 +289,8 @@ class _Builder:
             raise self.place(exc, ("plant",)) from None
         return kind, af
 
-    def controller(self) -> ControllerConfig:
-        try:
-            return ControllerConfig(**self.cfg.controller.model_dump())
-        except SlaftError as exc:  # keyed "controller.<name>"
-            raise self.place(exc, (), default=("controller",)) from None
+    def controller(self) -> ControllerSettings:
+        return self.cfg.controller  # validated by the component's own config
 
     def sim(self) -> SimConfig:
         try:
@@ -317,11 +314,9 @@ class _Builder:
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
             vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
-        elif plant != "unicycle":
-            vmin = FIXED_WING_V_MIN
-            origin = f"sim.v_min = {vmin:g} m/s (the default for fixed-wing plants)"
         else:
-            return
+            vmin = default_v_min(plant)
+            origin = f"sim.v_min = {vmin:g} m/s (the default of plant {plant!r})"
         if vmin <= 0:
             return
         try:

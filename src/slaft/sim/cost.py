@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from .._validate import check_int, check_number
 from ..errors import ResourceError
+from ..models.plants import PLANTS
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -26,8 +27,6 @@ __all__ = [
     "format_bytes",
     "physical_memory",
 ]
-
-_STATE_SIZE = {"unicycle": 4, "matrix": 7, "sixstate": 6}
 
 #: Size above which the L_Bff eigenvalues are not recorded (``slaft.sim.engine.MAX_EIG_SIZE``).
 _MAX_EIG = 300
@@ -97,7 +96,7 @@ def estimate_cost(
     steps = round(t_end / dt)
     every = max(1, round(record_interval / dt))
     records = steps // every + 2
-    S = _STATE_SIZE.get(plant, 7)
+    S = len(PLANTS[plant].STATE) if plant in PLANTS else 7  # the plant's state columns
     # per record and run: position, estimate, velocity (n·d each), target (shared), speed,
     # errors and the plant's inputs/angles (about 8 per agent), the raw state and inputs
     per = 3 * n * d + 8 * n + n_f * (S + 4)
