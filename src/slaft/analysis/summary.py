@@ -18,7 +18,16 @@ from ..formation.graph import Formation
 from ..sim.engine import MAX_EIG_SIZE
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["formation_from_result", "summarize"]
+__all__ = [
+    "DEFAULT_STEADY_WINDOW",
+    "edge_availability",
+    "formation_from_result",
+    "steady_rms",
+    "summarize",
+]
+
+#: Default of ``analysis.steady_window``: the final seconds the steady-state RMS covers [s].
+DEFAULT_STEADY_WINDOW = 30.0
 
 
 def formation_from_result(ds: xr.Dataset) -> Formation:
@@ -42,6 +51,29 @@ def _first_time_below(t: np.ndarray, err: np.ndarray, thr: float) -> float | Non
     return float(t[above[-1] + 1])
 
 
+def steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
+    """RMS of ``err`` (time × followers) over the followers and the last ``window`` seconds.
+
+    >>> t = np.arange(5.0)
+    >>> steady_rms(t, np.array([[9, 9], [9, 9], [9, 9], [3, 4], [4, 3]]), 1.5)
+    3.5355339059327378
+    """
+    keep = t >= t[-1] - window - 1e-9 * max(1.0, abs(t[-1]))
+    return float(np.sqrt(np.mean(err[keep] ** 2)))
+
+
+def edge_availability(ds: xr.Dataset) -> float:
+    """Mean fraction of the followers' directed sensing-edge samples that were taken.
+
+    From the variable ``edge_availability`` (docs/results.md); 1 for ideal sensing (every
+    bearing is always present).
+    """
+    if "edge_availability" not in ds:
+        return 1.0
+    v = ds["edge_availability"].values
+    return float(np.mean(v)) if v.size else 1.0
+
+
 def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
     if name not in ds:
         return None
@@ -57,6 +89,7 @@ def summarize(
     loc_threshold: float = 1e-3,
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
+    steady_window: float = DEFAULT_STEADY_WINDOW,
 ) -> dict[str, Any]:
     """Key figures of one run, JSON-ready.
 
@@ -69,12 +102,18 @@ def summarize(
         stay below these [m] (``None`` if never).
     pe_window : float, optional
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
+    steady_window : float
+        ``steady_tracking_rms`` / ``steady_localization_rms`` are the RMS over the followers
+        and the last ``steady_window`` seconds of ‖p_i - p_i*‖ / ‖p̂_i - p_i‖ [m].
 
     Returns
     -------
     dict
         ``status``, ``status_message``, ``final_localization_error``,
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
+        ``steady_tracking_rms``, ``steady_localization_rms``, ``steady_window``,
+        ``edge_availability`` (mean fraction of the directed sensing edges' samples that were
+        taken; 1 for ideal sensing),
         ``t_localized``, ``t_tracked``, ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds``, ``l_bm``, ``rate_bound`` (Theorem 1, DESIGN
         §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``, ``steps``, and
@@ -103,6 +142,10 @@ def summarize(
         "final_localization_error": float(loc_max[-1]),
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
+        "steady_tracking_rms": steady_rms(t, trk, steady_window),
+        "steady_localization_rms": steady_rms(t, loc, steady_window),
+        "steady_window": float(steady_window),
+        "edge_availability": edge_availability(ds),
         "t_localized": _first_time_below(t, loc_max, loc_threshold),
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,
