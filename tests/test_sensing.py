@@ -5,18 +5,177 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 from pydantic import ValidationError
 
 from slaft.errors import SimulationError
-from slaft.sensing import CommunicationConfig, RunStreams, SensingConfig, check_seed
+from slaft.sensing import CommunicationConfig, SensingConfig
+from slaft.sensing.config import instants
 from slaft.sensing.kernels import (
+    BearingDraws,
+    BearingState,
+    MessageState,
     bearing_params,
     bearing_step,
+    message_params,
     message_step,
     message_values,
     sample_bearings,
 )
-from slaft.sensing.sampled import SampledBearings, SampledMessages, directed_edges, instants
+from slaft.sim.randomness import purpose_index, run_streams
+
+
+class RunStreams:
+    """The runs' streams (slaft.sim.randomness), draws with runs on the last axis."""
+
+    def __init__(self, seeds, indices):
+        self.gens = run_streams(list(seeds), list(indices))
+        self.runs = len(self.gens)
+
+    def normal(self, purpose, instants, shape):
+        q = purpose_index(purpose)
+        return np.stack([g[q].standard_normal((instants, *shape)) for g in self.gens], -1)
+
+    def uniform(self, purpose, instants, shape):
+        q = purpose_index(purpose)
+        return np.stack([g[q].random((instants, *shape)) for g in self.gens], -1)
+
+
+def directed_edges(edges):
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    return (np.ascontiguousarray(np.stack([e[:, 0], e[:, 1]], 1).ravel()),
+            np.ascontiguousarray(np.stack([e[:, 1], e[:, 0]], 1).ravel()))  # fmt: skip
+
+
+class SampledBearings:
+    """The sampled bearing sensor of B runs: kernel parameters, timing, state, draws.
+
+    Parameters
+    ----------
+    cfg : SensingConfig
+        With ``rate_hz`` set.
+    d : int
+        Dimension (2 or 3).
+    dt : float
+        Step [s]; periods and latency must be multiples of it.
+    dir_i, dir_j : ndarray of int, shape (m,)
+        Directed sensing edges: ``dir_i`` measures the bearing to ``dir_j``.
+    is_leader : ndarray of bool, shape (n,)
+        Leaders measure nothing.
+    streams : RunStreams
+        The B runs' random streams.
+    """
+
+    def __init__(
+        self,
+        cfg: SensingConfig,
+        *,
+        d: int,
+        dt: float,
+        dir_i: NDArray[np.int64],
+        dir_j: NDArray[np.int64],
+        is_leader: NDArray[np.bool_],
+        streams: RunStreams,
+    ) -> None:
+        self.cfg = cfg
+        self.par = bearing_params(cfg, d)
+        self.tim = cfg.timing(dt)
+        self.dir_i = np.ascontiguousarray(dir_i, dtype=np.int64)
+        self.dir_j = np.ascontiguousarray(dir_j, dtype=np.int64)
+        self.measures = ~np.asarray(is_leader, dtype=np.bool_)[self.dir_i]
+        self.followers = np.flatnonzero(~np.asarray(is_leader, dtype=np.bool_)).astype(np.int64)
+        self.n = len(is_leader)
+        self.streams = streams
+
+    @property
+    def m(self) -> int:
+        """Number of directed edges."""
+        return int(self.dir_i.size)
+
+    def new_state(self) -> BearingState:
+        """State before the first sample: every edge absent, no noise on the velocity."""
+        B, m, D = self.streams.runs, self.m, self.tim.depth
+        return BearingState(
+            bad=np.zeros((m, B), dtype=np.bool_),
+            buf_g=np.zeros((D, m, 3, B)),
+            buf_ok=np.zeros((D, m, B), dtype=np.bool_),
+            g=np.zeros((m, 3, B)),
+            present=np.zeros((m, B), dtype=np.bool_),
+            n_taken=np.zeros((m, B), dtype=np.int64),
+            vel_noise=np.zeros((self.n, 3, B)),
+        )
+
+    def draws(self, s_first: int, s_last: int) -> tuple[int, BearingDraws]:
+        """(k0, draws) of the sample instants at steps s_first..s_last (inclusive)."""
+        k0, K = instants(s_first, s_last, self.tim.period_steps)
+        p, st, m = self.par, self.streams, self.m
+        nf = self.followers.size
+        return k0, BearingDraws(
+            noise=st.normal("bearing_noise", K, (m if p.sigma > 0 else 0,)),
+            direction=st.uniform(
+                "noise_direction", K, (m if p.sigma > 0 or p.p_outlier > 0 else 0,)
+            ),
+            outliers=st.uniform("outliers", K, (m if p.p_outlier > 0 else 0, 2)),
+            dropout=st.uniform("dropout", K, (m if p.p_drop > 0 else 0,)),
+            velocity=st.normal("velocity_noise", K, (nf if p.velocity_sigma > 0 else 0, p.d)),
+        )
+
+    def availability(self, state: BearingState, samples: int) -> NDArray[np.float64]:
+        """Fraction of the ``samples`` instants at which each measured edge's sample was
+        taken, shape (m_measured, B) (edges measured by followers, in directed order)."""
+        return state.n_taken[self.measures] / max(samples, 1)
+
+
+class SampledMessages:
+    """Sampled communication of B runs on directed links (receiver ``recv``, sender ``send``).
+
+    Parameters
+    ----------
+    cfg : CommunicationConfig
+        With ``rate_hz`` set.
+    dt : float
+        Step [s].
+    recv, send : ndarray of int, shape (m,)
+        Directed links: ``recv`` uses what ``send`` sends.
+    streams : RunStreams
+        The B runs' random streams.
+    """
+
+    def __init__(
+        self,
+        cfg: CommunicationConfig,
+        *,
+        dt: float,
+        recv: NDArray[np.int64],
+        send: NDArray[np.int64],
+        streams: RunStreams,
+    ) -> None:
+        self.cfg = cfg
+        self.par = message_params(cfg)
+        self.tim = cfg.timing(dt)
+        self.recv = np.ascontiguousarray(recv, dtype=np.int64)
+        self.send = np.ascontiguousarray(send, dtype=np.int64)
+        self.streams = streams
+
+    @property
+    def m(self) -> int:
+        """Number of directed links."""
+        return int(self.send.size)
+
+    def new_state(self) -> MessageState:
+        """State before the first message: no link has a message."""
+        B, m, D = self.streams.runs, self.m, self.tim.depth
+        return MessageState(
+            buf=np.zeros((D, m, 7, B)),
+            buf_ok=np.zeros((D, m, B), dtype=np.bool_),
+            held=np.zeros((m, 7, B)),
+            present=np.zeros((m, B), dtype=np.bool_),
+        )
+
+    def draws(self, s_first: int, s_last: int) -> tuple[int, NDArray[np.float64]]:
+        """(k0, loss draws (K, m | 0, B)) of the message instants at steps s_first..s_last."""
+        k0, K = instants(s_first, s_last, self.tim.period_steps)
+        return k0, self.streams.uniform("messages", K, (self.m if self.par.p_drop > 0 else 0,))
 
 
 def _one_instant(par, P, H, dir_i, dir_j, zn, zu, zo=None, zd=None, bad=None, first=True):
@@ -357,20 +516,3 @@ def test_timing_in_steps():
     assert SensingConfig(rate_hz=10.0, latency_s=0.1).timing(0.005) == (20, 20, 2)
     assert SensingConfig(rate_hz=10.0, latency_s=0.25).timing(0.01) == (10, 25, 3)
     assert CommunicationConfig(rate_hz=10.0, latency_s=0.05).timing(0.005) == (20, 10, 1)
-
-
-@pytest.mark.parametrize("seed", [-1, 1.5, "3", True, None])
-def test_seed_must_be_a_non_negative_integer(seed):
-    with pytest.raises(SimulationError, match=r"^sim\.seed must be a non-negative integer"):
-        check_seed(seed)
-
-
-def test_streams_follow_the_seed_sequence_contract():
-    """Run (seed, index) draws from SeedSequence(seed, spawn_key=(index,)) spawned per
-    purpose — the same as SeedSequence(seed).spawn(B)[index]."""
-    st = RunStreams([42, 42], [0, 3])
-    got = st.uniform("dropout", 5, (2,))
-    child = np.random.SeedSequence(42).spawn(4)[3].spawn(6)[3]
-    np.testing.assert_array_equal(got[..., 1], np.random.default_rng(child).random((5, 2)))
-    first = RunStreams([42], [0]).normal("bearing_noise", 3, (4,))
-    np.testing.assert_array_equal(st.normal("bearing_noise", 3, (4,))[..., 0], first[..., 0])

@@ -49,6 +49,9 @@ _SUMMARY_ROWS = (
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
+    ("steady_tracking_rms", "steady tracking RMS (last steady_window)", "m"),
+    ("steady_localization_rms", "steady localization RMS (last steady_window)", "m"),
+    ("edge_availability", "bearing availability", ""),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
     ("min_neighbor_distance", "min neighbour distance", "m"),
@@ -327,7 +330,12 @@ def run(
     summary: dict[str, Any] = {
         "scenario": scn.name,
         "overrides": list(scn.overrides),
-        **summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold),
+        **summarize(
+            ds,
+            loc_threshold=opts.loc_threshold,
+            track_threshold=opts.track_threshold,
+            steady_window=scn.config.analysis.steady_window,
+        ),
     }
     written = ["result.nc", "summary.json"]
     if opts.csv:

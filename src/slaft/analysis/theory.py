@@ -27,11 +27,13 @@ from ..checks import Check
 from ..errors import SlaftError
 
 __all__ = [
+    "SAMPLING_LIMIT",
     "PEResult",
     "measured_decay_rate",
     "pe_alpha",
     "proposition1",
     "rate_bound",
+    "sampling_number",
 ]
 
 
@@ -221,3 +223,21 @@ def proposition1(
         "(the paper's sufficient condition for ‖e_ij(t)‖ ≥ ι, not a proven bound)"
     )
     return Check("proposition1", ok, lhs - rhs, detail)
+
+
+#: ``slaft check`` warns when :func:`sampling_number` reaches this (docs/robustness.md).
+SAMPLING_LIMIT = 0.5
+
+
+def sampling_number(period: float, k_delta: float, lam_max: float) -> float:
+    """T·k_δ·λ_max(L_Bff): the sampling period against the estimator's fastest mode.
+
+    The estimator of eq. pos_esti contracts its error with rates up to k_δ λ_max(L_Bff);
+    held bearings and messages (docs/sensing.md) freeze its inputs for T seconds.  Where this
+    number reaches :data:`SAMPLING_LIMIT` the sampled estimator degrades (measured in
+    docs/robustness.md).
+
+    >>> sampling_number(0.1, 1.0, 2.5)
+    0.25
+    """
+    return float(period) * float(k_delta) * float(lam_max)

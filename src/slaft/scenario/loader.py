@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from ..analysis.theory import pe_alpha, proposition1
+from ..analysis.theory import SAMPLING_LIMIT, pe_alpha, proposition1, sampling_number
 from ..checks import Check, CheckReport
 from ..control import ControllerSettings
 from ..errors import ScenarioError, SlaftError
@@ -67,7 +67,7 @@ __all__ = [
 
 #: Checks of :meth:`Scenario.check` that are reported but do not decide ``ok``:
 #: Proposition 1 is the paper's conservative *sufficient* condition (DESIGN §3.8).
-ADVISORY_CHECKS = frozenset({"proposition1"})
+ADVISORY_CHECKS = frozenset({"proposition1", "sampling.period"})
 
 #: Default cruise velocity when ``maneuver.cruise_velocity`` is not given [m/s, along +x].
 DEFAULT_CRUISE_SPEED = 15.0
@@ -502,6 +502,9 @@ class Scenario:
         The SDP result when the stresses were designed.
     overrides : tuple of str
         The ``key=value`` overrides applied.
+    sensing, communication : component config or None
+        The sampled sensor and communication (``[sensing]``, ``[communication]``,
+        docs/sensing.md); None: ideal.
     """
 
     name: str
@@ -517,6 +520,8 @@ class Scenario:
     initial: InitialConditions
     design: StressDesign | None = None
     overrides: tuple[str, ...] = ()
+    sensing: Any = None
+    communication: Any = None
 
     @property
     def dim(self) -> int:
@@ -548,6 +553,8 @@ class Scenario:
             plant=self.config.plant,
             controller=self.controller,
             sim=self.sim,
+            sensor=self.sensing,
+            communication=self.communication,
             progress=progress,
         )
         ds.attrs["scenario"] = self.text
@@ -654,6 +661,34 @@ class Scenario:
                 ),
             )
         )
+        periods = [
+            1.0 / p.rate_hz if p.rate_hz is not None else self.sim.dt
+            for p in (self.sensing, self.communication)
+            if p is not None
+        ]
+        if periods:
+            lam_max = float(np.linalg.eigvalsh(lff)[:, -1].max())
+            period = max(periods)
+            k_delta = self.controller.k_delta
+            num = sampling_number(period, k_delta, lam_max)
+            ok = num < SAMPLING_LIMIT
+            checks.append(
+                Check(
+                    "sampling.period",
+                    ok,
+                    num,
+                    f"T·k_δ·λ_max(L_Bff) = {period:g} s × {k_delta:g} × {lam_max:.4g} = "
+                    f"{num:.3g} "
+                    + (
+                        f"< {SAMPLING_LIMIT:g}: the sampling period is short against the "
+                        "estimator's fastest mode"
+                        if ok
+                        else f"≥ {SAMPLING_LIMIT:g}: the sampling period is long against the "
+                        "estimator's fastest mode; held messages bias the estimate in "
+                        "proportion (docs/robustness.md) [advisory]"
+                    ),
+                )
+            )
         window = self.sim.pe_window
         if t[-1] - t[0] >= window:
             pe = pe_alpha(t, lff, window)
@@ -798,7 +833,7 @@ def parse_scenario(
 
 
 # =============================================================================== building
-_KEY_IN_MESSAGE = re.compile(r"^(sim|controller|initial)\.(\w+)")
+_KEY_IN_MESSAGE = re.compile(r"^(sim|controller|initial|sensing|communication)\.(\w+)")
 
 
 def _loc_from_message(msg: str, default: Loc) -> Loc:
@@ -1017,6 +1052,24 @@ class _Builder:
         except SlaftError as exc:
             raise self.fail(_loc_from_message(str(exc), ("sim",)), str(exc)) from None
 
+    def sampled(self, sim: SimConfig) -> tuple[Any, Any]:
+        """The [sensing] / [communication] tables, their timing checked against sim.dt."""
+        out: list[Any] = []
+        for table in ("sensing", "communication"):
+            part = getattr(self.cfg, table)
+            if part is not None:
+                try:
+                    if part.rate_hz is not None:
+                        part.timing(sim.dt)
+                except SlaftError as exc:
+                    raise self.fail(_loc_from_message(str(exc), (table,)), str(exc)) from None
+                if sim.method != "rk4":
+                    raise self.fail(
+                        (table,), "sampled sensing and messages need sim.method = 'rk4'"
+                    )
+            out.append(part)
+        return out[0], out[1]
+
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
             vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
@@ -1137,13 +1190,14 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        sensing, communication = self.sampled(sim)
         self.check_speed(f, man, sim, plant)
         vmin = float(sim.v_min) if sim.v_min is not None else default_v_min(plant)
         init = self.initial(f, man, plant, vmin)
         return Scenario(
             name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,
             plant=plant, airframe=af, controller=ctrl, sim=sim, initial=init, design=design,
-            overrides=overrides,
+            overrides=overrides, sensing=sensing, communication=communication,
         )  # fmt: skip
 
 

@@ -35,12 +35,16 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from .._config import ConfigModel
+from ..analysis.summary import DEFAULT_STEADY_WINDOW
 from ..control import CONTROLLERS, ControllerSettings
 from ..models.plants import PLANTS, PlantSettings
+from ..sim.communication import sampled as sampled_comm
+from ..sim.sensors import sampled as sampled_sensor
 
 __all__ = [
     "COMPONENT_TABLES",
     "STAGE_KINDS",
+    "AnalysisSpec",
     "DesignSpec",
     "FormationSpec",
     "InitialSpec",
@@ -408,6 +412,17 @@ class SimSpec(_Model):
     )
 
 
+class AnalysisSpec(ConfigModel):
+    """``[analysis]``: settings of the summary."""
+
+    steady_window: float = Field(
+        default=DEFAULT_STEADY_WINDOW,
+        gt=0,
+        description="steady_tracking_rms and steady_localization_rms are RMS values over the "
+        "followers and the last steady_window seconds [s]. Default: 30.",
+    )
+
+
 class OutputsSpec(_Model):
     """``[outputs]``: what ``slaft run`` writes besides result.nc and summary.json."""
 
@@ -490,6 +505,19 @@ class ScenarioConfig(_Model):
     )
     sim: SimSpec = Field(default_factory=SimSpec, description="Simulation settings.")
     outputs: OutputsSpec = Field(default_factory=OutputsSpec, description="Outputs of `slaft run`.")
+    sensing: sampled_sensor.Config | None = Field(
+        default=None,
+        description="Sampled bearing sensing (docs/sensing.md). Default: none (the paper's "
+        "ideal, continuous sensing).",
+    )
+    communication: sampled_comm.Config | None = Field(
+        default=None,
+        description="Sampled messages between neighbours (docs/sensing.md). Default: none "
+        "(ideal, continuous communication).",
+    )
+    analysis: AnalysisSpec = Field(
+        default_factory=AnalysisSpec, description="Settings of the summary."
+    )
 
 
 def scenario_json_schema() -> dict[str, Any]:

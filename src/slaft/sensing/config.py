@@ -28,7 +28,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError, ValidationError
 
 from ..errors import SimulationError
 
-__all__ = ["CommunicationConfig", "SampleTiming", "SensingConfig", "steps_of"]
+__all__ = ["CommunicationConfig", "SampleTiming", "SensingConfig", "instants", "steps_of"]
 
 
 class _Model(BaseModel):
@@ -60,6 +60,16 @@ def steps_of(value: float, dt: float, key: str, what: str) -> int:
     if abs(k * dt - value) > 1e-9 * max(1.0, abs(value)):
         raise SimulationError(f"{key}: {what} {value:g} s is not a multiple of sim.dt = {dt:g} s")
     return int(k)
+
+
+def instants(s_first: int, s_last: int, period_steps: int) -> tuple[int, int]:
+    """Sample instants k with s_first ≤ k·period ≤ s_last: (first k, how many).
+
+    >>> instants(0, 24, 10), instants(25, 29, 10), instants(25, 30, 10)
+    ((0, 3), (3, 0), (3, 1))
+    """
+    k0 = -(-s_first // period_steps)
+    return k0, max(0, s_last // period_steps - k0 + 1)
 
 
 def _timing(table: str, rate_hz: float, latency_s: float, dt: float) -> SampleTiming:

@@ -167,11 +167,11 @@ def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, ba
                 if par.burst:
                     if first:
                         bad[e, b] = u < par.p_drop
-                    elif bad[e, b]:
+                    elif bad[e, b] != 0:
                         bad[e, b] = u >= par.ge_r
                     else:
                         bad[e, b] = u < par.ge_q
-                    lost = bad[e, b]
+                    lost = bad[e, b] != 0
                 else:
                     lost = u < par.p_drop
             ex = P[j, 0, b] - P[i, 0, b]
@@ -182,7 +182,7 @@ def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, ba
             gx = ex * inv
             gy = ey * inv
             gz = ez * inv
-            taken = measures[e] and not lost and r2 <= par.range2
+            taken = bool(measures[e]) and not lost and r2 <= par.range2
             if taken and par.cos_half_fov > -1.5:
                 taken = gx * H[i, 0, b] + gy * H[i, 1, b] + gz * H[i, 2, b] >= par.cos_half_fov
             if noisy:
@@ -250,7 +250,7 @@ def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
     m, C, B = held.shape
     for e in range(m):
         for b in range(B):
-            if buf_ok[slot, e, b]:
+            if buf_ok[slot, e, b] != 0:
                 for c in range(C):
                     held[e, c, b] = buf[slot, e, c, b]
                 present[e, b] = True

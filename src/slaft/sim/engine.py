@@ -473,10 +473,16 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     def runs_first(a: NDArray) -> NDArray:  # (blk, R, nf, c, Bb) -> (B, R, nf, c)
         return a.transpose(0, 4, 1, 2, 3).reshape(nblk * Bb, *a.shape[1:4])[:B]
 
+    def blocks_to_runs(a: NDArray) -> NDArray:  # (blk, ..., Bb) -> (B, ...)
+        return np.moveaxis(a, -1, 1).reshape(nblk * Bb, *a.shape[1:-1])[:B]
+
     ev = np.stack([ev_i.ravel()[:B], ev_j.ravel()[:B]], -1)
+    sensed = None
+    if hasattr(s.sensor, "results"):
+        sensed = s.sensor.results(s.sensor_config, f, sim, mem[0], blocks_to_runs)
     return Record(
         t_rec, runs_first(recX), runs_first(recU), status.ravel()[:B], ev_t.ravel()[:B], ev,
-        _limits(s), 0.0,
+        _limits(s), 0.0, sensed,
     )  # fmt: skip
 
 
@@ -598,7 +604,12 @@ def simulate(
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
     rec = runner(s, progress)
     rec = replace(rec, wall=_time.perf_counter() - t_start)
+    extra = {}
+    if s.sensor.KIND != "ideal":
+        extra["sensing_config"] = s.sensor_config.model_dump_json()
+    if s.comm.KIND != "ideal":
+        extra["communication_config"] = s.comm_config.model_dump_json()
     return build_dataset(
         s.formation, s.maneuver, s.plant, s.plant_config, s.controller, s.controller_config,
-        s.sim, rec, batched=initial.batched,
+        s.sim, rec, batched=initial.batched, extra_attrs=extra,
     )  # fmt: skip

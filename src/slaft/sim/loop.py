@@ -98,6 +98,13 @@ def bus_of(W):
 
 
 @njit(**_JIT)
+def _estimator_bus(blk, bus, par, mem):
+    """The bus the estimator reads: its own velocity from the sensor (true, or noisy)."""
+    vel = sensor.own_velocity(blk, bus, par.sensor, mem.sensor)
+    return Bus(bus.P, vel, bus.H, bus.SPD, bus.PHAT)
+
+
+@njit(**_JIT)
 def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk):
     """Closed-loop right-hand side dX = F(t, X) of B runs; ``T`` holds the targets at t.
 
@@ -108,12 +115,13 @@ def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk):
     gather(X, T, G, W)
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
-    nphat, nvel = comm.neighbours(blk, bus, par.comm, mem.comm)
+    nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
     nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
     meas = Measurements(g, present, RECIPROCAL_SENSOR)
     command(t, T, G, par.controller, bus, meas, nb, ws, CMD)
     plant.rates(X, CMD, G.followers, par.plant, W[B_VEL], dX, U, want_u)
-    controller.estimator(t, G, par.controller, bus, meas, nb, ws, S_PLANT, D, dX)
+    controller.estimator(t, G, par.controller, _estimator_bus(blk, bus, par, mem), meas, nb, ws,
+                         S_PLANT, D, dX)  # fmt: skip
 
 
 @njit(**_JIT)
@@ -121,7 +129,7 @@ def sense_and_command(t, T, G, par, mem, W, g, present, rows, ws, CMD, blk):
     """The controller's command from a filled bus (the Python-level loop's first stage)."""
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
-    nphat, nvel = comm.neighbours(blk, bus, par.comm, mem.comm)
+    nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
     nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
     command(t, T, G, par.controller, bus, Measurements(g, present, RECIPROCAL_SENSOR), nb, ws,
             CMD)  # fmt: skip
@@ -133,10 +141,11 @@ def sense_and_estimate(t, G, par, mem, W, g, present, rows, ws, dX, c0, blk):
     into the columns c0 .. of ``dX`` (the Python-level loop's stages)."""
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
-    nphat, nvel = comm.neighbours(blk, bus, par.comm, mem.comm)
+    nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
     nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
     meas = Measurements(g, present, RECIPROCAL_SENSOR)
-    controller.estimator(t, G, par.controller, bus, meas, nb, ws, c0, D, dX)
+    controller.estimator(t, G, par.controller, _estimator_bus(blk, bus, par, mem), meas, nb, ws,
+                         c0, D, dX)  # fmt: skip
 
 
 @njit(**_JIT)
@@ -270,6 +279,10 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
             record = gs % rec_every == 0 or (final and s == nsteps)
             targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, Ta)
             if SENSOR_STEP_START or COMM_STEP_START:
+                if COMM_STEP_START and plant.INPUT == "unicycle":
+                    # a unicycle's velocity is its command: the one it gives now, from what
+                    # it knows before this step's arrivals, goes into its messages
+                    rhs(t, Xb, Ta, G, par, mem, W, g, present, rows, ws, CMD, k1, U, False, blk)
                 gather(Xb, Ta, G, W)
                 bus = bus_of(W)
                 sensor.step_start(t, gs, s, blk, bus, G, par_sensor, mem_sensor, draws_sensor, g,

@@ -54,6 +54,9 @@ class Record:
     event_agents: NDArray[np.int64]  # (B, 2)
     limits: tuple[float | None, ...]  # by status code: the limit that was reached
     wall: float
+    #: the sensor's result variables, runs first (``edge_availability``, ``edge_present``,
+    #: ``edge_from``/``edge_to`` of the measured directed edges); None for ideal sensing
+    sensing: dict[str, NDArray] | None = None
 
 
 def build_dataset(
@@ -133,6 +136,20 @@ def build_dataset(
             (*lead_dims, "time", "eig"), sq(eig),
             {"units": "1", "long_name": "eigenvalues of L_Bff(t), ascending"},
         )  # fmt: skip
+    if rec.sensing is not None:
+        sv = rec.sensing
+        coords["sensing_edge"] = np.arange(sv["edge_from"].size)
+        coords["sensing_edge_from"] = ("sensing_edge", sv["edge_from"])
+        coords["sensing_edge_to"] = ("sensing_edge", sv["edge_to"])
+        data["edge_availability"] = (
+            (*lead_dims, "sensing_edge"), sq(sv["edge_availability"]),
+            {"units": "1", "long_name": "fraction of the edge's bearing samples taken"},
+        )  # fmt: skip
+        if "edge_present" in sv:
+            data["edge_present"] = (
+                (*lead_dims, "time", "sensing_edge"), sq(sv["edge_present"]),
+                {"units": "1", "long_name": "1 when the edge's held bearing is present"},
+            )  # fmt: skip
     ds = xr.Dataset({k: xr.Variable(*v) for k, v in data.items()}, coords=coords)
     ds["time"].attrs.update(units="s", long_name="time")
     reports = [

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import ideal
+from . import ideal, sampled
 
 __all__ = ["COMMUNICATION"]
 
 #: kind → communication module.
-COMMUNICATION: dict[str, ModuleType] = {ideal.KIND: ideal}
+COMMUNICATION: dict[str, ModuleType] = {ideal.KIND: ideal, sampled.KIND: sampled}

@@ -62,6 +62,6 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws):
 
 
 @njit(**_JIT)
-def neighbours(blk, bus, par, mem):
+def neighbours(t, blk, bus, par, mem):
     """The true estimates and velocities."""
     return bus[4], bus[1]

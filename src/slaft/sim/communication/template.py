@@ -20,7 +20,7 @@ without the run axis), ``draws(config, formation, sim, streams, step0, nsteps)``
 ``rows(formation, sens, strs)`` -> (nrow_s, nrow_e) int arrays.
 
 Compiled: ``step_start(t, step, s, blk, bus, G, par, mem, draws)`` and
-``neighbours(blk, bus, par, mem) -> (nphat, nvel)``.
+``neighbours(t, blk, bus, par, mem) -> (nphat, nvel)`` (t: the evaluation's time).
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import ideal
+from . import ideal, sampled
 
 __all__ = ["SENSORS"]
 
 #: kind → sensor module.
-SENSORS: dict[str, ModuleType] = {ideal.KIND: ideal}
+SENSORS: dict[str, ModuleType] = {ideal.KIND: ideal, sampled.KIND: sampled}

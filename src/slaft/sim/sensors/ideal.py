@@ -79,3 +79,9 @@ def measure(t, blk, bus, G, par, mem, g, present):
             g[e + 1, 0, b] = -gx
             g[e + 1, 1, b] = -gy
             g[e + 1, 2, b] = -gz
+
+
+@njit(**_JIT)
+def own_velocity(blk, bus, par, mem):
+    """The own velocity the estimator uses: the true one."""
+    return bus.VEL

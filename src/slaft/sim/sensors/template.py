@@ -48,6 +48,9 @@ step_start(t, step, s, blk, bus, G, par, mem, draws, g, present)
     the block of runs (index into ``mem`` and ``draws``); ``bus = (P, VEL, H, SPD, PHAT)``.
 measure(t, blk, bus, G, par, mem, g, present)
     Write g (2 m_s, 3, B) and ``present`` (2 m_s, B) for this evaluation.
+own_velocity(blk, bus, par, mem) -> array (n, 3, B)
+    The own velocity ṗ_i the estimator uses (``bus.VEL``, or it plus a velocity sensor's
+    noise).
 """
 
 from __future__ import annotations
@@ -57,5 +60,5 @@ __all__ = ["REQUIRED"]
 #: Names every sensor module defines (checked by the contract test).
 REQUIRED = (
     "KIND", "RECIPROCAL", "STEP_START", "PURPOSES", "Config", "params", "memory", "draws",
-    "step_start", "measure",
+    "step_start", "measure", "own_velocity",
 )  # fmt: skip
