@@ -27,7 +27,7 @@ import numpy as np
 from slaft.analysis.summary import steady_rms
 from slaft.analysis.theory import sampling_number
 from slaft.scenario import Scenario, load_scenario
-from slaft.sim.engine import InitialConditions, simulate
+from slaft.sim import InitialConditions, simulate
 
 #: The settings each table varies; None = the baseline's own value.
 SWEEPS: dict[str, tuple[str, Sequence[float]]] = {
@@ -71,9 +71,8 @@ def run_point(scn: Scenario, seeds: int) -> dict[str, np.ndarray]:
         rep(ini.positions), rep(ini.estimates), rep(ini.headings), rep(ini.speeds)
     )
     ds = simulate(
-        scn.formation, scn.maneuver, batch, plant=scn.plant, airframe=scn.airframe,  # type: ignore[arg-type]
-        controller=scn.controller, sim=scn.sim, sensing=scn.sensing,
-        communication=scn.communication,
+        scn.formation, scn.maneuver, batch, plant=scn.config.plant, controller=scn.controller,
+        sim=scn.sim, sensor=scn.sensing, communication=scn.communication,
     )  # fmt: skip
     fol = scn.formation.followers
     t = ds["time"].values

@@ -32,7 +32,14 @@ from slaft.scenario import (
 from slaft.sim import InitialConditions
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLED = ["gap-2d", "paper-2d", "paper-2d-prism", "paper-3d", "paper-3d-perturbed"]
+BUNDLED = [
+    "gap-2d",
+    "paper-2d",
+    "paper-2d-prism",
+    "paper-3d",
+    "paper-3d-perturbed",
+    "paper-3d-realistic",
+]
 
 MINIMAL = """\
 [formation]
