@@ -151,3 +151,32 @@ def test_bad_run_keys(realistic: Scenario) -> None:
     sim = load_scenario("paper-3d", overrides=["sim.method=solve_ivp"]).sim
     with pytest.raises(SimulationError, match="solve_ivp"):
         _run(realistic, sim=sim)
+
+
+def test_cli_run_check_and_bad_keys(tmp_path) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from slaft.cli import app
+
+    runner = CliRunner()
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["run", "paper-3d-realistic", "--set", "sim.t_end=3", "--set",
+                              "outputs.figures=false", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert {"steady_tracking_rms", "steady_localization_rms", "edge_availability"} <= set(summary)
+    assert 0.0 < summary["edge_availability"] < 1.0
+    res = runner.invoke(app, ["check", "paper-3d-realistic"])
+    assert res.exit_code == 0, res.output  # advisory: a warning, not a failure
+    assert "WARN  sampling.period" in res.output
+    for key, value in (("sensing.rate_hz", "3"), ("sensing.latency_s", "0.0123"),
+                       ("sensing.fov_deg", "0"), ("communication.compensation", "predict"),
+                       ("sensing.burst_length", "0.5"), ("sim.seed", "-1")):  # fmt: skip
+        res = runner.invoke(app, ["run", "paper-3d-realistic", "--set", f"{key}={value}",
+                                  "--out", str(tmp_path / "bad")])  # fmt: skip
+        assert res.exit_code == 2, (key, res.output)
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert len(lines) == 1 and key in lines[0] and "Traceback" not in res.output
+        assert not (tmp_path / "bad").exists()

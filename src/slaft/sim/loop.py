@@ -284,7 +284,7 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                 if COMM_STEP_START and plant.INPUT == "unicycle":
                     # a unicycle's velocity is its command: the one it gives now, from what
                     # it knows before this step's arrivals, goes into its messages
-                    rhs(t, Xb, Ta, G, par, mem, W, g, present, rows, ws, CMD, k1, U, False, blk)
+                    rhs(t, Xb, Ta, G, par, mem, W, g, present, rows, ws, CMD, k1, U, no_u, blk)
                 gather(Xb, Ta, G, W)
                 bus = bus_of(W)
                 sensor.step_start(t, gs, s, blk, bus, G, par_sensor, mem_sensor, draws_sensor, g,
