@@ -1059,8 +1059,7 @@ class _Builder:
             part = getattr(self.cfg, table)
             if part is not None:
                 try:
-                    if part.rate_hz is not None:
-                        part.timing(sim.dt)
+                    part.timing(sim.dt)
                 except SlaftError as exc:
                     raise self.fail(_loc_from_message(str(exc), (table,)), str(exc)) from None
                 if sim.method != "rk4":

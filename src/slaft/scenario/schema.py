@@ -527,6 +527,6 @@ def scenario_json_schema() -> dict[str, Any]:
     --------
     >>> s = scenario_json_schema()
     >>> s["required"], sorted(s["properties"])[:3]
-    (['formation'], ['controller', 'description', 'design'])
+    (['formation'], ['analysis', 'communication', 'controller'])
     """
     return ScenarioConfig.model_json_schema()

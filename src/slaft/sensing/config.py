@@ -23,18 +23,13 @@ from __future__ import annotations
 
 from typing import Literal, NamedTuple
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError, ValidationError
 
+from .._config import ConfigModel
 from ..errors import SimulationError
 
 __all__ = ["CommunicationConfig", "SampleTiming", "SensingConfig", "instants", "steps_of"]
-
-
-class _Model(BaseModel):
-    """Unknown keys are errors, no type coercion, no NaN/inf (as every scenario table)."""
-
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
 class SampleTiming(NamedTuple):
@@ -72,7 +67,9 @@ def instants(s_first: int, s_last: int, period_steps: int) -> tuple[int, int]:
     return k0, max(0, s_last // period_steps - k0 + 1)
 
 
-def _timing(table: str, rate_hz: float, latency_s: float, dt: float) -> SampleTiming:
+def _timing(table: str, rate_hz: float | None, latency_s: float, dt: float) -> SampleTiming:
+    if rate_hz is None:  # every step (the validators allow no latency then)
+        return SampleTiming(1, 0, 1)
     n_per = steps_of(1.0 / rate_hz, dt, f"{table}.rate_hz", "the sample period 1/rate_hz =")
     if n_per < 1:
         raise SimulationError(
@@ -101,7 +98,7 @@ def _needs_rate(model: BaseModel, table: str, keys: tuple[str, ...], why: str) -
             raise _keyed(model, key, "needs_rate", msg)
 
 
-class SensingConfig(_Model):
+class SensingConfig(ConfigModel):
     """``[sensing]``: sampled bearing sensing (absent: the paper's ideal sensing).
 
     Bearings of the true positions are sampled every 1/``rate_hz`` s, gated by range and field
@@ -113,7 +110,8 @@ class SensingConfig(_Model):
         default=None,
         gt=0,
         description="Bearing samples per second; the period 1/rate_hz must be a multiple of "
-        "sim.dt. Required by every other key. Default: none (ideal, continuous sensing).",
+        "sim.dt. Required by every other key. Default: none (a sample at every step; without a "
+        "[sensing] table sensing is ideal and continuous).",
     )
     noise_deg: float = Field(
         default=0.0,
@@ -188,19 +186,13 @@ class SensingConfig(_Model):
             )
         return self
 
-    @property
-    def sampled(self) -> bool:
-        """True when bearings are sampled (``rate_hz`` given)."""
-        return self.rate_hz is not None
-
     def timing(self, dt: float) -> SampleTiming:
-        """Period, latency and buffer depth in steps of ``dt`` (keyed errors otherwise)."""
-        if self.rate_hz is None:
-            raise SimulationError("sensing.rate_hz is not set (ideal sensing has no timing)")
+        """Period, latency and buffer depth in steps of ``dt`` (keyed errors otherwise);
+        without ``rate_hz`` a sample at every step."""
         return _timing("sensing", self.rate_hz, self.latency_s, dt)
 
 
-class CommunicationConfig(_Model):
+class CommunicationConfig(ConfigModel):
     """``[communication]``: sampled, delayed, lossy messages (absent: ideal communication).
 
     A follower uses of each neighbour j (its estimate p̂_j, a leader's position p_j, and the
@@ -211,8 +203,8 @@ class CommunicationConfig(_Model):
         default=None,
         gt=0,
         description="Messages per second from every agent; the period 1/rate_hz must be a "
-        "multiple of sim.dt. Required by every other key. Default: none (ideal, continuous "
-        "communication).",
+        "multiple of sim.dt. Required by every other key. Default: none (a message at every "
+        "step; without a [communication] table communication is ideal).",
     )
     latency_s: float = Field(
         default=0.0,
@@ -241,13 +233,7 @@ class CommunicationConfig(_Model):
             )
         return self
 
-    @property
-    def sampled(self) -> bool:
-        """True when messages are sampled (``rate_hz`` given)."""
-        return self.rate_hz is not None
-
     def timing(self, dt: float) -> SampleTiming:
-        """Period, latency and buffer depth in steps of ``dt`` (keyed errors otherwise)."""
-        if self.rate_hz is None:
-            raise SimulationError("communication.rate_hz is not set (ideal communication)")
+        """Period, latency and buffer depth in steps of ``dt`` (keyed errors otherwise);
+        without ``rate_hz`` a message at every step."""
         return _timing("communication", self.rate_hz, self.latency_s, dt)

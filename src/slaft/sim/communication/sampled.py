@@ -17,7 +17,7 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ...sensing.config import CommunicationConfig, SampleTiming, instants
+from ...sensing.config import CommunicationConfig, instants
 from ...sensing.kernels import MessageState, message_params, message_step
 from ..randomness import purpose_index
 
@@ -65,10 +65,6 @@ def _stress_edges(formation: Any) -> NDArray:
     return formation.edges[formation.require_stresses() != 0]
 
 
-def _timing(config: Config, sim: Any) -> SampleTiming:
-    return SampleTiming(1, 0, 1) if config.rate_hz is None else config.timing(sim.dt)
-
-
 def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray]:
     """The slot of each directed sensing edge (2k: i←j, 2k+1: j←i) and stress edge."""
     slot, _, _ = _links(sens, strs)
@@ -84,13 +80,13 @@ def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray
 def params(config: Config, formation: Any, sim: Any) -> SampledCommParams:
     """The kernels' parameters."""
     _, recv, send = _links(formation.sensing_edges, _stress_edges(formation))
-    return SampledCommParams(*message_params(config), *_timing(config, sim), recv, send)
+    return SampledCommParams(*message_params(config), *config.timing(sim.dt), recv, send)
 
 
 def memory(config: Config, formation: Any, sim: Any) -> tuple[tuple[int, ...], ...]:
     """Pending messages and flags, held messages and flags, the values the laws read."""
     _, recv, _ = _links(formation.sensing_edges, _stress_edges(formation))
-    L, D = recv.size, _timing(config, sim).depth
+    L, D = recv.size, config.timing(sim.dt).depth
     return ((D, L, 7), (D, L), (L, 7), (L,), (L, 3), (L, 3))
 
 

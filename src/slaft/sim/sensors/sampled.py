@@ -15,7 +15,7 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ...sensing.config import SampleTiming, SensingConfig, instants
+from ...sensing.config import SensingConfig, instants
 from ...sensing.kernels import BearingDraws, BearingState, bearing_params, bearing_step
 from ..randomness import purpose_index
 
@@ -69,12 +69,6 @@ class SampledSensorParams(NamedTuple):
     record: bool
 
 
-def _timing(config: Config, sim: Any) -> SampleTiming:
-    if config.rate_hz is None:
-        return SampleTiming(1, 0, 1)
-    return config.timing(sim.dt)
-
-
 def _directed(formation: Any) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     se = np.asarray(formation.sensing_edges, dtype=np.int64)
     dir_i = np.ascontiguousarray(np.stack([se[:, 0], se[:, 1]], 1).ravel())
@@ -93,7 +87,7 @@ def params(config: Config, formation: Any, sim: Any) -> SampledSensorParams:
     m = dir_i.size
     return SampledSensorParams(
         *bearing_params(config, formation.d),
-        *_timing(config, sim),
+        *config.timing(sim.dt),
         dir_i=dir_i,
         dir_j=dir_j,
         measures=np.ascontiguousarray(~formation.is_leader[dir_i]),
@@ -107,7 +101,7 @@ def memory(config: Config, formation: Any, sim: Any) -> tuple[tuple[int, ...], .
     """GE states, pending samples, held bearings and flags, counters, velocity noise, the
     presence record, a work array."""
     m, n = 2 * len(formation.sensing_edges), formation.n
-    D = _timing(config, sim).depth
+    D = config.timing(sim.dt).depth
     R = _records(sim) if _records(sim) * m <= MAX_PRESENCE_RECORD else 0
     return ((m,), (D, m, 3), (D, m), (m, 3), (m,), (m,), (n, 3), (R, m), (1,), (n, 3))
 
