@@ -57,6 +57,9 @@ _SUMMARY_ROWS = (
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
+    ("steady_tracking_rms", "steady tracking RMS (last steady_window)", "m"),
+    ("steady_localization_rms", "steady localization RMS (last steady_window)", "m"),
+    ("edge_availability", "bearing availability", ""),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
     ("localized", "verdict: localized (final error < loc_thr.)", ""),
@@ -266,8 +269,10 @@ def _kernels_cold() -> bool:
         if scn is None:
             return is_cold(PLANTS["unicycle"], CONTROLLERS["slaft"], SENSORS["ideal"],
                            COMMUNICATION["ideal"], False)  # fmt: skip
-        return is_cold(PLANTS[scn.plant], CONTROLLERS[scn.controller.scheme], SENSORS["ideal"],
-                       COMMUNICATION["ideal"], False)  # fmt: skip
+        sensor = scn.sensing.kind if scn.sensing is not None else "ideal"
+        comm = scn.communication.kind if scn.communication is not None else "ideal"
+        return is_cold(PLANTS[scn.plant], CONTROLLERS[scn.controller.scheme], SENSORS[sensor],
+                       COMMUNICATION[comm], False)  # fmt: skip
     except Exception:  # pragma: no cover - a numba without these internals: say nothing
         return False
 
@@ -476,7 +481,12 @@ def _write_outputs(
         "run_id": run_id,
         "scenario": scn.name,
         "overrides": list(scn.overrides),
-        **summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold),
+        **summarize(
+            ds,
+            loc_threshold=opts.loc_threshold,
+            track_threshold=opts.track_threshold,
+            steady_window=scn.config.analysis.steady_window,
+        ),
     }
     written = ["result.nc", "summary.json"]
     if opts.csv:

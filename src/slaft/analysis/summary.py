@@ -17,14 +17,21 @@ from ..formation.bearing import bearing_laplacian_ff
 from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
-__all__ = ["PE_SAMPLES_PER_WINDOW", "STEADY_WINDOW", "formation_from_result", "summarize"]
+__all__ = [
+    "DEFAULT_STEADY_WINDOW",
+    "PE_SAMPLES_PER_WINDOW",
+    "edge_availability",
+    "formation_from_result",
+    "steady_rms",
+    "summarize",
+]
 
 #: The summary evaluates the PE condition only on a record with at least this many samples
 #: per window T (``sim.record_interval ≤ T / 20``).
 PE_SAMPLES_PER_WINDOW = 20
 
-#: Default window of the steady errors ``steady_*_rms``: the last 30 s of a run [s].
-STEADY_WINDOW = 30.0
+#: Default of ``analysis.steady_window``: the final seconds the steady-state RMS covers [s].
+DEFAULT_STEADY_WINDOW = 30.0
 
 
 def _first_time_below(t: np.ndarray, err: np.ndarray, thr: float) -> float | None:
@@ -37,6 +44,29 @@ def _first_time_below(t: np.ndarray, err: np.ndarray, thr: float) -> float | Non
     return float(t[above[-1] + 1])
 
 
+def steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
+    """RMS of ``err`` (time × followers) over the followers and the last ``window`` seconds.
+
+    >>> t = np.arange(5.0)
+    >>> steady_rms(t, np.array([[9, 9], [9, 9], [9, 9], [3, 4], [4, 3]]), 1.5)
+    3.5355339059327378
+    """
+    keep = t >= t[-1] - window - 1e-9 * max(1.0, abs(t[-1]))
+    return float(np.sqrt(np.mean(err[keep] ** 2)))
+
+
+def edge_availability(ds: xr.Dataset) -> float:
+    """Mean fraction of the followers' directed sensing-edge samples that were taken.
+
+    From the variable ``edge_availability`` (docs/results.md); 1 for ideal sensing (every
+    bearing is always present).
+    """
+    if "edge_availability" not in ds:
+        return 1.0
+    v = ds["edge_availability"].values
+    return float(np.mean(v)) if v.size else 1.0
+
+
 def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
     if name not in ds:
         return None
@@ -46,15 +76,9 @@ def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
     return [float(np.nanmin(v)) * scale, float(np.nanmax(v)) * scale]
 
 
-def _steady_rms(t: np.ndarray, err: np.ndarray, window: float) -> float:
-    """RMS over followers and over the last ``window`` seconds of an error (time, follower)."""
-    keep = t >= t[-1] - window
-    return float(np.sqrt(np.mean(err[keep] ** 2)))
-
-
 #: The variables a summary reads.
 _USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
-         "thrust", "lift", "load_factor", "speed_command")  # fmt: skip
+         "thrust", "lift", "load_factor", "speed_command", "edge_availability")  # fmt: skip
 
 
 def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
@@ -75,7 +99,7 @@ def summarize(
     loc_threshold: float = 1e-3,
     track_threshold: float = 1e-2,
     pe_window: float | None = None,
-    steady_window: float = STEADY_WINDOW,
+    steady_window: float = DEFAULT_STEADY_WINDOW,
     pe_condition: bool = True,
 ) -> dict[str, Any] | list[dict[str, Any]]:
     """Key figures of a run (a dict), or of each run of a batch (a list of dicts), JSON-ready.
@@ -90,7 +114,8 @@ def summarize(
     pe_window : float, optional
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
     steady_window : float
-        The steady errors are taken over the last ``steady_window`` seconds of the run [s].
+        ``steady_tracking_rms`` / ``steady_localization_rms`` are the RMS over the followers
+        and the last ``steady_window`` seconds of ‖p_i - p_i*‖ / ‖p̂_i - p_i‖ [m].
     pe_condition : bool
         Evaluate the PE condition and Theorem 1's bound (an eigenvalue problem per window:
         about half the cost of a summary; sweeps skip it).  If False those keys are None
@@ -103,6 +128,9 @@ def summarize(
         ``final_tracking_error``, ``max_tracking_error`` (followers, after t = 0),
         ``steady_tracking_rms`` / ``steady_localization_rms`` (RMS over the followers and
         over the last ``steady_window`` seconds of ‖p_i − p_i*‖ / ‖p̂_i − p_i‖),
+        ``steady_window``,
+        ``edge_availability`` (mean fraction of the directed sensing edges' samples that were
+        taken; 1 for ideal sensing),
         ``t_localized``, ``t_tracked``, ``localized``, ``tracked`` (the final errors are
         below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
@@ -152,9 +180,10 @@ def summarize(
         "final_localization_error": float(loc_max[-1]),
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
-        "steady_tracking_rms": _steady_rms(t, trk, steady_window),
-        "steady_localization_rms": _steady_rms(t, loc, steady_window),
+        "steady_tracking_rms": steady_rms(t, trk, steady_window),
+        "steady_localization_rms": steady_rms(t, loc, steady_window),
         "steady_window": float(steady_window),
+        "edge_availability": edge_availability(ds),
         "t_localized": _first_time_below(t, loc_max, loc_threshold),
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,

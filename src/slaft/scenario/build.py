@@ -298,6 +298,23 @@ class _Builder:
         except SlaftError as exc:  # keyed "sim.<name>"
             raise self.place(exc, (), default=("sim",)) from None
 
+    def sampled(self, sim: SimConfig) -> tuple[Any, Any]:
+        """The [sensing] / [communication] tables, their timing checked against sim.dt."""
+        out: list[Any] = []
+        for table in ("sensing", "communication"):
+            part = getattr(self.cfg, table)
+            if part is not None:
+                try:
+                    part.timing(sim.dt)
+                except SlaftError as exc:  # keyed "<table>.rate_hz" / "<table>.latency_s"
+                    raise self.place(exc, (), default=(table,)) from None
+                if sim.method != "rk4":
+                    raise self.fail(
+                        (table,), "sampled sensing and messages need sim.method = 'rk4'"
+                    )
+            out.append(part)
+        return out[0], out[1]
+
     def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
         """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
         if self.ignore_limits:
@@ -435,11 +452,12 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        sensing, communication = self.sampled(sim)
         self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         init = self.initial(f, man, plant, effective_v_min(sim, plant))
         return Scenario(
             name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,
             plant=plant, airframe=af, controller=ctrl, sim=sim, initial=init, design=design,
-            overrides=overrides,
+            overrides=overrides, sensing=sensing, communication=communication,
         )  # fmt: skip

@@ -58,6 +58,9 @@ class Scenario:
         The SDP result when the stresses were designed.
     overrides : tuple of str
         The ``key=value`` overrides applied.
+    sensing, communication : component config or None
+        The sampled sensor and communication (``[sensing]``, ``[communication]``,
+        docs/sensing.md); None: ideal.
     """
 
     name: str
@@ -73,6 +76,8 @@ class Scenario:
     initial: InitialConditions
     design: StressDesign | None = None
     overrides: tuple[str, ...] = ()
+    sensing: Any = None
+    communication: Any = None
 
     @property
     def dim(self) -> int:
@@ -105,6 +110,8 @@ class Scenario:
             plant=self.config.plant,
             controller=self.controller,
             sim=self.sim,
+            sensor=self.sensing,
+            communication=self.communication,
             progress=progress,
             seeds=seeds,
             indices=indices,
@@ -130,4 +137,6 @@ class Scenario:
             controller=self.controller,
             sim=self.sim,
             plant=self.plant,
+            sensing=self.sensing,
+            communication=self.communication,
         )

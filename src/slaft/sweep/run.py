@@ -87,8 +87,9 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
         seeds=seeds, indices=np.zeros(len(seeds), dtype=np.int64)
     )
     opts = scn.config.outputs
-    rows = summarize(ds, loc_threshold=opts.loc_threshold,
-                     track_threshold=opts.track_threshold, pe_condition=False)  # fmt: skip
+    rows = summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold,
+                     steady_window=scn.config.analysis.steady_window,
+                     pe_condition=False)  # fmt: skip
     assert isinstance(rows, list)
 
     def num(v: Any) -> float:

@@ -52,14 +52,27 @@ def _round(a: NDArray[np.float64], digits: int = 3) -> list[Any]:
     return [None if not math.isfinite(v) else float(v) for v in a.ravel()]
 
 
-def _edge_states(r: Run, idx: NDArray[np.int64], m: int) -> NDArray[np.bool_]:
-    """(frames, m) presence of each undirected sensing edge.  ``edge_present`` may be given
-    per undirected edge (last dim m) or per directed measurement (2m, interleaved 2k = i→j,
-    2k+1 = j→i): an edge is drawn present when at least one of its directions is.  Without
-    the variable every edge is present (ideal sensing)."""
+def _edge_states(r: Run, idx: NDArray[np.int64], edges: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(frames, m) presence of each of the m undirected edges ``edges``.  ``edge_present``
+    is what the sampled sensor records (docs/results.md): dim ``sensing_edge``, the directed
+    measurements of the followers, named by the coordinates ``sensing_edge_from`` /
+    ``sensing_edge_to``; it may also be given per undirected edge (last dim m) or per directed
+    measurement (2m, interleaved 2k = i→j, 2k+1 = j→i).  An edge is drawn present when at
+    least one of its measured directions is; an edge nobody measures (between leaders), and
+    every edge without the variable (ideal sensing), is present."""
+    m = int(edges.shape[0])
     if "edge_present" not in r.ds:
         return np.ones((idx.size, m), dtype=bool)
     v = np.asarray(r.ds["edge_present"].values, dtype=float)
+    if "sensing_edge_from" in r.ds.coords and v.ndim == 2 and v.shape[0] == r.t.size:
+        fr = np.asarray(r.ds["sensing_edge_from"].values, dtype=np.int64)
+        to = np.asarray(r.ds["sensing_edge_to"].values, dtype=np.int64)
+        lo, hi = np.minimum(fr, to), np.maximum(fr, to)
+        elo, ehi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+        hit = (lo[:, None] == elo[None, :]) & (hi[:, None] == ehi[None, :])  # (meas, m)
+        on = np.nan_to_num(v[idx]) > 0
+        seen = (on.astype(np.int64) @ hit.astype(np.int64)) > 0
+        return seen | ~hit.any(axis=0)[None, :]
     if v.ndim != 2 or v.shape[0] != r.t.size or v.shape[1] not in (m, 2 * m):
         raise SlaftError(
             f"edge_present has shape {v.shape}; expected (time, {m}) or (time, {2 * m})"
@@ -158,7 +171,7 @@ def build_view(
     Q, Eq = P - c, E - c
     Tq = None if Tg is None else Tg - c
     sens = topo.edges[topo.sensing]
-    present = _edge_states(r, idx, int(topo.edges.shape[0]))[:, topo.sensing]
+    present = _edge_states(r, idx, topo.edges)[:, topo.sensing]
     loc = (
         np.asarray(r.ds["loc_error"].values, float)
         if "loc_error" in r.ds
