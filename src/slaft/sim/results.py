@@ -192,6 +192,7 @@ def build_dataset(
     )
     if batched:
         ds["status"] = (("run",), np.array([rp.status.value for rp in reports]))
+        ds["status_message"] = (("run",), np.array([rp.message for rp in reports]))
         ds["event_time"] = (
             ("run",),
             np.array([np.nan if rp.time is None else rp.time for rp in reports]),
