@@ -55,6 +55,9 @@ def main(argv: list[str]) -> int:
     where.mkdir(parents=True, exist_ok=True)
     bad = 0
     for name, run in cases().items():
+        if mode == "compare" and not (where / f"{name}.npz").is_file():
+            print(f"{name}: no reference (not a case of the reference checkout)")
+            continue
         ds = run()
         arrays = {k: np.asarray(v.values) for k, v in ds.data_vars.items()}
         arrays["time"] = ds["time"].values
