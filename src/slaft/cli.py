@@ -48,7 +48,7 @@ app = typer.Typer(
     "fixed-wing UAV swarms: run, check and design scenarios.",
 )
 
-_STATE: dict[str, bool] = {"debug": False}
+_STATE: dict[str, Any] = {"debug": False}
 
 #: Keys of the summary printed by ``slaft run`` (label, unit).
 _SUMMARY_ROWS = (
@@ -56,6 +56,9 @@ _SUMMARY_ROWS = (
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
+    ("steady_tracking_rms", "steady tracking RMS (last steady_window)", "m"),
+    ("steady_localization_rms", "steady localization RMS (last steady_window)", "m"),
+    ("edge_availability", "bearing availability", ""),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
     ("localized", "verdict: localized (final error < loc_thr.)", ""),
@@ -359,15 +362,23 @@ PROGRESS_EVERY_S = 5.0
 
 
 def _kernels_cold() -> bool:
-    """True if the compiled time loop is neither loaded nor in numba's on-disk cache."""
+    """True if the compiled loop of the running scenario's components (``_STATE["scenario"]``;
+    default: the 2-D unicycle with the slaft controller) is neither loaded nor cached."""
+    scn = _STATE.get("scenario")
     try:
-        from .sim import kernel as K
+        from .control import CONTROLLERS
+        from .models.plants import PLANTS
+        from .sim.communication import COMMUNICATION
+        from .sim.compile import is_cold
+        from .sim.sensors import SENSORS
 
-        disp = K.run_chunk
-        if disp.signatures:
-            return False
-        index = Path(disp._cache._cache_file._index_path)  # numba's cache index of the kernel
-        return not (index.is_file() and index.stat().st_mtime >= Path(K.__file__).stat().st_mtime)
+        if scn is None:
+            return is_cold(PLANTS["unicycle"], CONTROLLERS["slaft"], SENSORS["ideal"],
+                           COMMUNICATION["ideal"], False)  # fmt: skip
+        sensor = scn.sensing.kind if scn.sensing is not None else "ideal"
+        comm = scn.communication.kind if scn.communication is not None else "ideal"
+        return is_cold(PLANTS[scn.plant], CONTROLLERS[scn.controller.scheme], SENSORS[sensor],
+                       COMMUNICATION[comm], False)  # fmt: skip
     except Exception:  # pragma: no cover - a numba without these internals: say nothing
         return False
 
@@ -392,8 +403,12 @@ def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
 
 def _simulate(scn: Any, quiet: bool) -> Any:
     console = Console(stderr=True)
+    from .sim import compile as _compile
+
+    _compile.NOTICE[0] = None  # the CLI says it in its own words (or not at all: --quiet)
     if quiet:
         return scn.simulate()
+    _STATE["scenario"] = scn
     if scn.sim.method == "rk4" and _kernels_cold():
         print("compiling kernels (first run only, ~20 s)", file=sys.stderr, flush=True)
     if not console.is_terminal:
@@ -561,17 +576,23 @@ def _write_outputs(
     """Write result.nc, trajectories.csv, figures/ and (last) summary.json into ``folder``."""
     from .analysis import summarize
     from .rundir import write_bytes
+    from .sim.results import result_bytes, tag_run
 
-    ds.attrs["run_id"] = run_id
+    tag_run(ds, run_id)
     # serialise in memory, then write with plain os.write: a full disk is an OSError here
     # (HDF5 writing straight to a full disk can crash the process)
-    write_bytes(folder / "result.nc", ds.to_netcdf(engine="h5netcdf"))
+    write_bytes(folder / "result.nc", result_bytes(ds))
     opts = scn.config.outputs
     summary: dict[str, Any] = {
         "run_id": run_id,
         "scenario": scn.name,
         "overrides": list(scn.overrides),
-        **summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold),
+        **summarize(
+            ds,
+            loc_threshold=opts.loc_threshold,
+            track_threshold=opts.track_threshold,
+            steady_window=scn.config.analysis.steady_window,
+        ),
     }
     written = ["result.nc", "summary.json"]
     if opts.csv:
@@ -895,14 +916,13 @@ def plot(
 def _open_run(directory: Path) -> tuple[Any, Path]:
     """The result Dataset of a run folder (or of its ``result.nc``) and the folder, which is
     where ``plot``, ``view``, ``export`` and ``animate`` write."""
-    import xarray as xr
+    from .sim.results import open_result
 
     nc = directory if directory.suffix == ".nc" else directory / "result.nc"
     if not nc.is_file():
         raise SlaftError(f"{nc}: no such file (write it with `slaft run SCENARIO --out DIR`)")
     try:
-        with xr.open_dataset(nc, engine="h5netcdf") as handle:
-            ds = handle.load()
+        ds = open_result(nc)
     except Exception as exc:
         if _STATE["debug"]:
             raise
@@ -1017,6 +1037,7 @@ def compare(
     """Compare runs: their summaries side by side and an overlay of the error curves."""
     from .analysis import summarize
     from .rundir import write_new_file, write_run_file
+    from .sim.results import attr_json
     from .viz import figure_bytes, plot_compare
 
     if len(directories) < 2:
@@ -1030,11 +1051,11 @@ def compare(
             summary = json.loads(path.read_text(encoding="utf-8"))
         else:
             summary = {"scenario": ds.attrs.get("scenario_name", "?"),
-                       "overrides": json.loads(ds.attrs.get("scenario_overrides", "[]")),
+                       "overrides": attr_json(ds.attrs, "scenario_overrides", []),
                        **summarize(ds)}  # fmt: skip
         summary.setdefault("localized", summary.get("t_localized") is not None)
         summary.setdefault("tracked", summary.get("t_tracked") is not None)
-        summary["scheme"] = json.loads(ds.attrs.get("controller", "{}")).get("scheme")
+        summary["scheme"] = attr_json(ds.attrs, "controller", {}).get("scheme")
         summaries.append(summary)
     con = _out()
     if not con.is_terminal:  # a file or a pipe: full rows, no wrapping at 80 columns

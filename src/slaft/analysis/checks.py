@@ -19,19 +19,20 @@ advisory: see :data:`ADVISORY_CHECKS`).  ``slaft check`` prints this report for 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..checks import Check, CheckReport
-from ..control.config import ControllerConfig
+from ..control import ControllerConfig
 from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..sim.engine import InitialConditions, SimConfig, default_v_min
-from .theory import pe_alpha, proposition1, rate_bound
+from .theory import SAMPLING_LIMIT, pe_alpha, proposition1, rate_bound, sampling_number
 
 __all__ = [
     "ADVISORY_CHECKS",
@@ -44,7 +45,7 @@ __all__ = [
 #: Checks of :func:`closed_loop_checks` that are reported but do not decide ``ok``:
 #: Proposition 1 is the paper's conservative *sufficient* condition
 #: (docs/clarifications.md, section 8).
-ADVISORY_CHECKS = frozenset({"proposition1"})
+ADVISORY_CHECKS = frozenset({"proposition1", "sampling.period"})
 
 
 def effective_v_min(sim: SimConfig, plant: str) -> float:
@@ -93,6 +94,8 @@ def closed_loop_checks(
     controller: ControllerConfig,
     sim: SimConfig,
     plant: str,
+    sensing: Any = None,
+    communication: Any = None,
 ) -> CheckReport:
     """Every a-priori check of a closed loop, each with its number (see the module text).
 
@@ -111,6 +114,9 @@ def closed_loop_checks(
     plant : str
         ``"unicycle"``, ``"matrix"`` or ``"sixstate"`` (default stall speed, initial
         velocity error).
+    sensing, communication : component config or None
+        The sampled sensor / communication (``rate_hz``: the ``sampling.period`` check,
+        docs/robustness.md); None: ideal.
 
     Examples
     --------
@@ -190,6 +196,34 @@ def closed_loop_checks(
             ),
         )
     )
+    periods = [
+        1.0 / p.rate_hz if p.rate_hz is not None else sim.dt
+        for p in (sensing, communication)
+        if p is not None
+    ]
+    if periods:
+        lam_max = float(np.linalg.eigvalsh(lff)[:, -1].max())
+        period = max(periods)
+        k_delta = controller.k_delta
+        num = sampling_number(period, k_delta, lam_max)
+        ok = num < SAMPLING_LIMIT
+        checks.append(
+            Check(
+                "sampling.period",
+                ok,
+                num,
+                f"T·k_δ·λ_max(L_Bff) = {period:g} s × {k_delta:g} × {lam_max:.4g} = "
+                f"{num:.3g} "
+                + (
+                    f"< {SAMPLING_LIMIT:g}: the sampling period is short against the "
+                    "estimator's fastest mode"
+                    if ok
+                    else f"≥ {SAMPLING_LIMIT:g}: the sampling period is long against the "
+                    "estimator's fastest mode; held messages bias the estimate in "
+                    "proportion (docs/robustness.md) [advisory]"
+                ),
+            )
+        )
     window = sim.pe_window
     if t[-1] - t[0] >= window:
         pe = pe_alpha(t, lff, window)

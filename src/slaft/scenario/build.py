@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..analysis.checks import effective_v_min
-from ..control.config import ControllerConfig
+from ..control import ControllerSettings
 from ..errors import ScenarioError, SlaftError, format_key
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
@@ -28,7 +28,7 @@ from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
 from ..sim.cost import Limits, check_cost, estimate_cost
-from ..sim.engine import FIXED_WING_V_MIN, InitialConditions, SimConfig
+from ..sim.engine import InitialConditions, SimConfig, default_v_min
 from .locate import Source
 from .model import Scenario
 from .schema import ScenarioConfig
@@ -289,17 +289,31 @@ class _Builder:
             raise self.place(exc, ("plant",)) from None
         return kind, af
 
-    def controller(self) -> ControllerConfig:
-        try:
-            return ControllerConfig(**self.cfg.controller.model_dump())
-        except SlaftError as exc:  # keyed "controller.<name>"
-            raise self.place(exc, (), default=("controller",)) from None
+    def controller(self) -> ControllerSettings:
+        return self.cfg.controller  # validated by the component's own config
 
     def sim(self) -> SimConfig:
         try:
             return SimConfig(**self.cfg.sim.model_dump())
         except SlaftError as exc:  # keyed "sim.<name>"
             raise self.place(exc, (), default=("sim",)) from None
+
+    def sampled(self, sim: SimConfig) -> tuple[Any, Any]:
+        """The [sensing] / [communication] tables, their timing checked against sim.dt."""
+        out: list[Any] = []
+        for table in ("sensing", "communication"):
+            part = getattr(self.cfg, table)
+            if part is not None:
+                try:
+                    part.timing(sim.dt)
+                except SlaftError as exc:  # keyed "<table>.rate_hz" / "<table>.latency_s"
+                    raise self.place(exc, (), default=(table,)) from None
+                if sim.method != "rk4":
+                    raise self.fail(
+                        (table,), "sampled sensing and messages need sim.method = 'rk4'"
+                    )
+            out.append(part)
+        return out[0], out[1]
 
     def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
         """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
@@ -317,11 +331,9 @@ class _Builder:
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
         if sim.v_min is not None:
             vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
-        elif plant != "unicycle":
-            vmin = FIXED_WING_V_MIN
-            origin = f"sim.v_min = {vmin:g} m/s (the default for fixed-wing plants)"
         else:
-            return
+            vmin = default_v_min(plant)
+            origin = f"sim.v_min = {vmin:g} m/s (the default of plant {plant!r})"
         if vmin <= 0:
             return
         try:
@@ -440,11 +452,12 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
+        sensing, communication = self.sampled(sim)
         self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         init = self.initial(f, man, plant, effective_v_min(sim, plant))
         return Scenario(
             name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,
             plant=plant, airframe=af, controller=ctrl, sim=sim, initial=init, design=design,
-            overrides=overrides,
+            overrides=overrides, sensing=sensing, communication=communication,
         )  # fmt: skip

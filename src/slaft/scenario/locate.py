@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pydantic import ValidationError
 
 from ..errors import ScenarioError, SlaftError, format_key
-from .schema import STAGE_KINDS
+from .schema import COMPONENT_TABLES, STAGE_KINDS
 from .toml_lines import Loc
 
 __all__ = ["Source", "display_key", "from_validation_error"]
@@ -130,8 +130,16 @@ def from_validation_error(src: Source, exc: ValidationError) -> ScenarioError:
         # discriminated unions insert the tag ("shear") after the list index
         if isinstance(part, str) and part in STAGE_KINDS and k > 0 and isinstance(raw[k - 1], int):
             continue
+        # ... and the component's kind after its table ([plant], [controller])
+        if k == 1 and raw[0] in COMPONENT_TABLES and part in COMPONENT_TABLES[raw[0]]:
+            continue
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
+    if err["type"] == "union_tag_invalid" and tuple(loc) in {(t,) for t in COMPONENT_TABLES}:
+        tag = "scheme" if loc[0] == "controller" else "kind"
+        loc.append(tag)
+        ctx = err.get("ctx", {})
+        msg = f"must be one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag', '?')!r}"
     if err["type"] == "extra_forbidden":
         key = _clip(repr(loc[-1]))
         msg = f"unknown key {key} (not part of the scenario format; see docs/scenarios.md)"

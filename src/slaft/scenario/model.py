@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -13,12 +12,13 @@ from numpy.typing import NDArray
 from ..analysis.checks import closed_loop_checks, effective_v_min, target_feasibility
 from ..analysis.checks import target_times as _target_times
 from ..checks import CheckReport
-from ..control.config import ControllerConfig
+from ..control import ControllerSettings
 from ..formation.graph import Formation
 from ..maneuver.feasibility import FeasibilityReport
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..sim.engine import InitialConditions, SimConfig, simulate
+from ..sim.results import tag_scenario
 from .schema import ScenarioConfig
 from .sources import description
 
@@ -50,13 +50,17 @@ class Scenario:
     plant : str
         ``"unicycle"``, ``"matrix"`` or ``"sixstate"``.
     airframe : Airframe
-    controller : ControllerConfig
+    controller : controller config
+        The ``[controller]`` table (``slaft.control.ControllerConfig``).
     sim : SimConfig
     initial : InitialConditions
     design : StressDesign or None
         The SDP result when the stresses were designed.
     overrides : tuple of str
         The ``key=value`` overrides applied.
+    sensing, communication : component config or None
+        The sampled sensor and communication (``[sensing]``, ``[communication]``,
+        docs/sensing.md); None: ideal.
     """
 
     name: str
@@ -67,11 +71,13 @@ class Scenario:
     maneuver: AffineManeuver
     plant: str
     airframe: Airframe
-    controller: ControllerConfig
+    controller: ControllerSettings
     sim: SimConfig
     initial: InitialConditions
     design: StressDesign | None = None
     overrides: tuple[str, ...] = ()
+    sensing: Any = None
+    communication: Any = None
 
     @property
     def dim(self) -> int:
@@ -88,25 +94,29 @@ class Scenario:
         """Effective stall speed [m/s] (``sim.v_min``, or the plant's default)."""
         return effective_v_min(self.sim, self.plant)
 
-    def simulate(self, progress: Any = None) -> xr.Dataset:
+    def simulate(
+        self, progress: Any = None, *, seeds: Any = None, indices: Any = None
+    ) -> xr.Dataset:
         """Run :func:`slaft.sim.simulate` on this scenario.
 
         The result's attributes also hold the scenario text (``scenario``), its name
-        (``scenario_name``) and the overrides (``scenario_overrides``, JSON).
+        (``scenario_name``) and the overrides (``scenario_overrides``, JSON).  ``seeds`` and
+        ``indices`` (one per run) override the runs' random keys (``slaft.sim.simulate``).
         """
         ds = simulate(
             self.formation,
             self.maneuver,
             self.initial,
-            plant=self.plant,  # type: ignore[arg-type]
-            airframe=self.airframe,
+            plant=self.config.plant,
             controller=self.controller,
             sim=self.sim,
+            sensor=self.sensing,
+            communication=self.communication,
             progress=progress,
+            seeds=seeds,
+            indices=indices,
         )
-        ds.attrs["scenario"] = self.text
-        ds.attrs["scenario_name"] = self.name
-        ds.attrs["scenario_overrides"] = json.dumps(list(self.overrides))
+        tag_scenario(ds, self.text, self.name, list(self.overrides))
         return ds
 
     # ------------------------------------------------------------------ checks
@@ -127,4 +137,6 @@ class Scenario:
             controller=self.controller,
             sim=self.sim,
             plant=self.plant,
+            sensing=self.sensing,
+            communication=self.communication,
         )

@@ -80,13 +80,16 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     scn = spec.scenario_at(spec.point(block.point))
     seeds = spec.run_seeds(block.k0, block.k1)
     init = perturbed_initial(scn.initial, seeds, spec)
-    # the engine draws no random numbers yet: seeds drive only the initial perturbation;
-    # a per-run seed array goes to simulate() here once the engine takes one
+    # run k's random streams are those of `slaft run --set sim.seed=<base_seed + k>`:
+    # key (base_seed + k, 0) (docs/sweeps.md)
     sim = dataclasses.replace(scn.sim, record_eigenvalues=False)
-    ds = dataclasses.replace(scn, initial=init, sim=sim).simulate()
+    ds = dataclasses.replace(scn, initial=init, sim=sim).simulate(
+        seeds=seeds, indices=np.zeros(len(seeds), dtype=np.int64)
+    )
     opts = scn.config.outputs
-    rows = summarize(ds, loc_threshold=opts.loc_threshold,
-                     track_threshold=opts.track_threshold, pe_condition=False)  # fmt: skip
+    rows = summarize(ds, loc_threshold=opts.loc_threshold, track_threshold=opts.track_threshold,
+                     steady_window=scn.config.analysis.steady_window,
+                     pe_condition=False)  # fmt: skip
     assert isinstance(rows, list)
 
     def num(v: Any) -> float:

@@ -51,6 +51,7 @@ SUMMARY_VARIABLES: dict[str, str] = {
     "max_tracking_error": "m",
     "steady_tracking_rms": "m",
     "steady_localization_rms": "m",
+    "edge_availability": "1",
     "t_localized": "s",
     "t_tracked": "s",
     "min_neighbor_distance": "m",

@@ -76,10 +76,10 @@ def _floats(a: NDArray[np.float64]) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(a, float).ravel()]
 
 
-def _edge_present(r: Run, m: int) -> NDArray[np.bool_]:
+def _edge_present(r: Run, edges: NDArray[np.int64]) -> NDArray[np.bool_]:
     from .viewer import _edge_states
 
-    return _edge_states(r, np.arange(r.t.size), m)
+    return _edge_states(r, np.arange(r.t.size), edges)
 
 
 def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
@@ -120,7 +120,7 @@ def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
     H = unit_rows(_pad3(arr.velocity), np.array([1.0, 0.0, 0.0]))
     e = topo.edges
     sens = np.flatnonzero(topo.sensing)
-    present = _edge_present(r, int(e.shape[0]))
+    present = _edge_present(r, e)
     loc = np.asarray(r.ds["loc_error"].values, float) if "loc_error" in r.ds else None
     trk = np.asarray(r.ds["track_error"].values, float) if "track_error" in r.ds else None
     fol = r.followers
