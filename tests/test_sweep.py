@@ -203,7 +203,10 @@ def test_killed_sweep_resumes_every_run_once(
 ) -> None:
     """Ctrl-C (exit 130, one line), --resume, SIGKILL mid-way, --resume again: no finished
     block is redone, every other block runs once, the store equals the uninterrupted sweep."""
-    sf = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 4"))  # 16 blocks of 1 run
+    # 100 blocks of 1 run of 40 s each, so that the sweep is still running when the signals
+    # come, however fast the machine (16 blocks of 2 s runs could all finish first)
+    total = 100
+    sf = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 25").replace("t_end=2", "t_end=40"))
     store = tmp_path / "k" / "results.zarr"
     cmd = [sys.executable, "-m", "slaft.cli", "sweep", str(sf), "--out", str(tmp_path / "k"),
            "--block-size", "1", "--quiet"]  # fmt: skip
@@ -217,7 +220,7 @@ def test_killed_sweep_resumes_every_run_once(
     assert proc.returncode == 130, err
     assert err.count("\n") == 1 and "interrupted" in err and "--resume" in err, err
     n_int = _done_files(store)
-    assert 2 <= n_int < 16
+    assert 2 <= n_int < total
     proc = subprocess.Popen([*cmd, "--resume"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)  # fmt: skip
     try:
@@ -229,7 +232,7 @@ def test_killed_sweep_resumes_every_run_once(
     spec = load_sweep(sf)
     before = open_store(store)["done"].values.reshape(spec.n_points, -1)
     n_before = int(before.sum())
-    assert n_int + 2 <= n_before < 16, "the sweep must be killed mid-way"
+    assert n_int + 2 <= n_before < total, "the sweep must be killed mid-way"
     ran: list[tuple[int, int]] = []
     real = sweep_run.run_block
 
@@ -239,9 +242,9 @@ def test_killed_sweep_resumes_every_run_once(
 
     monkeypatch.setattr(sweep_run, "run_block", counting)
     res = run_sweep(spec, tmp_path / "k", resume=True)
-    assert len(ran) == len(set(ran)) == 16 - n_before == res.runs_now
+    assert len(ran) == len(set(ran)) == total - n_before == res.runs_now
     assert not any(before[g, b] for g, b in ran)
-    assert res.runs_done == 16
+    assert res.runs_done == total
     full = tmp_path / "full"
     run_sweep(spec, full, block_size=4)
     monkeypatch.undo()
