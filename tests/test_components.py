@@ -45,7 +45,7 @@ def test_plant_contract(kind: str) -> None:
     missing = [n for n in plant_template.REQUIRED if not hasattr(P, n)]
     assert not missing, f"plant {kind} lacks {missing}"
     assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in ("unicycle", "fixedwing")
-    assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) == 4 and P.V_MIN >= 0
+    assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) >= 1 and P.V_MIN >= 0
     assert issubclass(P.Config, BaseModel)
     cfg = P.Config(kind=kind)
     assert cfg.kind == kind
@@ -78,7 +78,7 @@ def test_plant_velocity_is_position_rate(kind: str) -> None:
     if P.INPUT == "unicycle":
         CMD[:, 0] = RNG.uniform(10, 20, (nf, B))
     dX = np.zeros_like(X)
-    U = np.zeros((nf, 4, B))
+    U = np.zeros((nf, len(P.INPUTS), B))
     P.rates(X, CMD, fol, P.params(P.Config(kind=kind)), VEL, dX, U, True)
     np.testing.assert_allclose(dX[:, :d], VEL[:, :d], rtol=1e-12, atol=1e-12)
     assert np.isfinite(dX).all() and np.isfinite(U).all()

@@ -538,7 +538,22 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
             table.add_row(f"[bold red]{label}[/]", "[bold red]NO[/]", unit)
             continue
         table.add_row(label, escape(text), unit)
+    for limit, row in (summary.get("saturation") or {}).items():
+        n_ag = len(row.get("agents") or [])
+        text = f"{100 * row['fraction']:.3g} % ({n_ag} agent{'s' if n_ag != 1 else ''})"
+        if row.get("time_outside"):
+            text += f", {_fmt(row['time_outside'])} s outside"
+        if row.get("peak_demanded") is not None:
+            text += f", peak {_fmt(row['peak_demanded'])}"
+        table.add_row(f"saturated: {limit}", escape(text), _LIMIT_UNITS.get(limit, ""))
     return table
+
+
+#: Units of the peak demands of ``saturation.<limit>`` (docs/envelope.md).
+_LIMIT_UNITS = {
+    "thrust_min": "N", "thrust_max": "N", "bank_max_deg": "deg", "speed_min": "m/s",
+    "speed_max": "m/s", "flight_path_max_deg": "deg",
+}  # fmt: skip
 
 
 def _verdict_failures(summary: dict[str, Any]) -> list[str]:

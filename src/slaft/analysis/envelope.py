@@ -12,7 +12,10 @@ time and agent of the worst excess (docs/envelope.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from ..checks import Check
@@ -20,10 +23,67 @@ from ..errors import ModelError
 from ..formation.graph import Formation
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
-from ..models.envelope import Envelope
+from ..models.envelope import LIMIT_NAMES, Envelope
 from ..models.fixedwing import virtual_to_real_array
+from ..sim.results import ResultInfo, formation_from_result
 
-__all__ = ["target_demands", "target_envelope_checks"]
+__all__ = ["saturation_summary", "target_demands", "target_envelope_checks"]
+
+#: Per limit: the variable of its demanded quantity, the display scale, and whether the
+#: peak is the largest (True) or the least (False) value.  The guidance limits (speed,
+#: flight-path) bound a *rate*: their peak is the extreme speed or |α| flown.
+_PEAK: dict[str, tuple[str, float, bool]] = {
+    "thrust_min": ("thrust_demand", 1.0, False),
+    "thrust_max": ("thrust_demand", 1.0, True),
+    "bank_max_deg": ("bank_demand", float(np.rad2deg(1.0)), True),
+    "load_factor_min": ("load_factor_demand", 1.0, False),
+    "load_factor_max": ("load_factor_demand", 1.0, True),
+    "speed_min": ("speed", 1.0, False),
+    "speed_max": ("speed", 1.0, True),
+    "flight_path_max_deg": ("flight_path_angle", float(np.rad2deg(1.0)), True),
+}
+
+
+def saturation_summary(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
+    """``saturation.<limit>`` of a single-run result with an envelope (docs/envelope.md).
+
+    For every limit set in ``[plant.envelope]``: ``fraction`` (of the followers' recorded
+    samples during which the limit was active), ``agents`` (the followers it was active
+    for), ``peak_demanded`` (the extreme demand over the followers: thrust [N], |bank|
+    [deg], load factor; for the speed and flight-path limits, which bound a rate, the
+    extreme speed [m/s] or |flight-path angle| [deg] flown), and for the speed and
+    flight-path limits ``time_outside`` [s] (record time during which a follower was
+    outside the limit).  Empty without an envelope.
+    """
+    info = ResultInfo.of(ds)
+    env = info.plant_config.get("envelope") or {}
+    names = [n for n in LIMIT_NAMES if env.get(n) is not None and f"saturated_{n}" in ds]
+    if not names:
+        return {}
+    fol = formation_from_result(ds).followers
+    t = ds["time"].values
+    dt_rec = np.diff(t, append=t[-1]) if t.size > 1 else np.zeros(1)
+    out: dict[str, dict[str, Any]] = {}
+    for name in names:
+        flag = ds[f"saturated_{name}"].values[:, fol] != 0
+        var, scale, largest = _PEAK[name]
+        vals = ds[var].values[:, fol] * scale
+        if name in ("bank_max_deg", "flight_path_max_deg"):
+            vals = np.abs(vals)
+        fin = vals[np.isfinite(vals)]
+        peak = None if fin.size == 0 else float(fin.max() if largest else fin.min())
+        row: dict[str, Any] = {
+            "fraction": float(flag.mean()) if flag.size else 0.0,
+            "agents": [int(a) for a in fol[flag.any(axis=0)]],
+            "peak_demanded": peak,
+        }
+        if name in ("speed_min", "speed_max", "flight_path_max_deg"):
+            lim = float(env[name])
+            with np.errstate(invalid="ignore"):
+                outside = vals < lim if name == "speed_min" else vals > lim
+            row["time_outside"] = float(dt_rec[outside.any(axis=1)].sum())
+        out[name] = row
+    return out
 
 
 def target_demands(

@@ -14,7 +14,9 @@ import xarray as xr
 from .._validate import check_number
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
+from ..models.envelope import LIMIT_NAMES
 from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
+from .envelope import saturation_summary
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = [
@@ -78,7 +80,9 @@ def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
 
 #: The variables a summary reads.
 _USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
-         "thrust", "lift", "load_factor", "speed_command", "edge_availability")  # fmt: skip
+         "thrust", "lift", "load_factor", "speed_command", "edge_availability",
+         "thrust_demand", "bank_demand", "load_factor_demand",
+         *(f"saturated_{n}" for n in LIMIT_NAMES))  # fmt: skip
 
 
 def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
@@ -137,7 +141,9 @@ def summarize(
         when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
         (Theorem 1, DESIGN §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``,
         ``steps``, and ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``,
-        ``bank_range_deg``, ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool).
+        ``bank_range_deg``, ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool);
+        with a flight envelope, ``saturation`` = {limit: {``fraction``, ``agents``,
+        ``peak_demanded``, ...}} (:func:`slaft.analysis.envelope.saturation_summary`).
     """
     if not isinstance(ds, xr.Dataset):
         raise SlaftError(f"summarize() takes an xarray.Dataset, got {type(ds).__name__}")
@@ -245,6 +251,9 @@ def summarize(
     out["lift_range"] = _rng(ds, "lift")
     out["load_factor_range"] = _rng(ds, "load_factor")
     out["negative_thrust"] = bool(out["thrust_range"] is not None and out["thrust_range"][0] < 0)
+    sat = saturation_summary(ds)
+    if sat:
+        out["saturation"] = sat
     if "speed_command" in ds:
         out["speed_command_range"] = _rng(ds, "speed_command")
         out["negative_speed_command"] = bool(np.nanmin(ds["speed_command"].values) <= 0)

@@ -283,8 +283,7 @@ class _Builder:
             raise self.fail(("plant", "kind"), '"unicycle" is a 2-D plant; a 3-D scenario uses '
                             '"matrix" or "sixstate"')  # fmt: skip
         try:
-            af = Airframe(mass=spec.mass, wing_area=spec.wing_area, cd0=spec.cd0, rho=spec.rho,
-                          g=spec.g)  # fmt: skip
+            af = spec.make_airframe()
         except SlaftError as exc:
             raise self.place(exc, ("plant",)) from None
         return kind, af

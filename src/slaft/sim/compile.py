@@ -7,8 +7,8 @@ is written to a small module file per combination (and per serial / parallel var
 the cache directory, imported, and compiled by numba with ``cache=True`` — the first run of
 a combination compiles it (the screen says so), later processes load it from disk.
 
-The file name carries a hash of the sources of ``slaft.sim``, ``slaft.control`` and
-``slaft.models`` and of numba's version, so an edited component never runs a stale loop.
+The file name carries a hash of the sources of ``slaft.sim``, ``slaft.control``,
+``slaft.models`` and ``slaft.sensing`` and of numba's version, so an edited component never runs a stale loop.
 The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 ``$XDG_CACHE_HOME/slaft`` (``~/.cache/slaft``).  See ``docs/architecture.md``.
 """
@@ -49,7 +49,7 @@ def cache_dir() -> Path:
 @cache
 def _sources_hash() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for sub in ("sim", "control", "models"):
+    for sub in ("sim", "control", "models", "sensing"):
         for p in sorted((_PKG / sub).rglob("*.py")):
             h.update(p.relative_to(_PKG).as_posix().encode())
             h.update(p.read_bytes())

@@ -96,10 +96,11 @@ def estimate_cost(
     steps = round(t_end / dt)
     every = max(1, round(record_interval / dt))
     records = steps // every + 2
-    S = len(PLANTS[plant].STATE) if plant in PLANTS else 7  # the plant's state columns
+    # the plant's state and recorded input columns
+    S, U = (len(PLANTS[plant].STATE), len(PLANTS[plant].INPUTS)) if plant in PLANTS else (7, 8)
     # per record and run: position, estimate, velocity (n·d each), target (shared), speed,
     # errors and the plant's inputs/angles (about 8 per agent), the raw state and inputs
-    per = 3 * n * d + 8 * n + n_f * (S + 4)
+    per = 3 * n * d + 8 * n + n_f * (S + U)
     if record_eigenvalues is None:
         record_eigenvalues = batch == 1
     if record_eigenvalues and d * n_f <= _MAX_EIG:

@@ -505,7 +505,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     # runs innermost: (blocks, followers, state, runs of the block)
     X = _to_blocks(s.X0, nblk, Bb)
     recX = np.full((nblk, R, nf, S, Bb), np.nan)
-    recU = np.full((nblk, R, nf, 4, Bb), np.nan)
+    recU = np.full((nblk, R, nf, len(s.plant.INPUTS), Bb), np.nan)
     status = np.zeros(nblk * Bb, dtype=np.int64)
     status[B:] = ST_PAD
     status = status.reshape(nblk, Bb)
@@ -593,7 +593,7 @@ def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Re
     )
     R = t_rec.size
     recX = np.full((1, R, *shape), np.nan)
-    recU = np.full((1, R, shape[0], 4), np.nan)
+    recU = np.full((1, R, shape[0], len(s.plant.INPUTS)), np.nan)
     recX[0, : sol.y.shape[1]] = sol.y.T.reshape(-1, *shape)
     status = np.zeros(1, dtype=np.int64)
     ev_t = np.full(1, np.nan)

@@ -34,6 +34,7 @@ PARALLEL = False
 
 D = plant.DIM
 S_PLANT = len(plant.STATE)
+N_U = len(plant.INPUTS)
 command = getattr(controller, "command_" + plant.INPUT)
 RECIPROCAL_SENSOR = sensor.RECIPROCAL
 RECIPROCAL_COMM = comm.RECIPROCAL
@@ -258,7 +259,7 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
         k3 = np.empty((nf, S, Bb))
         k4 = np.empty((nf, S, Bb))
         tmp = np.empty((nf, S, Bb))
-        U = np.zeros((nf, 4, Bb))
+        U = np.zeros((nf, N_U, Bb))
         ev = np.zeros((Bb, 3), dtype=np.int64)
         active = np.empty(Bb, dtype=np.bool_)
         Ta = np.zeros((3, n, 3))
@@ -298,7 +299,7 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                         for bb in range(Bb):
                             if active[bb]:
                                 recX[blk, slot, k, c, bb] = Xb[k, c, bb]
-                    for c in range(4):
+                    for c in range(N_U):
                         for bb in range(Bb):
                             if active[bb]:
                                 recU[blk, slot, k, c, bb] = U[k, c, bb]
@@ -364,7 +365,7 @@ def rhs_single(t, X, grid, r, G, par, mem, rows):
     g = np.zeros((ms2, 3, 1))
     present = np.ones((ms2, 1), dtype=np.bool_)
     dX = np.zeros((nf, S, 1))
-    U = np.zeros((nf, 4, 1))
+    U = np.zeros((nf, N_U, 1))
     CMD = np.zeros((nf, 4, 1))
     ws = controller.workspace(n, 1)
     blk = nf - nf  # variables, not literals: the same specialisation of rhs as run_chunk's
@@ -379,7 +380,7 @@ def events_single(X, A, b, r, G, all_i, all_j, U, lim):
     nf, S = X.shape
     Xb = np.empty((nf, S, 1))
     Xb[:, :, 0] = X
-    Ub = np.empty((nf, 4, 1))
+    Ub = np.empty((nf, N_U, 1))
     Ub[:, :, 0] = U
     T = np.zeros((3, n, 3))
     z = np.zeros((d, d))

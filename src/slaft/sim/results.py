@@ -51,7 +51,7 @@ class Record:
 
     t: NDArray[np.float64]  # (R,)
     X: NDArray[np.float64]  # (B, R, n_f, S)
-    U: NDArray[np.float64]  # (B, R, n_f, 4)
+    U: NDArray[np.float64]  # (B, R, n_f, len(plant.INPUTS))
     status: NDArray[np.int64]  # (B,)
     event_time: NDArray[np.float64]  # (B,)
     event_agents: NDArray[np.int64]  # (B, 2)
@@ -255,6 +255,7 @@ class ResultInfo:
     status: str
     status_message: str
     plant: str | None
+    plant_config: dict[str, Any]
     dimension: int | None
     controller: dict[str, Any]
     sim: dict[str, Any]
@@ -275,6 +276,7 @@ class ResultInfo:
             status=str(a.get("status", "ok")),
             status_message=str(a.get("status_message", "")),
             plant=a.get("plant"),
+            plant_config=_json(ds, "plant_config", {}),
             dimension=int(a["dimension"]) if "dimension" in a else None,
             controller=_json(ds, "controller", {}),
             sim=_json(ds, "sim", {}),

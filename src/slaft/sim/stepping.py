@@ -71,7 +71,7 @@ class SteppingPlant(Protocol):
         """Advance by ``dt`` with ``cmd`` held."""
 
     def inputs(self, cmd: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The recorded inputs (``INPUTS``) under the command ``cmd``, (n_f, 4)."""
+        """The recorded inputs (``INPUTS``) under the command ``cmd``, (n_f, len(INPUTS))."""
 
 
 def _interface(plant: SteppingPlant) -> Any:
@@ -133,7 +133,7 @@ def simulate_stepping(
     N, re, dt = sim.n_steps, sim.record_every, sim.dt
     t_rec = record_times(sim)
     recX = np.full((1, t_rec.size, nf, S_p + d), np.nan)
-    recU = np.full((1, t_rec.size, nf, 4), np.nan)
+    recU = np.full((1, t_rec.size, nf, len(plant.INPUTS)), np.nan)
     status, ev_t, ev = ST_OK, np.nan, (-1, -1)
     k = [np.zeros((nf, d, 1)) for _ in range(4)]
     cmd = np.zeros((nf, 4))

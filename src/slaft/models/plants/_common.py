@@ -5,14 +5,33 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, field_validator, model_validator
 
 from ..._config import ConfigModel
 from ..airframe import Airframe
+from ..envelope import AIRFRAME_PRESETS, LIMIT_NAMES, SAT_BITS, Envelope, EnvelopeLimits
 from ..fixedwing import virtual_to_real_array
 
-__all__ = ["AirframeParams", "PlantConfigBase", "fixedwing_result_variables"]
+__all__ = [
+    "FIXEDWING_INPUTS",
+    "FixedWingConfig",
+    "FixedWingParams",
+    "PlantConfigBase",
+    "fixedwing_params",
+    "fixedwing_result_variables",
+    "record_inputs",
+]
+
+#: Recorded input columns of the fixed-wing plants: the inputs flown (clipped to the
+#: envelope), the demanded ones (before clipping) and the saturation bits (``SAT_BITS``).
+FIXEDWING_INPUTS = (
+    "thrust", "lift", "bank", "tau", "thrust_demand", "lift_demand", "bank_demand", "saturation",
+)  # fmt: skip
+
+#: The airframe keys of ``[plant]`` (a preset gives the ones a scenario leaves out).
+AIRFRAME_KEYS = ("mass", "wing_area", "cd0", "rho", "g")
 
 
 class PlantConfigBase(ConfigModel):
@@ -30,34 +49,107 @@ class PlantConfigBase(ConfigModel):
         default=9.81, gt=0, description="Gravitational acceleration [m/s²]. Default: 9.81."
     )
 
-    def airframe(self) -> Airframe:
+    def make_airframe(self) -> Airframe:
         """The :class:`~slaft.models.Airframe` of these keys."""
         return Airframe(
             mass=self.mass, wing_area=self.wing_area, cd0=self.cd0, rho=self.rho, g=self.g
         )
 
 
-class AirframeParams(NamedTuple):
-    """Airframe constants by name for compiled kernels."""
+class FixedWingConfig(PlantConfigBase):
+    """``[plant]`` of the fixed-wing plants: the airframe keys, a preset and the envelope.
+
+    ``airframe = "<preset>"`` (``slaft.models.envelope.AIRFRAME_PRESETS``, docs/envelope.md)
+    gives the airframe keys and the ``[plant.envelope]`` limits the scenario leaves out; keys
+    written in the scenario win, one by one.
+    """
+
+    airframe: str | None = Field(
+        default=None,
+        description="An airframe preset: " + ", ".join(f'"{k}"' for k in AIRFRAME_PRESETS)
+        + " (docs/envelope.md). It fills the airframe keys and [plant.envelope] limits "
+        "that are not given. Default: none (the keys' own defaults, no envelope).",
+    )
+    envelope: Envelope | None = Field(
+        default=None,
+        description="[plant.envelope]: thrust, bank, load-factor, speed and flight-path "
+        "limits (docs/envelope.md). Default: none (the plant flies the raw command).",
+    )
+
+    @field_validator("airframe")
+    @classmethod
+    def _preset(cls, v: str | None) -> str | None:
+        if v is not None and v not in AIRFRAME_PRESETS:
+            raise ValueError(f"must be one of {sorted(AIRFRAME_PRESETS)}, got {v!r}")
+        return v
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill_from_preset(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or data.get("airframe") not in AIRFRAME_PRESETS:
+            return data
+        af, env = AIRFRAME_PRESETS[data["airframe"]]
+        out = {**{k: getattr(af, k) for k in AIRFRAME_KEYS}, **data}
+        given = data.get("envelope")
+        preset_env = env.model_dump(exclude_unset=True)
+        if isinstance(given, Envelope):
+            given = given.model_dump(exclude_unset=True)
+        if preset_env or given is not None:
+            out["envelope"] = {**preset_env, **given} if isinstance(given, dict) else (
+                preset_env if given is None else given
+            )
+        return out
+
+    def limits(self) -> EnvelopeLimits:
+        """The envelope for compiled code (no limit: every bound infinite)."""
+        return (self.envelope or Envelope()).limits()
+
+    @property
+    def enveloped(self) -> bool:
+        """True if any limit of ``[plant.envelope]`` is set."""
+        return self.envelope is not None and self.envelope.active
+
+
+class FixedWingParams(NamedTuple):
+    """Airframe constants and the envelope by name for the fixed-wing kernels."""
 
     mass: float
     g: float
     drag: float
+    envelope: EnvelopeLimits
+    enveloped: bool
 
 
-def airframe_params(config: PlantConfigBase) -> AirframeParams:
-    """Mass, gravity and the quadratic drag constant k_D of a plant config."""
-    af = config.airframe()
-    return AirframeParams(mass=af.mass, g=af.g, drag=af.drag_coeff)
+def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
+    """Mass, gravity, the drag constant k_D and the envelope of a fixed-wing plant config."""
+    af = config.make_airframe()
+    return FixedWingParams(af.mass, af.g, af.drag_coeff, config.limits(), config.enveloped)
+
+
+@njit(cache=True, error_model="numpy")
+def record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags):
+    """Write follower k's recorded inputs of run b (:data:`FIXEDWING_INPUTS`) into ``U``."""
+    U[k, 0, b] = thrust
+    U[k, 1, b] = lift
+    U[k, 2, b] = bank
+    U[k, 3, b] = tau
+    U[k, 4, b] = t_d
+    U[k, 5, b] = l_d
+    U[k, 6, b] = b_d
+    U[k, 7, b] = flags
 
 
 def fixedwing_result_variables(
     recU: NDArray, vel: NDArray, speed: NDArray, star: tuple[NDArray, NDArray, NDArray],
-    followers: NDArray, config: PlantConfigBase,
+    followers: NDArray, config: FixedWingConfig,
 ) -> dict[str, tuple[NDArray, dict[str, Any]]]:  # fmt: skip
     """Flight-path and heading angles, thrust, lift, bank, load factor and τ of every agent.
 
     Leaders fly p_i* exactly: τ = h·p̈*, ω = h × p̈* / v, converted by eqs. 3D_Trans1-3.
+    With an envelope, also the demanded inputs (``thrust_demand``, ``lift_demand``,
+    ``bank_demand``, ``load_factor_demand``: before clipping, lift signed so that
+    |ϱ| ≤ 90°) and one ``saturated_<limit>`` flag per limit set (docs/results.md); the
+    leaders are never clipped.
     """
     fol = followers
     a_star = star[2]
@@ -68,13 +160,14 @@ def fixedwing_result_variables(
     acc = np.broadcast_to(a_star, (B, R, n, d))
     tau = np.einsum("...c,...c->...", hvec, acc)
     w = np.cross(hvec, acc) / np.maximum(speed, 1e-300)[..., None]
-    af = config.airframe()
+    af = config.make_airframe()
     T, L, bank, _, _ = virtual_to_real_array(
         speed, alpha, beta, tau, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g, af.drag_coeff,
     )  # fmt: skip
     T[:, :, fol], L[:, :, fol], bank[:, :, fol] = recU[..., 0], recU[..., 1], recU[..., 2]
     tau[:, :, fol] = recU[..., 3]
-    return {
+    weight = af.mass * af.g
+    out = {
         "flight_path_angle": (alpha, {"units": "rad", "long_name": "α_i"}),
         "heading_angle": (beta, {"units": "rad", "long_name": "β_i"}),
         "thrust": (T, {"units": "N", "long_name": "thrust T_i"}),
@@ -83,3 +176,25 @@ def fixedwing_result_variables(
         "load_factor": (L / (af.mass * af.g), {"units": "1", "long_name": "L/(m g)"}),
         "tau": (tau, {"units": "m/s2", "long_name": "virtual thrust τ_i"}),
     }
+    if not config.enveloped:
+        return out
+    Td, Ld, bd = T.copy(), L.copy(), bank.copy()
+    Td[:, :, fol], Ld[:, :, fol], bd[:, :, fol] = recU[..., 4], recU[..., 5], recU[..., 6]
+    flip = np.abs(bd) > 0.5 * np.pi  # the same force with signed lift, |ϱ| ≤ 90°
+    bd = np.where(flip, bd - np.copysign(np.pi, bd), bd)
+    Ld = np.where(flip, -Ld, Ld)
+    out["thrust_demand"] = (Td, {"units": "N", "long_name": "demanded thrust (before clipping)"})
+    out["lift_demand"] = (Ld, {"units": "N", "long_name": "demanded lift (signed, |ϱ| ≤ 90°)"})
+    out["bank_demand"] = (bd, {"units": "rad", "long_name": "demanded bank angle"})
+    out["load_factor_demand"] = (Ld / weight, {"units": "1", "long_name": "demanded L/(m g)"})
+    bits = np.nan_to_num(recU[..., 7], nan=0.0).astype(np.int64)
+    assert config.envelope is not None
+    for name in LIMIT_NAMES:
+        if getattr(config.envelope, name) is None:
+            continue
+        flag = np.zeros((B, R, n), dtype=np.int8)
+        flag[:, :, fol] = (bits & SAT_BITS[name]) != 0
+        out[f"saturated_{name}"] = (
+            flag, {"units": "1", "long_name": f"1 while the {name} limit is active"},
+        )  # fmt: skip
+    return out

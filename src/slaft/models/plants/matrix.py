@@ -2,7 +2,8 @@
 
 State ``(x, y, z, hx, hy, hz, v)``: ṗ = v h, ḣ = ω × h, v̇ = τ, h renormalised after every
 step.  Inputs are the virtual (τ, ω) (``INPUT = "fixedwing"``); the real thrust, lift and
-bank (eqs. 3D_Trans1-3) are computed only at record steps.
+bank (eqs. 3D_Trans1-3) are computed only at record steps, or at every evaluation when
+``[plant.envelope]`` clips them (docs/envelope.md).
 """
 
 from __future__ import annotations
@@ -14,12 +15,15 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..envelope import apply_envelope, real_to_virtual
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
-    AirframeParams,
-    PlantConfigBase,
-    airframe_params,
+    FIXEDWING_INPUTS,
+    FixedWingConfig,
+    FixedWingParams,
+    fixedwing_params,
     fixedwing_result_variables,
+    record_inputs,
 )
 from .template import EVENT_NONE, EVENT_SINGULAR, EVENT_STALL
 
@@ -27,7 +31,8 @@ KIND = "matrix"
 DIM = 3
 INPUT = "fixedwing"
 STATE = ("x", "y", "z", "hx", "hy", "hz", "v")
-INPUTS = ("thrust", "lift", "bank", "tau")
+#: the flown (clipped) inputs, then the demanded ones and the saturation bits (docs/envelope.md)
+INPUTS = FIXEDWING_INPUTS
 V_MIN = 3.0
 
 _PX, _PY, _PZ, _HX, _HY, _HZ, _V = (STATE.index(c) for c in STATE)
@@ -35,7 +40,7 @@ _PX, _PY, _PZ, _HX, _HY, _HZ, _V = (STATE.index(c) for c in STATE)
 _JIT = {"cache": True, "error_model": "numpy"}
 
 
-class Config(PlantConfigBase):
+class Config(FixedWingConfig):
     """``[plant] kind = "matrix"``: eq. 3D_unicycle_matrix with the airframe keys."""
 
     kind: Literal["matrix"] = Field(
@@ -43,12 +48,12 @@ class Config(PlantConfigBase):
     )
 
 
-Params = AirframeParams
+Params = FixedWingParams
 
 
-def params(config: Config) -> AirframeParams:
-    """Mass, g and the drag constant (for the record of thrust, lift and bank)."""
-    return airframe_params(config)
+def params(config: Config) -> FixedWingParams:
+    """Mass, g, the drag constant (for thrust, lift and bank) and the envelope."""
+    return fixedwing_params(config)
 
 
 def initial_state(
@@ -95,7 +100,12 @@ def kinematics(X, followers, P, VEL, H, SPD):
 
 @njit(**_JIT)
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
-    """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = (T, L, ϱ, τ) only if ``want_u``."""
+    """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = :data:`INPUTS` only if ``want_u``.
+
+    With an envelope (docs/envelope.md) the command is converted to (T, L, ϱ) at every
+    evaluation, clipped, and the plant flies the (τ, ω) of the clipped inputs
+    (eq. env_inverse); a command inside the envelope is flown as given, bit for bit.
+    """
     B = X.shape[2]
     for k in range(followers.shape[0]):
         for b in range(B):
@@ -107,6 +117,22 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             wx = CMD[k, 1, b]
             wy = CMD[k, 2, b]
             wz = CMD[k, 3, b]
+            if par.enveloped:
+                al, be = angles_from_heading(hx, hy, hz)
+                thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
+                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par.envelope
+                )
+                if flags != 0:
+                    wx, wy, wz, tau = real_to_virtual(
+                        v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
+                    )
+                record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
+            elif want_u:
+                al, be = angles_from_heading(hx, hy, hz)
+                thrust, lift, bank, _, _ = virtual_to_real(
+                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
+                )
+                record_inputs(U, k, b, thrust, lift, bank, tau, thrust, lift, bank, 0)
             r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
             dX[k, _PX, b] = r0
             dX[k, _PY, b] = r1
@@ -115,15 +141,6 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             dX[k, _HY, b] = r4
             dX[k, _HZ, b] = r5
             dX[k, _V, b] = r6
-            if want_u:
-                al, be = angles_from_heading(hx, hy, hz)
-                thrust, lift, bank, _, _ = virtual_to_real(
-                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
-                )
-                U[k, 0, b] = thrust
-                U[k, 1, b] = lift
-                U[k, 2, b] = bank
-                U[k, 3, b] = tau
 
 
 @njit(**_JIT)

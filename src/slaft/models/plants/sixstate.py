@@ -2,7 +2,8 @@
 
 State ``(x, y, z, v, alpha, beta)``.  It accepts the virtual inputs (τ, ω)
 (``INPUT = "fixedwing"``) and converts them to (T, L, ϱ) by eqs. 3D_Trans1-3 with the
-airframe — the conversion an autopilot makes on board — before integrating eq. 3d_unicycle.
+airframe — the conversion an autopilot makes on board —, clips them to ``[plant.envelope]``
+when one is set (docs/envelope.md), and integrates eq. 3d_unicycle.
 """
 
 from __future__ import annotations
@@ -15,11 +16,14 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
+from ..envelope import apply_envelope
 from ._common import (
-    AirframeParams,
-    PlantConfigBase,
-    airframe_params,
+    FIXEDWING_INPUTS,
+    FixedWingConfig,
+    FixedWingParams,
+    fixedwing_params,
     fixedwing_result_variables,
+    record_inputs,
 )
 from .template import EVENT_NONE, EVENT_SINGULAR, EVENT_STALL
 
@@ -27,7 +31,8 @@ KIND = "sixstate"
 DIM = 3
 INPUT = "fixedwing"
 STATE = ("x", "y", "z", "v", "alpha", "beta")
-INPUTS = ("thrust", "lift", "bank", "tau")
+#: the flown (clipped) inputs, then the demanded ones and the saturation bits (docs/envelope.md)
+INPUTS = FIXEDWING_INPUTS
 V_MIN = 3.0
 
 _PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
@@ -35,7 +40,7 @@ _PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
 _JIT = {"cache": True, "error_model": "numpy"}
 
 
-class Config(PlantConfigBase):
+class Config(FixedWingConfig):
     """``[plant] kind = "sixstate"``: eq. 3d_unicycle with the airframe keys."""
 
     kind: Literal["sixstate"] = Field(
@@ -44,12 +49,12 @@ class Config(PlantConfigBase):
     )
 
 
-Params = AirframeParams
+Params = FixedWingParams
 
 
-def params(config: Config) -> AirframeParams:
-    """Mass, g and the drag constant of eqs. 3D_Trans1-3 and eq. 3d_unicycle."""
-    return airframe_params(config)
+def params(config: Config) -> FixedWingParams:
+    """Mass, g, the drag constant of eqs. 3D_Trans1-3 and 3d_unicycle, and the envelope."""
+    return fixedwing_params(config)
 
 
 def initial_state(
@@ -102,7 +107,8 @@ def kinematics(X, followers, P, VEL, H, SPD):
 
 @njit(**_JIT)
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
-    """(τ, ω) → (T, L, ϱ) (eqs. 3D_Trans1-3), then eq. 3d_unicycle; U = (T, L, ϱ, τ)."""
+    """(τ, ω) → (T, L, ϱ) (eqs. 3D_Trans1-3), clipped to the envelope when one is set
+    (docs/envelope.md), then eq. 3d_unicycle; U = :data:`INPUTS`."""
     B = X.shape[2]
     for k in range(followers.shape[0]):
         for b in range(B):
@@ -110,10 +116,19 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             al = X[k, _AL, b]
             be = X[k, _BE, b]
             tau = CMD[k, 0, b]
-            thrust, lift, bank, _, _ = virtual_to_real(
-                v, al, be, tau, CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b], par.mass, par.g,
-                par.drag,
-            )  # fmt: skip
+            if par.enveloped:
+                thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
+                    v, al, be, tau, CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b], par.mass, par.g,
+                    par.drag, par.envelope,
+                )  # fmt: skip
+                if flags != 0:  # the τ of the inputs flown (eq. env_inverse)
+                    tau = (thrust - par.drag * v * v) / par.mass - par.g * np.sin(al)
+            else:
+                thrust, lift, bank, _, _ = virtual_to_real(
+                    v, al, be, tau, CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b], par.mass, par.g,
+                    par.drag,
+                )  # fmt: skip
+                t_d, l_d, b_d, flags = thrust, lift, bank, 0
             r0, r1, r2, r3, r4, r5 = fixedwing_rates(
                 v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
             )
@@ -123,10 +138,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             dX[k, _V, b] = r3
             dX[k, _AL, b] = r4
             dX[k, _BE, b] = r5
-            U[k, 0, b] = thrust
-            U[k, 1, b] = lift
-            U[k, 2, b] = bank
-            U[k, 3, b] = tau
+            record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
 
 
 @njit(**_JIT)

@@ -19,7 +19,8 @@ STATE : tuple of str
     Names of the follower state columns (the plant's part of ``X[k, :, b]``; the first
     ``DIM`` are the position).  Column indices are derived from it, never written by hand.
 INPUTS : tuple of str
-    Names of the 4 recorded input columns ``U[k, :, b]`` (``""`` for an unused column).
+    Names of the recorded input columns ``U[k, :, b]`` (``""`` for an unused column); the
+    loop records ``len(INPUTS)`` columns.
 V_MIN : float
     Default stall speed ``sim.v_min`` [m/s].
 Config : pydantic model
