@@ -49,4 +49,4 @@ def error_message(exc: ValidationError, table: str, *, skip: int = 0) -> str:
         return f"{key}.scheme must be one of {ctx.get('expected_tags')}, got {ctx.get('tag')!r}"
     if t == "extra_forbidden":
         return f"{key} is not a key of this component (see docs/scenarios.md)"
-    return f"{key}: {err['msg']}"
+    return f"{key}: {str(err['msg']).removeprefix('Value error, ')}"

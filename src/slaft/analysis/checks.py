@@ -32,6 +32,7 @@ from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
 from ..sim.engine import InitialConditions, SimConfig, default_v_min
+from .envelope import target_envelope_checks
 from .theory import SAMPLING_LIMIT, pe_alpha, proposition1, rate_bound, sampling_number
 
 __all__ = [
@@ -96,6 +97,7 @@ def closed_loop_checks(
     plant: str,
     sensing: Any = None,
     communication: Any = None,
+    plant_config: Any = None,
 ) -> CheckReport:
     """Every a-priori check of a closed loop, each with its number (see the module text).
 
@@ -117,6 +119,9 @@ def closed_loop_checks(
     sensing, communication : component config or None
         The sampled sensor / communication (``rate_hz``: the ``sampling.period`` check,
         docs/robustness.md); None: ideal.
+    plant_config : plant config, optional
+        The ``[plant]`` table; with a ``[plant.envelope]``, the target is checked against it
+        (``envelope.target.<limit>``, :func:`slaft.analysis.envelope.target_envelope_checks`).
 
     Examples
     --------
@@ -272,4 +277,9 @@ def closed_loop_checks(
         controller.k_p, lam_ff, f.n_f, delta0, ptilde0, ev0, om_ff, rep.min_distance, iota
     )
     checks.append(Check("proposition1", c.passed, c.value, c.detail + " [advisory]"))
+    env = getattr(plant_config, "envelope", None)
+    if d == 3 and env is not None and env.active:
+        checks += target_envelope_checks(
+            f, maneuver, plant_config.make_airframe(), env, target_times(sim)
+        )
     return CheckReport(checks)

@@ -45,8 +45,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .._config import error_key, error_message
 from ..errors import ModelError
 from .airframe import Airframe
 from .fixedwing import virtual_to_real
@@ -158,39 +159,37 @@ class Envelope(BaseModel):
             raise ValueError(f"must be finite, got {v!r}")
         return float(v)
 
-    @model_validator(mode="after")
-    def _ranges(self) -> Envelope:
-        def bad(key: str, msg: str) -> ValueError:
-            return ValueError(f"{key} {msg}")
-
-        if self.thrust_max is not None and self.thrust_max < 0:
-            raise bad("thrust_max", f"must be ≥ 0 N, got {self.thrust_max}")
-        for lo, hi in (
-            ("thrust_min", "thrust_max"),
-            ("load_factor_min", "load_factor_max"),
-            ("speed_min", "speed_max"),
-        ):
-            a, b = getattr(self, lo), getattr(self, hi)
-            if a is not None and b is not None and a > b:
-                raise bad(lo, f"= {a} is larger than {hi} = {b}")
-        if self.bank_max_deg is not None and not 0 < self.bank_max_deg < 90:
-            raise bad("bank_max_deg", f"must lie in (0, 90) degrees, got {self.bank_max_deg}")
-        if self.flight_path_max_deg is not None and not 0 < self.flight_path_max_deg < 89:
-            raise bad(
-                "flight_path_max_deg",
-                f"must lie in (0, 89) degrees, got {self.flight_path_max_deg}",
-            )
-        if self.load_factor_max is not None and self.load_factor_max <= 0:
-            raise bad("load_factor_max", f"must be > 0, got {self.load_factor_max}")
-        if self.speed_min is not None and self.speed_min <= 0:
-            raise bad("speed_min", f"must be > 0 m/s, got {self.speed_min}")
-        if self.speed_max is not None and self.speed_max <= 0:
-            raise bad("speed_max", f"must be > 0 m/s, got {self.speed_max}")
-        if self.guidance_rate <= 0:
-            raise bad("guidance_rate", f"must be > 0 1/s, got {self.guidance_rate}")
-        if self.stall_prevention and self.speed_min is None:
-            raise bad("stall_prevention", "needs speed_min")
-        return self
+    @field_validator("*")
+    @classmethod
+    def _ranges(cls, v: Any, info: Any) -> Any:
+        """Each limit's range, and its order against the limits before it (``info.data``:
+        an error is then keyed by the field, so a scenario error points at its line)."""
+        name, before = info.field_name, info.data
+        if name == "stall_prevention":
+            if v and before.get("speed_min") is None:
+                raise ValueError("needs speed_min")
+            return v
+        if v is None:
+            return v
+        low = {"thrust_max": "thrust_min", "load_factor_max": "load_factor_min",
+               "speed_max": "speed_min"}.get(name)  # fmt: skip
+        if low is not None and before.get(low) is not None and before[low] > v:
+            raise ValueError(f"must be ≥ {low} = {before[low]:g}, got {v:g}")
+        bounds = {
+            "thrust_max": (0.0, None, "must be ≥ 0 N"),
+            "bank_max_deg": (0.0, 90.0, "must lie in (0, 90) degrees"),
+            "flight_path_max_deg": (0.0, 89.0, "must lie in (0, 89) degrees"),
+            "load_factor_max": (0.0, None, "must be > 0"),
+            "speed_min": (0.0, None, "must be > 0 m/s"),
+            "speed_max": (0.0, None, "must be > 0 m/s"),
+            "guidance_rate": (0.0, None, "must be > 0 1/s"),
+        }.get(name)
+        if bounds is not None:
+            lo, hi, text = bounds
+            bad = (v < lo) if name == "thrust_max" else (v <= lo)
+            if bad or (hi is not None and v >= hi):
+                raise ValueError(f"{text}, got {v:g}")
+        return v
 
     @classmethod
     def make(cls, **kw: Any) -> Envelope:
@@ -198,12 +197,8 @@ class Envelope(BaseModel):
         try:
             return cls(**kw)
         except ValidationError as exc:
-            err = exc.errors()[0]
-            loc = ".".join(str(x) for x in err["loc"])
-            msg = str(err["msg"]).removeprefix("Value error, ")
-            raise ModelError(
-                f"plant.envelope.{loc}: {msg}" if loc else f"plant.envelope.{msg}"
-            ) from None
+            table = "plant.envelope"
+            raise ModelError(error_message(exc, table), key=error_key(exc, table)) from None
 
     @property
     def active(self) -> bool:

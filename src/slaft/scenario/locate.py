@@ -134,7 +134,7 @@ def from_validation_error(src: Source, exc: ValidationError) -> ScenarioError:
         if k == 1 and raw[0] in COMPONENT_TABLES and part in COMPONENT_TABLES[raw[0]]:
             continue
         loc.append(part)
-    msg = _PYDANTIC_MESSAGES.get(err["type"], err["msg"])
+    msg = _PYDANTIC_MESSAGES.get(err["type"], str(err["msg"]).removeprefix("Value error, "))
     if err["type"] == "union_tag_invalid" and tuple(loc) in {(t,) for t in COMPONENT_TABLES}:
         tag = "scheme" if loc[0] == "controller" else "kind"
         loc.append(tag)

@@ -139,4 +139,5 @@ class Scenario:
             plant=self.plant,
             sensing=self.sensing,
             communication=self.communication,
+            plant_config=self.config.plant,
         )

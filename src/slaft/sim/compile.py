@@ -8,7 +8,8 @@ the cache directory, imported, and compiled by numba with ``cache=True`` — the
 a combination compiles it (the screen says so), later processes load it from disk.
 
 The file name carries a hash of the sources of ``slaft.sim``, ``slaft.control``,
-``slaft.models`` and ``slaft.sensing`` and of numba's version, so an edited component never runs a stale loop.
+``slaft.models`` and ``slaft.sensing`` and of numba's version, so an edited component never
+runs a stale loop.
 The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 ``$XDG_CACHE_HOME/slaft`` (``~/.cache/slaft``).  See ``docs/architecture.md``.
 """

@@ -39,6 +39,7 @@ from .store import (
     done_blocks,
     open_store,
     record_times,
+    summary_value,
     write_block,
 )
 
@@ -95,7 +96,7 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     def num(v: Any) -> float:
         return np.nan if v is None else float(v)
 
-    values = {k: np.array([num(r.get(k)) for r in rows]) for k in SUMMARY_VARIABLES}
+    values = {k: np.array([num(summary_value(r, k)) for r in rows]) for k in SUMMARY_VARIABLES}
     values["event_time"] = np.asarray(ds["event_time"].values, dtype=float)
     status = np.array([str(s) for s in ds["status"].values], dtype=object)
     message = np.array(

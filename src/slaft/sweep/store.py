@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .. import __version__
 from ..errors import SweepError
+from ..models.envelope import LIMIT_NAMES
 from .spec import SweepSpec, grid_values
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "create_store",
     "done_blocks",
     "open_store",
+    "summary_value",
     "write_block",
 ]
 
@@ -57,7 +59,18 @@ SUMMARY_VARIABLES: dict[str, str] = {
     "min_neighbor_distance": "m",
     "min_neighbor_distance_time": "s",
     "measured_rate": "1/s",
+    # fraction of follower-time each envelope limit was active (summary
+    # ``saturation.<limit>.fraction``; NaN without that limit)
+    **{f"saturation_{name}": "1" for name in LIMIT_NAMES},
 }
+
+
+def summary_value(row: dict[str, Any], name: str) -> Any:
+    """The summary value of a :data:`SUMMARY_VARIABLES` name (None when absent)."""
+    if name.startswith("saturation_"):
+        return (row.get("saturation") or {}).get(name[len("saturation_") :], {}).get("fraction")
+    return row.get(name)
+
 
 #: Time series kept by ``record = "decimated"``: name -> (unit, extra dims).
 RECORD_VARIABLES: dict[str, tuple[str, tuple[str, ...]]] = {

@@ -66,7 +66,8 @@ class FixedWingConfig(PlantConfigBase):
 
     airframe: str | None = Field(
         default=None,
-        description="An airframe preset: " + ", ".join(f'"{k}"' for k in AIRFRAME_PRESETS)
+        description="An airframe preset: "
+        + ", ".join(f'"{k}"' for k in AIRFRAME_PRESETS)
         + " (docs/envelope.md). It fills the airframe keys and [plant.envelope] limits "
         "that are not given. Default: none (the keys' own defaults, no envelope).",
     )
@@ -95,8 +96,10 @@ class FixedWingConfig(PlantConfigBase):
         if isinstance(given, Envelope):
             given = given.model_dump(exclude_unset=True)
         if preset_env or given is not None:
-            out["envelope"] = {**preset_env, **given} if isinstance(given, dict) else (
-                preset_env if given is None else given
+            out["envelope"] = (
+                {**preset_env, **given}
+                if isinstance(given, dict)
+                else (preset_env if given is None else given)
             )
         return out
 

@@ -15,8 +15,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
 from ..envelope import apply_envelope
+from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
 from ._common import (
     FIXEDWING_INPUTS,
     FixedWingConfig,
