@@ -4,11 +4,11 @@ Prints the tables of docs/robustness.md ("Flight envelope"):
 
 1. paper-3d without and with the ``small-uav`` envelope (``paper-3d-envelope``): steady
    errors, time to localize and to track, saturation fractions;
-2. the initial position offset (0-60 m, every follower displaced by that distance in its
+2. the initial position offset (0-100 m, every follower displaced by that distance in its
    paper-3d direction) and
-3. the length of the 60° rotation stage (20 s down to 0.5 s) that still converge, with the
+3. the length of the 60° rotation stage (20 s down to 0.1 s) that still converge, with the
    envelope and without;
-4. the cost of the envelope per RK4 step (best of 5 interleaved runs, compiled), for the
+4. the cost of the envelope per RK4 step (best of 7 interleaved runs, compiled), for the
    matrix and the 6-state plant.
 
     python benchmarks/bench_envelope.py
@@ -26,24 +26,31 @@ import time
 import numpy as np
 
 from slaft.analysis import summarize
+from slaft.errors import SlaftError
 from slaft.scenario import Scenario, load_scenario, parse_scenario
 from slaft.sim import InitialConditions, simulate
 
 ON, OFF = "paper-3d-envelope", "paper-3d"
-OFFSETS = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0)
-ROLL_LENGTHS = (20.0, 10.0, 5.0, 3.0, 2.0, 1.0, 0.5)
+OFFSETS = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 80.0, 100.0)
+ROLL_LENGTHS = (20.0, 10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)
 _STAGE = "t0 = 120.0\nt1 = 140.0"
 
 
 def run(scn: Scenario, initial: InitialConditions | None = None) -> list[dict]:
-    """Simulate ``scn`` (a batch if ``initial`` is batched); one summary per run."""
+    """Simulate ``scn`` (a batch if ``initial`` is batched); one summary per run, with
+    ``stage_tracking_error``: the largest follower tracking error from t = 120 s on."""
     ds = simulate(
         scn.formation, scn.maneuver, initial or scn.initial, plant=scn.config.plant,
         controller=scn.controller, sim=scn.sim, sensor=scn.sensing,
         communication=scn.communication,
     )  # fmt: skip
     rows = summarize(ds, pe_condition=False)
-    return rows if isinstance(rows, list) else [rows]
+    rows = rows if isinstance(rows, list) else [rows]
+    late = ds["track_error"].sel(time=slice(120.0, None))
+    late = late.isel(agent=scn.formation.followers).max(("time", "agent")).values
+    for r, e in zip(rows, np.atleast_1d(late), strict=True):
+        r["stage_tracking_error"] = float(e)
+    return rows
 
 
 def _fmt(v: float | None, spec: str = "9.3g") -> str:
@@ -124,13 +131,17 @@ def rolls() -> None:
             text = load_scenario(name).text
             assert _STAGE in text, "the rotation stage of paper-3d moved"
             text = text.replace(_STAGE, f"t0 = 120.0\nt1 = {120.0 + length}")
-            r = run(parse_scenario(text, name=name))[0]
+            try:
+                r = run(parse_scenario(text, name=name))[0]
+            except SlaftError as exc:  # e.g. a stage the maneuver checks refuse
+                r = {"status": f"refused ({exc})"[:16], "tracked": False,
+                     "stage_tracking_error": np.nan}  # fmt: skip
             out[name] = r
             if converged(r) and fastest.get(name, np.inf) > length:
                 fastest[name] = length
         a, b = out[OFF], out[ON]
-        print(f"  {length:8g}  {_st(a):>16} {a['max_tracking_error']:9.3g}  {_st(b):>16}"
-              f" {b['max_tracking_error']:9.3g}  {_sat(b)}", flush=True)  # fmt: skip
+        print(f"  {length:8g}  {_st(a):>16} {a['stage_tracking_error']:9.3g}  {_st(b):>16}"
+              f" {b['stage_tracking_error']:9.3g}  {_sat(b)}", flush=True)  # fmt: skip
     print(
         f"  shortest stage that converges: without {fastest.get(OFF, 'none')} s, "
         f"with {fastest.get(ON, 'none')} s"
@@ -138,7 +149,7 @@ def rolls() -> None:
 
 
 def cost() -> None:
-    print("\n4. cost per RK4 step, 40 s of paper-3d (best of 5 interleaved runs, compiled)")
+    print("\n4. cost per RK4 step, 40 s of paper-3d (best of 7 interleaved runs, compiled)")
     common = ["sim.t_end=40", "sim.record_eigenvalues=false"]
     for plant in ("matrix", "sixstate"):
         scns = {label: load_scenario(name, [*common, f"plant.kind='{plant}'"])
@@ -146,7 +157,7 @@ def cost() -> None:
         best = {label: np.inf for label in scns}
         for scn in scns.values():
             run(scn)  # compile
-        for _ in range(5):
+        for _ in range(7):
             for label, scn in scns.items():
                 t0 = time.perf_counter()
                 simulate(scn.formation, scn.maneuver, scn.initial, plant=scn.config.plant,

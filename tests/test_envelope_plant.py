@@ -139,6 +139,17 @@ def test_coordinated_turn_in_the_plant_flies_the_45_degree_radius(plant: str) ->
                        atol=1e-9)  # fmt: skip
 
 
+def test_plant_parameters_carry_the_limits_by_name() -> None:
+    """The kernels pass a plant's parameters as the limits: the same fields, in SI."""
+    from slaft.models.envelope import Envelope, EnvelopeLimits
+
+    P = PLANTS["matrix"]
+    par = P.params(P.Config(kind="matrix", envelope={"bank_max_deg": 45.0}))
+    assert par.enveloped and par.bank_max == pytest.approx(math.pi / 4)
+    lim = Envelope(bank_max_deg=45.0).limits()
+    assert tuple(getattr(par, f) for f in EnvelopeLimits._fields) == tuple(lim)
+
+
 def test_airframe_preset_fills_what_the_scenario_leaves_out() -> None:
     P = PLANTS["sixstate"]
     af, env = AIRFRAME_PRESETS["small-uav"]

@@ -496,7 +496,7 @@ def test_cost_estimate_of_huge_teams() -> None:
     cost = estimate_cost(10**6, 3, 10**6 - 4, "matrix", 170.0, 0.005, 0.1)
     assert cost.steps == 34000 and cost.agent_steps == pytest.approx(3.4e10)
     # 8 B x 1702 samples x (3·3 + 8) x 10^6 agents + raw state: about 400 GB
-    assert cost.record_bytes == pytest.approx(8 * 1702 * (10**6 * (3 * 3 + 8 + 3 + 11)), rel=1e-3)
+    assert cost.record_bytes == pytest.approx(8 * 1702 * (10**6 * (3 * 3 + 8 + 3 + 15)), rel=1e-3)
     with pytest.raises(ResourceError, match="agent-steps"):
         check_cost(cost, DEFAULT_LIMITS)
     small = estimate_cost(6, 2, 3, "unicycle", 170.0, 0.01, 0.1)

@@ -37,6 +37,7 @@ BUNDLED = [
     "paper-2d",
     "paper-2d-prism",
     "paper-3d",
+    "paper-3d-envelope",
     "paper-3d-perturbed",
     "paper-3d-realistic",
 ]

@@ -401,7 +401,8 @@ def apply_envelope(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff, lim):
 
     Returns ``(T, L, ϱ, T_d, L_d, ϱ_d, flags)``: the clipped inputs the plant flies, the
     demanded ones (eqs. 3D_Trans1-3 of the shaped command, before clipping) and the
-    saturation bits (:data:`SAT_BITS`).
+    saturation bits (:data:`SAT_BITS`).  ``lim``: an :class:`EnvelopeLimits`, or any named
+    tuple with its fields (a fixed-wing plant passes its parameters).
     """
     tau, wx, wy, wz, flags = shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim)
     td, ld, bd, _, _ = virtual_to_real(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff)

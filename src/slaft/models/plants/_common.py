@@ -114,19 +114,33 @@ class FixedWingConfig(PlantConfigBase):
 
 
 class FixedWingParams(NamedTuple):
-    """Airframe constants and the envelope by name for the fixed-wing kernels."""
+    """Airframe constants and the envelope by name for the fixed-wing kernels.
+
+    The envelope's fields (:class:`~slaft.models.envelope.EnvelopeLimits`) are repeated flat,
+    so that the kernels pass ``par`` itself as the limits: numba's parallel loop cannot take
+    a tuple nested in a tuple argument.
+    """
 
     mass: float
     g: float
     drag: float
-    envelope: EnvelopeLimits
+    thrust_min: float
+    thrust_max: float
+    bank_max: float
+    n_min: float
+    n_max: float
+    speed_min: float
+    speed_max: float
+    gamma_max: float
+    guidance_rate: float
+    stall_prevention: float
     enveloped: bool
 
 
 def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
     """Mass, gravity, the drag constant k_D and the envelope of a fixed-wing plant config."""
     af = config.make_airframe()
-    return FixedWingParams(af.mass, af.g, af.drag_coeff, config.limits(), config.enveloped)
+    return FixedWingParams(af.mass, af.g, af.drag_coeff, *config.limits(), config.enveloped)
 
 
 @njit(cache=True, error_model="numpy")

@@ -120,7 +120,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             if par.enveloped:
                 al, be = angles_from_heading(hx, hy, hz)
                 thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
-                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par.envelope
+                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par
                 )
                 if flags != 0:
                     wx, wy, wz, tau = real_to_virtual(

@@ -119,7 +119,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             if par.enveloped:
                 thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
                     v, al, be, tau, CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b], par.mass, par.g,
-                    par.drag, par.envelope,
+                    par.drag, par,
                 )  # fmt: skip
                 if flags != 0:  # the τ of the inputs flown (eq. env_inverse)
                     tau = (thrust - par.drag * v * v) / par.mass - par.g * np.sin(al)
