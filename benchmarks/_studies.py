@@ -1,4 +1,4 @@
-"""The paper's two studies (DESIGN.md §4), built in code for the benchmarks.
+"""The paper's two studies (docs/clarifications.md §9), built in code for the benchmarks.
 
 Shared by ``naive.py`` and ``bench_sim.py`` so that both integrate exactly the same
 formation, maneuver and initial conditions (the bundled scenario files are not used here).
@@ -48,12 +48,12 @@ EST_OFFSET_3D = np.array([[6, -3, 2], [-4, 5, -2], [3, 3, -5], [-3, -5, 4], [5, 
 
 
 def formation_2d() -> Formation:
-    """Hexagon, prism stress graph plus the two extra sensing edges (DESIGN §4)."""
+    """Hexagon, prism stress graph plus the two extra sensing edges (docs/clarifications.md §9)."""
     return paper_2d_formation()
 
 
 def formation_3d() -> Formation:
-    """Cube plus centre, tetrahedron leaders (DESIGN §4)."""
+    """Cube plus centre, tetrahedron leaders (docs/clarifications.md §9)."""
     return paper_3d_formation()
 
 

@@ -1,9 +1,9 @@
 """Accuracy figures quoted in docs/clarifications.md, measured with slaft itself.
 
 Run: ``python benchmarks/bench_accuracy.py`` (about a minute).  Prints, for the paper-like
-studies of DESIGN §4: the tracking error of each feedforward option (3-D) and each heading
-feedforward (2-D), the perturbation scheme's convergence with and without the extra
-estimator term, and Theorem 1's rate bound against the measured decay rate.
+studies of docs/clarifications.md §9: the tracking error of each feedforward option (3-D)
+and each heading feedforward (2-D), the perturbation scheme's convergence with and without
+the extra estimator term, and Theorem 1's rate bound against the measured decay rate.
 """
 
 from __future__ import annotations
@@ -31,18 +31,18 @@ def main() -> None:
     f2, m2 = paper_2d_formation(), paper_2d_maneuver()
     sim3 = SimConfig(t_end=170, dt=0.005, record_interval=0.1)
     sim2 = SimConfig(t_end=170, dt=0.01, record_interval=0.1)
-    print("3-D study, started on target with exact estimates (DESIGN §3.2)")
+    print("3-D study, started on target with exact estimates (docs/clarifications.md §2)")
     ic3 = InitialConditions.from_target(f3, m3)
     for ff in ("full", "paper", "none"):
         e, t = worst(simulate(f3, m3, ic3, controller=ControllerConfig(feedforward=ff), sim=sim3))
         print(f"  feedforward={ff:6s} max tracking error {e:.3e} m at t = {t:.1f} s")
-    print("2-D study, started on target (DESIGN §3.5)")
+    print("2-D study, started on target (docs/clarifications.md §5)")
     ic2 = InitialConditions.from_target(f2, m2)
     for hff in ("desired", "paper"):
         ds = simulate(f2, m2, ic2, controller=ControllerConfig(heading_feedforward=hff), sim=sim2)
         e, t = worst(ds)
         print(f"  heading_feedforward={hff:8s} max tracking error {e:.3e} m at t = {t:.1f} s")
-    print("3-D study from offsets (DESIGN §3.6, §3.7): time until max ‖δ_i‖ < 1e-3 m")
+    print("3-D study from offsets (docs/clarifications.md §6, §7): time until max ‖δ_i‖ < 1e-3 m")
     ic = InitialConditions.from_target(
         f3, m3, position_offset=POS_OFFSET_3D, estimate_offset=EST_OFFSET_3D
     )

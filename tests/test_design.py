@@ -15,7 +15,7 @@ from slaft.formation.stress import stress_matrix
 
 # --------------------------------------------------------------------------- cases
 
-# The paper's 2-D study (DESIGN.md §4), 0-based.
+# The paper's 2-D study (docs/clarifications.md §9), 0-based.
 HEX_ANGLES = np.deg2rad([60, 0, -60, -120, 180, 120])
 HEX_R = np.column_stack([np.cos(HEX_ANGLES), np.sin(HEX_ANGLES)])
 HEX_EDGES = np.array([[0, 1], [1, 2], [3, 4], [4, 5], [2, 3], [0, 5], [0, 2], [3, 5], [1, 4]])

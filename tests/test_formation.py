@@ -302,7 +302,7 @@ def test_pe_bad_input() -> None:
 
 
 def test_rate_bound_keeps_k_delta() -> None:
-    """DESIGN §3.7: γ ≥ k_δ α / (T (1 + k_δ L_BM T)²)."""
+    """docs/clarifications.md §7: γ ≥ k_δ α / (T (1 + k_δ L_BM T)²)."""
     assert rate_bound(2.0, 1.0, 1.0, 3.0) == pytest.approx(3 * 2 / (1 + 3) ** 2)
 
 

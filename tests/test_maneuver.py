@@ -1,4 +1,5 @@
-"""Tests of slaft.maneuver: staged C² affine targets (Def. 1, DESIGN §3.1) and feasibility."""
+"""Tests of slaft.maneuver: staged C² affine targets (Def. 1, docs/clarifications.md §1),
+feasibility."""
 
 from __future__ import annotations
 
@@ -157,7 +158,8 @@ def test_target_derivatives_and_kronecker_form(make) -> None:
     assert p.shape == dp.shape == ddp.shape == (t.size, 7, m.d)
     np.testing.assert_allclose(dp, fd(lambda u: m.targets(r, u)[0], t), atol=FD_TOL, rtol=0)
     np.testing.assert_allclose(ddp, fd(lambda u: m.targets(r, u)[1], t), atol=FD_TOL, rtol=0)
-    # Def. 1 as corrected in DESIGN §3.1: p* = (I_n ⊗ A) r + 1_n ⊗ b (agent-major stacking).
+    # Def. 1 as corrected in docs/clarifications.md §1: p* = (I_n ⊗ A) r + 1_n ⊗ b
+    # (agent-major stacking).
     s = m.evaluate(t)
     for k in (0, 40, 150):
         stacked = np.kron(np.eye(7), s.A[k]) @ r.reshape(-1) + np.kron(np.ones(7), s.b[k])

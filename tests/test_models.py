@@ -341,7 +341,7 @@ def test_straight_climb_constant_alpha():
 
 
 # --------------------------------------------------------------------------------------------
-# the conversion (tau, omega) -> (T, L, bank), eqs. 3D_Trans1-3 (DESIGN §3.3)
+# the conversion (tau, omega) -> (T, L, bank), eqs. 3D_Trans1-3 (docs/clarifications.md §3)
 # --------------------------------------------------------------------------------------------
 
 
@@ -471,9 +471,10 @@ def test_only_omega_perpendicular_to_h_matters_along_a_trajectory():
 
 def test_literal_omega_z_as_beta_dot_disagrees():
     """Using ω_z as β̇ (the paper's literal eqs. 3D_Trans2-3) does not follow the matrix model
-    (DESIGN §3.3). For ω ⊥ h the true heading rate is β̇ = ω_z / cos²α, so the literal reading
-    turns too slowly whenever α ≠ 0; over this 20 s run (|α| ≤ 12°) it ends up metres off
-    (measured 6.4 m), while the correct conversion stays at round-off (measured 8e-13 m)."""
+    (docs/clarifications.md §3). For ω ⊥ h the true heading rate is β̇ = ω_z / cos²α, so the
+    literal reading turns too slowly whenever α ≠ 0; over this 20 s run (|α| ≤ 12°) it ends up
+    metres off (measured 6.4 m), while the correct conversion stays at round-off (measured
+    8e-13 m)."""
     xm, x6_lit = cross_check(True, literal=True)
     lit_err = np.linalg.norm(xm[:, :3] - x6_lit[:, :3], axis=1).max()
     xm2, x6 = cross_check(True)

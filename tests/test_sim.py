@@ -41,7 +41,7 @@ def ic_3d() -> InitialConditions:
 
 @pytest.fixture(scope="module")
 def run3d() -> xr.Dataset:
-    """The paper-like 3-D study (DESIGN §4), matrix model, full feedforward."""
+    """The paper-like 3-D study (docs/clarifications.md §9), matrix model, full feedforward."""
     return simulate(
         paper_3d_formation(), paper_3d_maneuver(), ic_3d(),
         controller=ControllerConfig(k_delta=1, k_p=1, k_v=2),
@@ -85,7 +85,7 @@ def test_estimator_error_obeys_bearing_laplacian_dynamics(dim: int, k_p: float) 
 
 
 def test_full_feedforward_gives_ev_dot_equal_minus_f() -> None:
-    """DESIGN §3.2: with full feedforward ė_vi = -f_i exactly (O(dt²) finite differences)."""
+    """Full feedforward: ė_vi = -f_i exactly (O(dt²) finite differences; clarifications §2)."""
     f, man = paper_3d_formation(), paper_3d_maneuver()
     dt, k_p, k_v = 0.002, 1.0, 2.0
     ds = simulate(
@@ -130,7 +130,7 @@ def test_paper_2d_study_converges(run2d: xr.Dataset) -> None:
 
 
 def test_prism_without_extra_sensing_edges_does_not_localize() -> None:
-    """DESIGN §4: the three rungs stay parallel, L_Bff(p*(t)) is singular: PE fails."""
+    """The three rungs stay parallel, L_Bff(p*(t)) is singular: PE fails (clarifications §9)."""
     f = paper_2d_formation(sensing_edges=False)
     ds = simulate(f, paper_2d_maneuver(), ic_2d(), sim=SimConfig(t_end=170, dt=0.01))
     s = summarize(ds)
@@ -143,7 +143,7 @@ def test_prism_without_extra_sensing_edges_does_not_localize() -> None:
 
 
 def test_sixstate_model_reproduces_matrix_model(run3d: xr.Dataset) -> None:
-    """DESIGN §3.3: eq. 3d_unicycle driven by (T, L, ϱ) follows eq. 3D_unicycle_matrix."""
+    """Eq. 3d_unicycle driven by (T, L, ϱ) follows eq. 3D_unicycle_matrix (clarifications §3)."""
     ds6 = simulate(
         paper_3d_formation(), paper_3d_maneuver(), ic_3d(), plant="sixstate",
         controller=ControllerConfig(k_delta=1, k_p=1, k_v=2),
@@ -156,7 +156,7 @@ def test_sixstate_model_reproduces_matrix_model(run3d: xr.Dataset) -> None:
 
 
 def test_feedforward_variants_are_ordered() -> None:
-    """full < paper < none in tracking error during the maneuver (DESIGN §3.2)."""
+    """full < paper < none in tracking error during the maneuver (docs/clarifications.md §2)."""
     f, man = paper_3d_formation(), paper_3d_maneuver()
     ic = InitialConditions.from_target(f, man)  # start on target, exact estimates
     errs = {}

@@ -139,9 +139,10 @@ def summarize(
         below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
         when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
-        (Theorem 1, DESIGN §3.7), ``measured_rate`` (fitted decay of ‖δ_f‖), ``wall_time_s``,
-        ``steps``, and ranges ``speed_range`` [m/s], ``flight_path_angle_range_deg``,
-        ``bank_range_deg``, ``thrust_range`` [N], ``lift_range`` [N], ``negative_thrust`` (bool);
+        (Theorem 1, docs/clarifications.md §7), ``measured_rate`` (fitted decay of ‖δ_f‖),
+        ``wall_time_s``, ``steps``, and ranges ``speed_range`` [m/s],
+        ``flight_path_angle_range_deg``, ``bank_range_deg``, ``thrust_range`` [N],
+        ``lift_range`` [N], ``negative_thrust`` (bool);
         with a flight envelope, ``saturation`` = {limit: {``fraction``, ``agents``,
         ``peak_demanded``, ...}} (:func:`slaft.analysis.envelope.saturation_summary`).
     """

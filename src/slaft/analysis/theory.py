@@ -6,14 +6,14 @@ Definitions
 - Lemma 2 (lemma:UGES) applied to eq. Esti_error1 with W Wᵀ = k_δ L_Bff(t): the estimator
   error obeys ‖δ_f(t)‖ ≤ ‖δ_f(t0)‖ e^{-γ (t - t0)} with
   γ ≥ k_δ α / (T (1 + k_δ L_BM T)²), L_BM = sup_t ‖L_Bff(t)‖.  The paper prints
-  α k_δ / (T (1 + T L_BM)²), which drops k_δ from W_M² (DESIGN §3.7); slaft uses the form
-  that follows from the lemma.
+  α k_δ / (T (1 + T L_BM)²), which drops k_δ from W_M² (docs/clarifications.md §7); slaft uses the
+  form that follows from the lemma.
 - Proposition 1 (prop:AvoidCollision), eq. IntialCondition: if
   k_p λ_min(Ω̄_ff) / (2 n_f) (‖e_ij*(t)‖ - ι)² ≥ ‖δ_f(0)‖² + k_p p̃_f(0)ᵀ Ω̄_ff p̃_f(0)
   + ‖e_vf(0)‖² then ‖e_ij(t)‖ ≥ ι.  Its proof cites a Lyapunov function (eq. Lyapunov) that
   the paper never defines, so slaft checks the stated inequality, with inf_t ‖e_ij*(t)‖ on the
   left (the condition must hold for all t), and reports it as the paper's *sufficient
-  condition*, not a proven bound (DESIGN §3.8).
+  condition*, not a proven bound (docs/clarifications.md §8).
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def pe_alpha(t: ArrayLike, l_ff: ArrayLike, window: float) -> PEResult:
 
 
 def rate_bound(alpha: float, window: float, l_bm: float, k_delta: float) -> float:
-    """Theorem 1's lower bound on the estimator's exponential rate (DESIGN §3.7).
+    """Theorem 1's lower bound on the estimator's exponential rate (docs/clarifications.md §7).
 
     γ ≥ k_δ α / (T (1 + k_δ L_BM T)²); returns 0 if α ≤ 0 (no bound).
 

@@ -228,7 +228,9 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, out):
 
 @njit(**_JIT)
 def kappa(t, d, scale, decay, out):
-    """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0 (DESIGN §3.6).
+    """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0.
+
+    docs/clarifications.md §6.
 
     3-D: c e^{-γt}[√2/2 cos t, √2/2 cos t, sin t]; 2-D: c e^{-γt}[cos t, sin t].
     """
@@ -246,7 +248,8 @@ def kappa(t, d, scale, decay, out):
 def perturbation(vel_err, sigma, kap, eps):
     """One component of ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per.
 
-    ``eps <= 0`` uses sgn() (sgn(0) = 0); ``eps > 0`` the smooth tanh(x/ε) (DESIGN §3.6).
+    ``eps <= 0`` uses sgn() (sgn(0) = 0); ``eps > 0`` the smooth tanh(x/ε)
+    (docs/clarifications.md §6).
     """
     if eps > 0.0:
         s = np.tanh(vel_err / eps)
@@ -261,7 +264,8 @@ def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
 
     ``u`` is the commanded correction -(f_i + ð_i) (ð = 0 for eq. SLAF_ori); ``a`` = p̈_i*.
 
-    - ``FF_FULL``: w = p̈_i* + u; τ = h·w; ω = h × w / v  ⇒  p̈_i = w exactly (DESIGN §3.2).
+    - ``FF_FULL``: w = p̈_i* + u; τ = h·w; ω = h × w / v  ⇒  p̈_i = w exactly
+      (docs/clarifications.md §2).
     - ``FF_PAPER``: τ = h·u (eq. 3D_AffineCtrl1_1); ω = h × u / v + ℵ_i with
       ℵ_i = h × p̈_i* / v, so ℵ_i × h is the part of p̈_i*/v perpendicular to h_i
       (eq. 3D_AffineCtrl1_2).

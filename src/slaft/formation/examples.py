@@ -1,4 +1,4 @@
-"""The paper's two formations, reconstructed (DESIGN §4).
+"""The paper's two formations, reconstructed (docs/clarifications.md §9).
 
 The 2-D one reproduces both printed spectra exactly; the 3-D one is a substitute (the printed
 3-D spectra do not pin the graph down).
@@ -14,7 +14,8 @@ from .graph import Formation
 
 __all__ = ["PAPER_2D_STRESS_SCALE", "circuit_formation", "paper_2d_formation", "paper_3d_formation"]
 
-#: s of DESIGN §4: stresses s·(+2, +1, -1) give λ(Ω) = {0, 0, 0, 0.788, 2.3641, 2.3641}.
+#: s of docs/clarifications.md §9: stresses s·(+2, +1, -1) give
+#: λ(Ω) = {0, 0, 0, 0.788, 2.3641, 2.3641}.
 PAPER_2D_STRESS_SCALE = 2.3641 / 6
 
 
@@ -25,7 +26,7 @@ def paper_2d_formation(*, sensing_edges: bool = True) -> Formation:
     -120°, 180°, 120° on the unit circle.  Nine stress edges: leader triangle, follower
     triangle and three rungs.  ``sensing_edges=True`` adds the zero-stress bearing edges 1-4
     and 3-6 (0-based [0, 3], [2, 5]) without which L_Bff(p*(t)) is singular for every target
-    (the rungs stay parallel under any affine map, DESIGN §4).
+    (the rungs stay parallel under any affine map, docs/clarifications.md §9).
 
     Examples
     --------
@@ -42,7 +43,9 @@ def paper_2d_formation(*, sensing_edges: bool = True) -> Formation:
 
 
 def paper_3d_formation() -> Formation:
-    """3-D study substitute: unit cube corners plus centre, 4 tetrahedral leaders (DESIGN §4).
+    """3-D study substitute: unit cube corners plus centre, 4 tetrahedral leaders.
+
+    docs/clarifications.md §9.
 
     Leaders (1,1,1), (1,-1,-1), (-1,1,-1), (-1,-1,1) are agents 0-3; the other corners 4-7,
     the centre 8.  24 edges: 12 cube edges and 8 centre spokes with stress 0.25, 4 body

@@ -5,8 +5,8 @@ Definitions
 Section 2.1 of the paper: a connected undirected graph G = (V, E) on n agents, an
 incidence matrix H ∈ R^{m×n} of an arbitrary orientation, neighbour sets N_i = N_i^l ∪ N_i^f,
 and a stress ϖ_ij = ϖ_ji per edge.  The *stress graph* (edges with ϖ_ij ≠ 0) and the
-*sensing graph* (edges that carry a bearing measurement) may differ (DESIGN §2): slaft keeps
-one edge list, a stress per edge (zero allowed) and a boolean ``sensing`` flag per edge.
+*sensing graph* (edges that carry a bearing measurement) may differ (docs/conventions.md): slaft
+keeps one edge list, a stress per edge (zero allowed) and a boolean ``sensing`` flag per edge.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Affine target formations ``p_i*(t) = A(t) r_i + b(t)``: staged, C², with feasibility checks.
 
-Def. 1 (definition:target_formation) of the paper, corrected as in DESIGN.md §3.1
+Def. 1 (definition:target_formation) of the paper, corrected as in docs/clarifications.md §1
 (``p* = (I_n ⊗ A) r + 1_n ⊗ b``). Pure math of time; imports only :mod:`slaft.errors` and
 :mod:`slaft._validate`.
 

@@ -2,11 +2,11 @@
 
 Samples a plan on ``[0, t_end]`` and reports, per agent and overall, the desired speed
 ``‖ṗ_i*‖`` (a fixed-wing UAV must never fly below its stall speed, nor is the controller
-defined at zero speed, DESIGN.md §3.4), the desired acceleration ``‖p̈_i*‖`` and turn rate
+defined at zero speed, docs/clarifications.md §4), the desired acceleration ``‖p̈_i*‖`` and turn rate
 ``‖ṗ_i* × p̈_i*‖ / ‖ṗ_i*‖²``, and the minimum desired inter-neighbour distance
 ``‖e_ij*(t)‖ = ‖p_j*(t) - p_i*(t)‖`` over the edges — Assumption 3 (assu:Dp), item 2,
 requires it to stay positive so that the desired bearings ``g_ij*(t)`` are defined; the same
-quantity is the ``inf_t ‖e_ij*(t)‖`` of Proposition 1's condition (DESIGN.md §3.8).
+quantity is the ``inf_t ‖e_ij*(t)‖`` of Proposition 1's condition (docs/clarifications.md §8).
 
 Everything is vectorised over agents, edges and time samples (time is processed in blocks to
 bound memory). Extremes are taken over the samples, so a value between samples can be missed
@@ -96,7 +96,7 @@ class FeasibilityReport:
     @property
     def zero_speed(self) -> bool:
         """Some desired speed is zero (``<= 1e-9`` m/s): the fixed-wing laws, which divide by
-        the speed (ω_i = h_i × u_i / v_i, DESIGN.md §3.4), are undefined there."""
+        the speed (ω_i = h_i × u_i / v_i, docs/clarifications.md §4), are undefined there."""
         return not self.min_speed > _SPEED_EPS
 
     def ok(self) -> bool:

@@ -1,7 +1,7 @@
 """Staged, C² affine target formations ``p_i*(t) = A(t) r_i + b(t)``.
 
 Implements Def. 1 (definition:target_formation) of the paper with the correction of
-DESIGN.md §3.1: the paper prints ``p*(t) = (I_d ⊗ A(t)) r + 1_d ⊗ b(t)``, which only
+docs/clarifications.md §1: the paper prints ``p*(t) = (I_d ⊗ A(t)) r + 1_d ⊗ b(t)``, which only
 type-checks for ``n = d``; it must read ``p*(t) = (I_n ⊗ A(t)) r + 1_n ⊗ b(t)``, i.e.
 ``p_i*(t) = A(t) r_i + b(t)`` for every agent ``i`` (the per-agent form the paper also gives).
 
@@ -129,7 +129,7 @@ def _as_times(t: ArrayLike) -> NDArray[Float]:
 class AffineManeuver:
     """A staged, C² affine target formation (Def. 1 (definition:target_formation)).
 
-    ``p_i*(t) = A(t) r_i + b(t)`` — the corrected form of DESIGN.md §3.1, i.e.
+    ``p_i*(t) = A(t) r_i + b(t)`` — the corrected form of docs/clarifications.md §1, i.e.
     ``p* = (I_n ⊗ A) r + 1_n ⊗ b``, not the paper's ``(I_d ⊗ A) r + 1_d ⊗ b``.
 
     Parameters
@@ -343,12 +343,12 @@ class AffineManeuver:
 
 
 # ----------------------------------------------------------------------------------------
-# The paper's studies (reconstructions, DESIGN.md §4)
+# The paper's studies (reconstructions, docs/clarifications.md §9)
 
 
 def paper_2d_maneuver() -> AffineManeuver:
-    """The 2-D study's maneuver, as reconstructed in DESIGN.md §4 (the paper's figures of it
-    are missing, so this is a plausible reconstruction, not the printed plan).
+    """The 2-D study's maneuver, as reconstructed in docs/clarifications.md §9 (the paper's
+    figures of it are missing, so this is a plausible reconstruction, not the printed plan).
 
     ``A0 = 20 I`` (20 m edges on the unit hexagon), ``b0 = 0``, cruise 15 m/s along +x;
     rotate 45° (30-50 s), scale by 0.6 (60-80 s), shear ``[[1, 0.5], [0, 1]]`` (90-110 s),
@@ -374,8 +374,8 @@ def paper_2d_maneuver() -> AffineManeuver:
 
 
 def paper_3d_maneuver() -> AffineManeuver:
-    """The 3-D study's maneuver, as reconstructed in DESIGN.md §4 (a substitute: the paper
-    does not pin it down).
+    """The 3-D study's maneuver, as reconstructed in docs/clarifications.md §9 (a substitute:
+    the paper does not pin it down).
 
     ``A0 = 10 I`` (cube of half-side 10 m), ``b0 = (0, 0, 100)`` (100 m altitude), cruise
     15 m/s along +x; translate (0, 20, 20) m (30-50 s), shear x += 0.6 z (60-80 s), scale

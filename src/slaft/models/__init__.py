@@ -1,6 +1,6 @@
 """Plants: the fixed-wing 6-state model (eq. 3d_unicycle), its matrix form
 (eq. 3D_unicycle_matrix), the conversion (τ, ω) → (T, L, ϱ) (eqs. 3D_Trans1-3, done as in
-DESIGN §3.3), the 2-D unicycle (Remark rema:2D) and the airframe (mass, drag).
+docs/clarifications.md §3), the 2-D unicycle (Remark rema:2D) and the airframe (mass, drag).
 
 Scalar ``@njit`` kernels (one agent, callable from the engine's compiled loop):
 :func:`fixedwing_rates`, :func:`virtual_to_real`, :func:`matrix_rates`,

@@ -22,7 +22,7 @@ Two parameterisations of the same motion are provided (Section 3.1 of the paper)
   :math:`R`, eq. Dot_Rotation, :math:`\chi = -\alpha`).
 
 The controller commands :math:`(\tau, \boldsymbol\omega)`; the real inputs follow from
-eqs. 3D_Trans1-3, done right (DESIGN §3.3): the paper writes :math:`\omega^z` for
+eqs. 3D_Trans1-3, done right (docs/clarifications.md §3): the paper writes :math:`\omega^z` for
 :math:`\dot\beta`, which holds only for its particular :math:`\boldsymbol\omega`
 (eq. Dot_Rotation). A controller's :math:`\boldsymbol\omega` is a general 3-vector, so the
 angle rates are taken from :math:`\dot{\mathbf h} = \boldsymbol\omega\times\mathbf h`:
@@ -217,7 +217,7 @@ def virtual_to_real(
     r"""Real inputs (T, L, ϱ) that realise the virtual inputs (τ, ω), eqs. 3D_Trans1-3.
 
     The angle rates come from :math:`\dot{\mathbf h} = \boldsymbol\omega\times\mathbf h`
-    (not from :math:`\omega_z` as the paper's literal text reads, DESIGN §3.3):
+    (not from :math:`\omega_z` as the paper's literal text reads, docs/clarifications.md §3):
     :math:`\dot\alpha = \dot h_z/\cos\alpha = \omega_x\sin\beta - \omega_y\cos\beta`,
     :math:`\dot\beta = (-\sin\beta\,\dot h_x + \cos\beta\,\dot h_y)/\cos\alpha =
     \omega_z - \tan\alpha\,(\omega_x\cos\beta + \omega_y\sin\beta)` (closed forms of
@@ -343,7 +343,9 @@ def virtual_to_real_array(
     g: ArrayLike,
     drag_coeff: ArrayLike,
 ) -> tuple[NDArray[np.float64], ...]:
-    r"""Vectorised :func:`virtual_to_real` (eqs. 3D_Trans1-3, DESIGN §3.3), plain numpy.
+    r"""Vectorised :func:`virtual_to_real` (eqs. 3D_Trans1-3), plain numpy.
+
+    docs/clarifications.md §3.
 
     All arguments broadcast against each other; returns ``(T, L, bank, alphad, betad)``,
     each an array of the broadcast shape. Written independently of the kernel, with the

@@ -7,7 +7,7 @@ state :math:`(x, y, \theta)` [m, m, rad], inputs speed :math:`v` [m/s] and turn 
 above, frame x east/forward, y north/left), so :math:`\mathbf h = [\cos\theta,
 \sin\theta]^T` and :math:`\mathbf h^\perp = [-\sin\theta, \cos\theta]^T` as in the
 remark. The model accepts any sign of v; a fixed-wing cannot fly v <= 0 (or below stall),
-which the controller/engine must flag (DESIGN §3.5).
+which the controller/engine must flag (docs/clarifications.md §5).
 """
 
 from __future__ import annotations
