@@ -46,8 +46,8 @@ def run(scn: Scenario, initial: InitialConditions | None = None) -> list[dict]:
     )  # fmt: skip
     rows = summarize(ds, pe_condition=False)
     rows = rows if isinstance(rows, list) else [rows]
-    late = ds["track_error"].sel(time=slice(120.0, None))
-    late = late.isel(agent=scn.formation.followers).max(("time", "agent")).values
+    late = ds["track_error"].sel(time=slice(120.0, None)).isel(agent=scn.formation.followers)
+    late = late.max(("time", "agent")).values if late.sizes["time"] else np.full(len(rows), np.nan)
     for r, e in zip(rows, np.atleast_1d(late), strict=True):
         r["stage_tracking_error"] = float(e)
     return rows
@@ -119,11 +119,10 @@ def offsets() -> None:
 
 
 def rolls() -> None:
-    print("\n3. length of the 60° rotation stage (starts at 120 s; 170 s runs)")
-    print(
-        f"  {'length s':>8}  {'without':>16} {'max trk m':>9}  {'with':>16} {'max trk m':>9}"
-        "  saturated (with)"
-    )
+    print("\n3. length of the 60° rotation stage (starts at 120 s; 170 s runs); trk: the largest")
+    print("   follower tracking error from 120 s on")
+    print(f"  {'length s':>8}  {'without':>16} {'trk m':>9}  {'with':>16} {'trk m':>9}"
+          "  saturated (with)")  # fmt: skip
     fastest: dict[str, float] = {}
     for length in ROLL_LENGTHS:
         out = {}

@@ -1160,7 +1160,14 @@ class _SweepProgress:
 @app.command()
 @_guard
 def sweep(
-    file: Annotated[Path, typer.Argument(metavar="FILE", help="A sweep file (docs/sweeps.md).")],
+    file: Annotated[
+        Path,
+        typer.Argument(
+            metavar="FILE",
+            help="A sweep file (docs/sweeps.md), or the name of a bundled one "
+            "(robustness-noise-latency, robustness-dropout-messages).",
+        ),
+    ],
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder. Default: runs/<name>.")
     ] = None,

@@ -6,7 +6,7 @@ Layer: above ``scenario``, ``analysis`` and ``viz``, below ``cli``.
 
 from .report import write_report
 from .run import DEFAULT_BLOCK_SIZE, SweepOutcome, default_out, run_block, run_sweep
-from .spec import GridPoint, SweepSpec, load_sweep, parse_sweep, perturbed_initial
+from .spec import GridPoint, SweepSpec, bundled_sweeps, load_sweep, parse_sweep, perturbed_initial
 from .store import STORE_NAME, SUMMARY_VARIABLES, open_store
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "GridPoint",
     "SweepOutcome",
     "SweepSpec",
+    "bundled_sweeps",
     "default_out",
     "load_sweep",
     "open_store",

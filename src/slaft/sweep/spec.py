@@ -33,6 +33,7 @@ __all__ = [
     "INITIAL_PERTURBATION_STREAM",
     "GridPoint",
     "SweepSpec",
+    "bundled_sweeps",
     "grid_values",
     "load_sweep",
     "parse_sweep",
@@ -305,9 +306,25 @@ def parse_sweep(
     return SweepSpec(**{**spec.__dict__, "t_end": tuple(t_end)})
 
 
+def bundled_sweeps() -> dict[str, Path]:
+    """The sweep files shipped with slaft (``slaft/sweeps/*.toml``): ``{name: path}``.
+
+    Examples
+    --------
+    >>> sorted(bundled_sweeps())
+    ['robustness-dropout-messages', 'robustness-noise-latency']
+    """
+    folder = Path(__file__).resolve().parent.parent / "sweeps"
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))} if folder.is_dir() else {}
+
+
 def load_sweep(path: str | Path, *, validate: bool = True) -> SweepSpec:
-    """Read and validate a sweep file (see :func:`parse_sweep`)."""
+    """Read and validate a sweep file (see :func:`parse_sweep`): a path, or the name of a
+    bundled sweep (:func:`bundled_sweeps`) when no such file exists."""
     p = Path(path).expanduser()
+    bundled = bundled_sweeps()
+    if not p.exists() and str(path) in bundled:
+        p = bundled[str(path)]
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError:
