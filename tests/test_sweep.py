@@ -390,6 +390,23 @@ def test_docs_example_is_a_valid_sweep(tmp_path: Path) -> None:
     assert spec.point(5).overrides == ("controller.k_delta=1.0", "controller.k_p=2.0")
 
 
+def test_bundled_sweeps_load_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bundled robustness sweeps load by name; a file of that name in the way wins."""
+    from slaft.sweep import bundled_sweeps
+
+    assert set(bundled_sweeps()) == {"robustness-noise-latency", "robustness-dropout-messages"}
+    spec = load_sweep("robustness-noise-latency")
+    assert (spec.name, spec.n_points, spec.seeds) == ("robustness-noise-latency", 15, 8)
+    assert spec.point(0).overrides == ("sensing.noise_deg=0.0", "sensing.latency_s=0.0")
+    spec = load_sweep("robustness-dropout-messages")
+    assert (spec.n_points, spec.n_runs) == (20, 160)
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path, SMALL, name="robustness-noise-latency")
+    assert load_sweep("robustness-noise-latency").name == "small"
+    with pytest.raises(SweepError, match="cannot read"):
+        load_sweep("no-such-sweep")
+
+
 def test_cli_sweep_and_report(tmp_path: Path) -> None:
     f = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 1"))
     res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "o")])
