@@ -1,8 +1,8 @@
 """Throughput of ``slaft sweep``: in-process batched, a 2-worker LocalCluster, single runs.
 
 Run ``python benchmarks/bench_sweep.py`` (about 5 minutes on 2 loaded cores) or with
-``--runs 200`` for a shorter one.  The sweep: the 3-D study ``paper-3d`` with
-``sim.t_end=60`` (``paper-3d-realistic``, the target of the issue, is not bundled yet),
+``--runs 200`` for a shorter one.  The sweep: ``paper-3d-realistic`` (sampled, noisy,
+delayed, lossy bearings and messages, the small-uav envelope) with ``sim.t_end=60``,
 ``controller.k_delta`` ∈ {0.5, 1, 2, 4} × runs/4 seeds, initial perturbation 2 m / 5 m,
 blocks of 32 runs.  Printed:
 
@@ -35,7 +35,7 @@ from slaft.sweep import load_sweep, run_sweep
 
 SWEEP = """\
 name = "bench"
-scenario = "paper-3d"
+scenario = "paper-3d-realistic"
 seeds = {seeds}
 set = ["sim.t_end=60", "outputs.figures=false"]
 [[axes]]
@@ -60,7 +60,7 @@ def main() -> None:
     runs = 4 * seeds
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, numba threads "
           f"{numba.get_num_threads()}, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
-    print("scenario: paper-3d with sim.t_end=60 (paper-3d-realistic is not bundled yet)")
+    print("scenario: paper-3d-realistic with sim.t_end=60")
     if runs != 1000:
         print(f"NOTE: reduced to {runs} runs (--runs); the issue's figure is for 1,000")
     with tempfile.TemporaryDirectory() as tmp:
