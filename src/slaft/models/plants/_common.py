@@ -92,15 +92,12 @@ class FixedWingConfig(PlantConfigBase):
         af, env = AIRFRAME_PRESETS[data["airframe"]]
         out = {**{k: getattr(af, k) for k in AIRFRAME_KEYS}, **data}
         given = data.get("envelope")
-        preset_env = env.model_dump(exclude_unset=True)
         if isinstance(given, Envelope):
             given = given.model_dump(exclude_unset=True)
-        if preset_env or given is not None:
-            out["envelope"] = (
-                {**preset_env, **given}
-                if isinstance(given, dict)
-                else (preset_env if given is None else given)
-            )
+        if given is None or isinstance(given, dict):  # anything else: left to the validation
+            merged = {**env.model_dump(exclude_unset=True), **(given or {})}
+            if merged:
+                out["envelope"] = merged
         return out
 
     def limits(self) -> EnvelopeLimits:
