@@ -214,3 +214,23 @@ def test_check_compares_the_target_with_the_envelope(tmp_path: Path) -> None:
     assert load_scenario("paper-3d-envelope").check()["envelope.target.bank_max_deg"].passed
     assert "envelope.target.bank_max_deg" not in {c.name for c in load_scenario("paper-3d")
                                                   .check().checks}  # fmt: skip
+
+
+def test_cli_run_reports_saturation(tmp_path: Path) -> None:
+    """`slaft run` prints a row per limit and writes saturation.<limit> to summary.json."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from slaft.cli import app
+
+    out = tmp_path / "run"
+    args = ["run", "paper-3d-envelope", "--set", "sim.t_end=10", "--set", "outputs.figures=false"]
+    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    sat = summary["saturation"]
+    assert set(sat) == set(LIMIT_NAMES)
+    assert sat["thrust_min"]["fraction"] > 0 and sat["thrust_min"]["peak_demanded"] < 0
+    for name in LIMIT_NAMES:
+        assert f"saturated: {name}" in res.output
