@@ -21,14 +21,18 @@ from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.colors import to_rgb
 from matplotlib.patches import Rectangle
 
+from slaft.analysis import summarize
 from slaft.errors import SlaftError
 from slaft.formation import Formation, paper_2d_formation, paper_3d_formation
 from slaft.maneuver.plan import AffineManeuver, paper_2d_maneuver
 from slaft.maneuver.stages import Rotation, Scaling, Translation
+from slaft.scenario import load_scenario
 from slaft.sim import InitialConditions, SimConfig, simulate
 from slaft.viz import (
     ERROR_FLOOR,
     figure_bytes,
+    has_availability,
+    plot_availability,
     plot_eigenvalues,
     plot_errors,
     plot_inputs,
@@ -415,6 +419,196 @@ def test_topology_3d_and_errors(ds3):
         plot_topology({"edges": [[0, 1]], "leaders": [0]})
     with pytest.raises(SlaftError, match="Dataset"):
         plot_errors({"position": 1})
+
+
+# ---------------------------------------------------------------------------------------------
+# bearing availability (sampled sensing)
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ds_sampled() -> xr.Dataset:
+    """A short run of the bundled 3-D study with sampled sensing (220° field of view, 10 %
+    dropout in bursts): some directed edges are never in view, the others come and go."""
+    scn = load_scenario("paper-3d-realistic", ["sim.t_end=5", "sim.record_eigenvalues=false"])
+    return scn.simulate()
+
+
+def _bars(ax) -> list:
+    return [p for p in ax.patches if p.get_gid() == "availability:edges"]
+
+
+def _line(ax, gid: str):
+    (ln,) = [ln for ln in ax.get_lines() if ln.get_gid() == gid]
+    return ln
+
+
+def test_availability_figure_written_only_with_sampled_sensing(ds_sampled, ds2, tmp_path):
+    assert has_availability(ds_sampled) and not has_availability(ds2)
+    paths = save_figures(ds_sampled, tmp_path / "s", dpi=DPI)
+    check_pngs(paths, ["topology.png", "trajectories.png", "errors.png", "inputs.png",
+                       "availability.png"])  # fmt: skip
+    # ideal sensing: every bearing is always present, no figure
+    assert "availability.png" not in [p.name for p in save_figures(ds2, tmp_path / "i", dpi=DPI)]
+    with pytest.raises(SlaftError, match="ideal sensing"):
+        plot_availability(ds2)
+    # read back from NetCDF: the same figure, the same data
+    path = tmp_path / "r.nc"
+    ds_sampled.to_netcdf(path, engine="h5netcdf")
+    with xr.open_dataset(path, engine="h5netcdf") as back:
+        assert [p.name for p in save_figures(back, tmp_path / "b", dpi=DPI)][-1] == (
+            "availability.png"
+        )
+        ax_t, _ = plot_availability(back).axes[:2]
+        np.testing.assert_array_equal(
+            _line(ax_t, "availability:mean").get_ydata(), back.edge_present.values.mean(axis=1)
+        )
+
+
+def test_availability_data_match_the_dataset(ds_sampled):
+    ds = ds_sampled
+    fig = plot_availability(ds)
+    ax_t, ax_e = fig.axes[:2]
+    present = ds.edge_present.values.astype(float)  # (time, directed edge)
+    fr = ds.sensing_edge_from.values
+    to = ds.sensing_edge_to.values
+    m = fr.size
+    # (a) the bold line: the fraction of directed edges present at each record time
+    mean = _line(ax_t, "availability:mean")
+    np.testing.assert_array_equal(mean.get_xdata(), ds.time.values)
+    np.testing.assert_array_equal(mean.get_ydata(), present.mean(axis=1))
+    assert mean.get_linewidth() > 2.0 and f"{m} directed edges" in mean.get_label()
+    # one thin line per measuring follower: the fraction of its own directed edges
+    for i in np.unique(fr):
+        ln = _line(ax_t, f"availability:follower:{i}")
+        assert ln.get_label() == f"UAV {i}" and ln.get_linewidth() < mean.get_linewidth()
+        np.testing.assert_allclose(ln.get_ydata(), present[:, fr == i].mean(axis=1), rtol=1e-15)
+    assert not [ln for ln in ax_t.get_lines() if ln.get_gid() == "availability:follower:0"]
+    # (b) one bar per directed edge, sorted from the lowest, labelled i→j
+    avail = ds.edge_availability.values
+    bars = _bars(ax_e)
+    order = np.argsort(avail, kind="stable")
+    assert len(bars) == m
+    np.testing.assert_array_equal([b.get_height() for b in bars], avail[order])
+    assert [t.get_text() for t in ax_e.get_xticklabels()] == [f"{fr[k]}→{to[k]}" for k in order]
+    # the mean marked: the summary's edge_availability
+    mline = _line(ax_e, "availability:mean-line")
+    assert mline.get_ydata()[0] == pytest.approx(summarize(ds)["edge_availability"], abs=0)
+    assert mline.get_ydata()[0] == float(np.mean(avail))
+    # the edges never taken (the front followers' blind cone) are marked and counted
+    never = int((avail == 0).sum())
+    assert never > 0
+    assert len(_line(ax_e, "availability:never").get_xdata()) == never
+    assert f"{never} of {m} never taken" in ax_e.get_title()
+    # the header names the scenario and the settings (no stage before t = 30 s: a suptitle)
+    header = fig.get_suptitle()
+    assert "paper-3d-realistic" in header and "numbered from 0" in header
+    assert "10 Hz" in header and "220°" in header and "dropout 0.1 (bursts 3)" in header
+    assert [leg.get_title().get_text() for leg in fig.legends] == ["measuring follower"]
+
+
+def test_availability_header_and_stage_shading(ds2):
+    """The header and the stage shading of the other figures (a synthetic record on the 2-D
+    run, whose stages are short)."""
+    f = hexagon()
+    se = f.sensing_edges
+    fr = np.r_[se[:, 0], se[:, 1]]
+    to = np.r_[se[:, 1], se[:, 0]]
+    keep = ~np.isin(fr, f.leaders)
+    fr, to = fr[keep], to[keep]
+    T, m = ds2.sizes["time"], fr.size
+    present = np.ones((T, m), dtype=np.int8)
+    present[T // 2 :, 0] = 0
+    ds = ds2.assign_coords(sensing_edge_from=("sensing_edge", fr),
+                           sensing_edge_to=("sensing_edge", to))  # fmt: skip
+    ds["edge_present"] = (("time", "sensing_edge"), present)
+    ds = ds.assign_attrs(scenario_name="hexagon-test")
+    fig = plot_availability(ds)
+    ax_t = fig.axes[0]
+    title = fig.legends[0].get_title().get_text()
+    assert title.startswith("Bearing availability — hexagon-test — scheme slaft")
+    assert "numbered from 0" in title
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["rotation", "scaling"]
+    spans = [p for p in ax_t.patches if isinstance(p, Rectangle) and p.get_label() == "_stage"]
+    assert {tuple(np.round(p.get_facecolor()[:3], 6)) for p in spans} == {
+        tuple(np.round(stage_shade(k), 6)) for k in ("rotation", "scaling")
+    }
+    assert ax_t.get_xlim() == pytest.approx((0.0, 10.0))
+    y = _line(ax_t, "availability:mean").get_ydata()
+    assert y[0] == 1.0 and y[-1] == pytest.approx((m - 1) / m)
+
+
+def test_availability_without_edge_present_and_without_edge_availability(ds_sampled, tmp_path):
+    only = ds_sampled.drop_vars("edge_present")  # what a long run keeps
+    fig = plot_availability(only)
+    ax_t, ax_e = fig.axes[:2]
+    assert not [ln for ln in ax_t.get_lines() if str(ln.get_gid()).startswith("availability:f")]
+    assert any("edge_present not recorded" in t.get_text() for t in ax_t.texts)
+    assert "not recorded" in ax_t.get_title()
+    avail = ds_sampled.edge_availability.values
+    assert sorted(b.get_height() for b in _bars(ax_e)) == sorted(avail)
+    assert _line(ax_t, "availability:mean-over-run").get_ydata()[0] == float(np.mean(avail))
+    assert [p.name for p in save_figures(only, tmp_path, dpi=DPI)][-1] == "availability.png"
+    # edge_present alone: the bars are its time means
+    fig = plot_availability(ds_sampled.drop_vars("edge_availability"))
+    want = ds_sampled.edge_present.values.astype(float).mean(axis=0)
+    assert sorted(b.get_height() for b in _bars(fig.axes[1])) == pytest.approx(sorted(want))
+    assert "time mean of edge_present" in fig.axes[1].get_title()
+
+
+def test_availability_of_a_batch(ds_sampled):
+    a = ds_sampled
+    b = ds_sampled.copy(deep=True)
+    pres = b.edge_present.values.copy()
+    pres[:, 0] = 1 - pres[:, 0]  # run 1 differs
+    b["edge_present"] = (b.edge_present.dims, pres)
+    b["edge_availability"] = b.edge_availability * 0.5
+    pos = b.position.values.copy()
+    pos[30:] = np.nan  # run 1 stopped at an event: no record after it
+    b["position"] = (b.position.dims, pos)
+    batch = xr.concat([a, b], dim="run")
+    ax_t, ax_e = plot_availability(batch, run=1).axes[:2]
+    y = _line(ax_t, "availability:mean").get_ydata()
+    np.testing.assert_array_equal(y[:30], pres[:30].mean(axis=1))
+    assert np.isnan(y[30:]).all()
+    assert sorted(p.get_height() for p in _bars(ax_e)) == sorted(0.5 * a.edge_availability.values)
+    y0 = _line(plot_availability(batch, run=0).axes[0], "availability:mean").get_ydata()
+    np.testing.assert_array_equal(y0, a.edge_present.values.mean(axis=1))
+    with pytest.raises(SlaftError, match="out of range"):
+        plot_availability(batch, run=2)
+
+
+def test_availability_of_a_large_swarm():
+    """Many followers: their range as a band; many directed edges: one sorted profile with
+    the lowest edges labelled."""
+    rng = np.random.default_rng(3)
+    n, T, m = 40, 12, 600
+    fr = rng.integers(3, n, m)
+    to = rng.integers(0, n, m)
+    present = (rng.random((T, m)) < 0.7).astype(np.int8)
+    avail = rng.random(m)
+    ds = xr.Dataset(
+        {"position": (("time", "agent", "axis"), rng.random((T, n, 2))),
+         "is_leader": (("agent",), (np.arange(n) < 3).astype(np.int8)),
+         "edge_present": (("time", "sensing_edge"), present),
+         "edge_availability": (("sensing_edge",), avail)},
+        coords={"time": np.arange(T) * 0.1, "sensing_edge": np.arange(m),
+                "sensing_edge_from": ("sensing_edge", fr), "sensing_edge_to": ("sensing_edge", to),
+                "axis": ["x", "y"]},
+        attrs={"dimension": 2},
+    )  # fmt: skip
+    fig = plot_availability(ds)
+    ax_t, ax_e = fig.axes[:2]
+    (band,) = gids(fig, "availability:followers", PolyCollection)
+    assert f"range over {np.unique(fr).size} followers" in band.get_label()
+    np.testing.assert_array_equal(_line(ax_t, "availability:mean").get_ydata(),
+                                  present.mean(axis=1))  # fmt: skip
+    assert not _bars(ax_e) and gids(fig, "availability:edges", PolyCollection)  # one profile
+    low = np.argsort(avail, kind="stable")[:8]
+    (note,) = [t for t in ax_e.texts if t.get_gid() == "availability:lowest"]
+    assert note.get_text() == "lowest: " + ", ".join(f"{fr[k]}→{to[k]} {avail[k]:.2f}"
+                                                     for k in low)  # fmt: skip
+    assert "rank" in ax_e.get_xlabel() and "600 edges" in ax_e.get_xlabel()
 
 
 def test_no_pyplot_and_numpy_clean(tmp_path):

@@ -15,6 +15,7 @@ Figures
 :func:`plot_eigenvalues`   eigenvalues of L_Bff(t) over time (Fig. 2D_Eigenvalue)
 :func:`plot_errors`        ‖δ_i‖ and ‖p̃_i‖ of the followers, log scale (Fig. TrackLocalization)
 :func:`plot_inputs`        control inputs of every agent over time
+:func:`plot_availability`  bearing availability of sampled sensing (over time, per directed edge)
 :func:`save_figures`       all of the above as PNG files
 """
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import warnings
 from collections.abc import Sequence
 from dataclasses import astuple
 from typing import Any, Literal
@@ -36,8 +38,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
+from ..analysis.summary import edge_availability
 from ..errors import SlaftError
 from ..rundir import write_new_file
+from ..sim.results import attr_json as _attr_json
 from ._common import (
     FOLLOWER_COLOR,
     FOLLOWER_EDGE,
@@ -68,6 +72,8 @@ __all__ = [
     "ERROR_FLOOR",
     "FIGURE_FORMATS",
     "figure_bytes",
+    "has_availability",
+    "plot_availability",
     "plot_compare",
     "plot_eigenvalues",
     "plot_errors",
@@ -1288,6 +1294,201 @@ def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
 
 
 # =============================================================================================
+# bearing availability (sampled sensing)
+# =============================================================================================
+
+# Availability figure: above _MAX_FOLLOWER_LINES measuring followers their range is a band
+# (not a line each); above _MAX_EDGE_LABELS directed edges the x axis is the rank and the
+# _LOWEST_NAMED lowest edges are named in the panel; above _MAX_EDGE_BARS the bars become
+# one filled sorted profile.
+_MAX_FOLLOWER_LINES = 20
+_MAX_EDGE_LABELS = 64
+_MAX_EDGE_BARS = 400
+_LOWEST_NAMED = 8
+
+
+def has_availability(ds: xr.Dataset) -> bool:
+    """Whether a result (one run or a batch) has sampled sensing's availability record:
+    ``edge_availability`` or ``edge_present`` on the ``sensing_edge`` dimension (absent for
+    ideal sensing, where every bearing is always present; docs/results.md)."""
+    return any(v in ds and "sensing_edge" in ds[v].dims
+               for v in ("edge_availability", "edge_present"))  # fmt: skip
+
+
+def _sensing_note(r: Run) -> str:
+    """The sampled-sensing settings that decide availability, from ``sensing_config``."""
+    cfg = _attr_json(r.ds.attrs, "sensing_config") or {}
+    if not isinstance(cfg, dict):
+        return ""
+    parts = []
+    if cfg.get("rate_hz") is not None:
+        parts.append(f"{cfg['rate_hz']:g} Hz")
+    if cfg.get("fov_deg") is not None:
+        parts.append(f"field of view {cfg['fov_deg']:g}°")
+    if cfg.get("max_range") is not None:
+        parts.append(f"range {cfg['max_range']:g} m")
+    if cfg.get("dropout"):
+        burst = cfg.get("burst_length") or 1.0
+        parts.append(f"dropout {cfg['dropout']:g}" + (f" (bursts {burst:g})" if burst > 1 else ""))
+    if cfg.get("latency_s"):
+        parts.append(f"latency {1e3 * cfg['latency_s']:g} ms")
+    return ", ".join(parts)
+
+
+def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
+    """Availability of the followers' bearings under sampled sensing (docs/sensing.md).
+
+    (a) The fraction of the directed sensing edges i→j whose held bearing is present at each
+    record time (``edge_present``): one thin line per measuring follower i (the fraction of
+    its own directed edges; with more than 20 followers their range as a band) and the mean
+    over all directed edges in bold.  Without ``edge_present`` (not kept when the record
+    would be large, docs/results.md) the panel says so.  (b) The availability of each
+    directed edge (``edge_availability``: the fraction of its sample instants at which the
+    bearing was taken: in range, in view, not lost), sorted from the lowest, labelled "i→j"
+    and coloured by the measuring follower; the dashed line is the mean (the summary's
+    ``edge_availability``).  Stage windows are shaded as in the other figures.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result with sampled sensing (``edge_availability`` and / or ``edge_present`` with
+        the coordinates ``sensing_edge_from`` / ``sensing_edge_to``).
+    run : int
+        Run of a batched Dataset.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    slaft.errors.SlaftError
+        If the Dataset has no availability record (ideal sensing).
+    """
+    r = as_run(ds, run)
+    if not has_availability(r.ds):
+        raise SlaftError("the dataset has no edge_availability or edge_present (ideal sensing: "
+                         "every bearing is always present)")  # fmt: skip
+    for c in ("sensing_edge_from", "sensing_edge_to"):
+        if c not in r.ds.coords:
+            raise SlaftError(f"the dataset has no {c!r} coordinate (docs/results.md)")
+    fr = np.asarray(r.ds["sensing_edge_from"].values, dtype=np.int64)
+    to = np.asarray(r.ds["sensing_edge_to"].values, dtype=np.int64)
+    m = fr.size
+    present: NDArray[np.float64] | None = None
+    if "edge_present" in r.ds:
+        present = np.asarray(r.ds["edge_present"].values, dtype=float).reshape(r.t.size, m)
+        if "position" in r.ds:  # a stopped run of a batch has no record after its event
+            alive = np.isfinite(np.asarray(r.ds["position"].values, float)).all(axis=(1, 2))
+            present[~alive] = np.nan
+    if "edge_availability" in r.ds:
+        avail = np.asarray(r.ds["edge_availability"].values, dtype=float).reshape(m)
+        mean = edge_availability(r.ds)
+        avail_src = "edge_availability: fraction of the sample instants taken"
+    elif present is not None:
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: NaN
+            avail = np.nanmean(present, axis=0) if m else np.zeros(0)
+        mean = float(np.nanmean(avail)) if np.isfinite(avail).any() else 1.0
+        avail_src = "time mean of edge_present (no edge_availability)"
+    colors = agent_colors(r.is_leader)
+    meas, inv = np.unique(fr, return_inverse=True)
+    note = _sensing_note(r)
+    with mpl.rc_context(STYLE):
+        fig = _new_figure((12.0, 7.6))
+        ax_t, ax_e = fig.subplots(2, 1, height_ratios=(1.0, 1.0))
+        # (a) presence over time
+        shade_stages(ax_t, r)
+        handles: list[Any] = []
+        if present is not None and m:
+            one = np.zeros((m, meas.size))
+            one[np.arange(m), inv] = 1.0
+            with np.errstate(invalid="ignore"):
+                per = (present @ one) / one.sum(axis=0)  # (T, followers): NaN stays NaN
+                mline = present.mean(axis=1)
+            if meas.size <= _MAX_FOLLOWER_LINES:
+                for k, i in enumerate(meas):
+                    (ln,) = ax_t.plot(r.t, per[:, k], color=colors[i], lw=0.9, alpha=0.85,
+                                      zorder=2 + 0.01 * k, label=f"UAV {i}",
+                                      gid=f"availability:follower:{i}")  # fmt: skip
+                    handles.append(ln)
+            else:
+                with np.errstate(invalid="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    lo, hi = np.nanmin(per, axis=1), np.nanmax(per, axis=1)
+                band = ax_t.fill_between(r.t, lo, hi, color=FOLLOWER_COLOR, alpha=0.25, lw=0,
+                                         zorder=1.5, label=f"range over {meas.size} followers",
+                                         gid="availability:followers")  # fmt: skip
+                handles.append(band)
+            (ln,) = ax_t.plot(r.t, mline, color="k", lw=2.4, zorder=3,
+                              label=f"mean over the {m} directed edges",
+                              gid="availability:mean")  # fmt: skip
+            handles.append(ln)
+            title = "(a) directed sensing edges whose bearing is present at the record time"
+        else:
+            ax_t.axhline(mean, color="k", lw=1.6, ls=(0, (5, 2)), zorder=3,
+                         gid="availability:mean-over-run")  # fmt: skip
+            ax_t.text(0.5, 0.5, ("no directed sensing edges" if not m else
+                                 "edge_present not recorded for this run (records × directed "
+                                 "edges too large, docs/results.md):\nonly the per-edge "
+                                 f"fractions below are kept; dashed: their mean {mean:.3f}"),
+                      transform=ax_t.transAxes, ha="center", va="center", color="0.3",
+                      bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})  # fmt: skip
+            title = "(a) bearings present over time: not recorded"
+        if not handles and 0 < meas.size <= _MAX_FOLLOWER_LINES:  # the bars' colours
+            handles = [Patch(facecolor=colors[i], label=f"UAV {i}") for i in meas]
+        ax_t.set_ylim(-0.03, 1.03)
+        finish_time_axis(ax_t, r)
+        ax_t.set_xlabel("time t (s)")
+        ax_t.set_ylabel("fraction present")
+        ax_t.set_title(title)
+        # (b) availability per directed edge, sorted
+        order = np.argsort(avail, kind="stable")
+        a_sorted = avail[order]
+        x = np.arange(m)
+        if 0 < m <= _MAX_EDGE_BARS:
+            ax_e.bar(x, a_sorted, width=0.8, color=[colors[i] for i in fr[order]],
+                     edgecolor="none", zorder=2, gid="availability:edges")  # fmt: skip
+        elif m:
+            ax_e.fill_between(x, a_sorted, step="mid", color=FOLLOWER_COLOR, alpha=0.6,
+                              lw=0, zorder=2, gid="availability:edges")  # fmt: skip
+        labels = [f"{fr[k]}→{to[k]}" for k in order]
+        if m <= _MAX_EDGE_LABELS:
+            ax_e.set_xticks(x, labels, rotation=90 if m > 12 else 0,
+                            fontsize=8 if m > 30 else 9)  # fmt: skip
+            xlabel = "directed sensing edge i→j (follower i measures the bearing to j), sorted"
+        else:  # too many to label: the rank, and the lowest edges named in the panel
+            low = ", ".join(f"{labels[k]} {a_sorted[k]:.2f}" for k in range(min(_LOWEST_NAMED, m)))
+            ax_e.text(0.01, 0.97, f"lowest: {low}", transform=ax_e.transAxes, ha="left",
+                      va="top", fontsize=8, color="0.2", zorder=6, gid="availability:lowest",
+                      bbox={"fc": "white", "ec": "none", "alpha": 0.85, "pad": 1.5})  # fmt: skip
+            xlabel = f"rank of the directed sensing edge i→j ({m} edges, sorted)"
+        ax_e.axhline(mean, color="k", lw=1.4, ls=(0, (5, 2)), zorder=3,
+                     gid="availability:mean-line", label=f"mean {mean:.3f}")  # fmt: skip
+        ax_e.text(1.0, mean, f" mean {mean:.3f}", transform=ax_e.get_yaxis_transform(),
+                  ha="left", va="center", fontsize=8.5)  # fmt: skip
+        zero = np.flatnonzero(a_sorted <= 0.0)
+        never = int(zero.size)
+        if never:  # a bar of height 0 is invisible: mark the edges never taken
+            ax_e.plot(x[zero], np.zeros(never), ls="none", marker="x", ms=5.0, mew=1.2,
+                      color=NEG_STRESS_COLOR, clip_on=False, zorder=4,
+                      gid="availability:never")  # fmt: skip
+        ax_e.set_xlim(-0.6, max(m, 1) - 0.4)
+        ax_e.set_ylim(0.0, 1.03)
+        ax_e.grid(True, axis="y")
+        ax_e.set_xlabel(xlabel)
+        ax_e.set_ylabel("availability")
+        ax_e.set_title("(b) availability per directed edge (" + avail_src + ")"
+                       + (f"; {never} of {m} never taken (×)" if never else ""))  # fmt: skip
+        _stage_legend(fig, r, "Bearing availability — " + r.header(wrap=True) + stop_note(r)
+                      + (f"\nsampled sensing: {note}" if note else ""))  # fmt: skip
+        if handles:
+            fig.legend(handles=handles, loc="outside right upper", frameon=False,
+                       title="measuring follower", handlelength=2.0)  # fmt: skip
+    return fig
+
+
+# =============================================================================================
 # all figures
 # =============================================================================================
 
@@ -1316,7 +1517,9 @@ def save_figures(
     """Write the figures of a result as image files.
 
     ``topology``, ``trajectories``, ``eigenvalues`` (only if the Dataset has ``eig_LBff``),
-    ``errors`` and ``inputs``, each in every format of ``formats``.
+    ``errors``, ``inputs`` and ``availability`` (only with sampled sensing: the Dataset has
+    ``edge_availability`` or ``edge_present``, :func:`has_availability`), each in every
+    format of ``formats``.
 
     Parameters
     ----------
@@ -1353,6 +1556,8 @@ def save_figures(
         jobs.append(("eigenvalues", lambda: plot_eigenvalues(r.ds)))
     jobs.append(("errors", lambda: plot_errors(r.ds)))
     jobs.append(("inputs", lambda: plot_inputs(r.ds)))
+    if has_availability(r.ds):
+        jobs.append(("availability", lambda: plot_availability(r.ds)))
     paths: list[pathlib.Path] = []
     for name, make in jobs:
         fig = make()
