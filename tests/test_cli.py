@@ -472,6 +472,23 @@ def test_plot_redraws_the_figures(tmp_path: Path) -> None:
     assert_one_line_error(invoke("plot", broken), "cannot read the result", None)
 
 
+def test_run_and_plot_write_the_availability_figure_with_sampled_sensing(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    res = invoke("run", "paper-3d-realistic", "--set", "sim.t_end=3", "--set",
+                 "sim.record_eigenvalues=false", "--out", out, "--quiet")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["figures"] == [f"figures/{x}.png" for x in
+                                  ("topology", "trajectories", "errors", "inputs",
+                                   "availability")]  # fmt: skip
+    assert (out / "figures" / "availability.png").read_bytes()[:4] == b"\x89PNG"
+    assert "figures/availability.png" in summary["files"]
+    res = invoke("plot", out, "--format", "svg")
+    assert res.exit_code == 0, res.output
+    assert str(out / "figures" / "availability.svg") in res.stdout.split()
+    assert (out / "figures" / "availability.svg").read_bytes()[:5] == b"<?xml"
+
+
 def test_without_viz_figures_are_skipped_not_fatal(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "slaft.viz", None)  # import slaft.viz -> ImportError
     res = invoke("run", "paper-2d", "--set", "sim.t_end=1", "--out", tmp_path)
