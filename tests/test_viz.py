@@ -554,6 +554,14 @@ def test_availability_without_edge_present_and_without_edge_availability(ds_samp
     want = ds_sampled.edge_present.values.astype(float).mean(axis=0)
     assert sorted(b.get_height() for b in _bars(fig.axes[1])) == pytest.approx(sorted(want))
     assert "time mean of edge_present" in fig.axes[1].get_title()
+    # a presence record per undirected edge (what the viewer also reads) is not this record
+    per_edge = xr.Dataset({"edge_present": (("time", "edge"), np.ones((only.sizes["time"], 3)))})
+    odd = only.assign(edge_present=per_edge.edge_present)
+    assert has_availability(odd)
+    assert any("not recorded" in t.get_text() for t in plot_availability(odd).axes[0].texts)
+    assert not has_availability(odd.drop_vars("edge_availability"))
+    with pytest.raises(SlaftError, match="ideal sensing"):
+        plot_availability(odd.drop_vars("edge_availability"))
 
 
 def test_availability_of_a_batch(ds_sampled):

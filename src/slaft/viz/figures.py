@@ -1307,12 +1307,22 @@ _MAX_EDGE_BARS = 400
 _LOWEST_NAMED = 8
 
 
+#: The availability variables of sampled sensing and their dims (after ``run`` is selected).
+_AVAILABILITY_DIMS = {"edge_availability": ("sensing_edge",),
+                      "edge_present": ("time", "sensing_edge")}  # fmt: skip
+
+
+def _availability_vars(ds: xr.Dataset) -> list[str]:
+    return [v for v, dims in _AVAILABILITY_DIMS.items()
+            if v in ds and tuple(d for d in ds[v].dims if d != "run") == dims]  # fmt: skip
+
+
 def has_availability(ds: xr.Dataset) -> bool:
     """Whether a result (one run or a batch) has sampled sensing's availability record:
-    ``edge_availability`` or ``edge_present`` on the ``sensing_edge`` dimension (absent for
-    ideal sensing, where every bearing is always present; docs/results.md)."""
-    return any(v in ds and "sensing_edge" in ds[v].dims
-               for v in ("edge_availability", "edge_present"))  # fmt: skip
+    ``edge_availability`` (dim ``sensing_edge``) or ``edge_present`` (time × sensing_edge);
+    both are absent for ideal sensing, where every bearing is always present
+    (docs/results.md)."""
+    return bool(_availability_vars(ds))
 
 
 def _sensing_note(r: Run) -> str:
@@ -1366,7 +1376,8 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
         If the Dataset has no availability record (ideal sensing).
     """
     r = as_run(ds, run)
-    if not has_availability(r.ds):
+    have = _availability_vars(r.ds)
+    if not have:
         raise SlaftError("the dataset has no edge_availability or edge_present (ideal sensing: "
                          "every bearing is always present)")  # fmt: skip
     for c in ("sensing_edge_from", "sensing_edge_to"):
@@ -1376,19 +1387,19 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
     to = np.asarray(r.ds["sensing_edge_to"].values, dtype=np.int64)
     m = fr.size
     present: NDArray[np.float64] | None = None
-    if "edge_present" in r.ds:
-        present = np.asarray(r.ds["edge_present"].values, dtype=float).reshape(r.t.size, m)
-        if "position" in r.ds:  # a stopped run of a batch has no record after its event
-            alive = np.isfinite(np.asarray(r.ds["position"].values, float)).all(axis=(1, 2))
-            present[~alive] = np.nan
-    if "edge_availability" in r.ds:
-        avail = np.asarray(r.ds["edge_availability"].values, dtype=float).reshape(m)
+    if "edge_present" in have:
+        present = np.asarray(r.ds["edge_present"].values, dtype=float)
+        # a stopped run of a batch has no record after its event
+        alive = np.isfinite(np.asarray(r.ds["position"].values, float)).all(axis=(1, 2))
+        present[~alive] = np.nan
+    if "edge_availability" in have:
+        avail = np.asarray(r.ds["edge_availability"].values, dtype=float)
         mean = edge_availability(r.ds)
         avail_src = "edge_availability: fraction of the sample instants taken"
-    elif present is not None:
+    else:
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: NaN
-            avail = np.nanmean(present, axis=0) if m else np.zeros(0)
+            avail = np.nanmean(present, axis=0)
         mean = float(np.nanmean(avail)) if np.isfinite(avail).any() else 1.0
         avail_src = "time mean of edge_present (no edge_availability)"
     colors = agent_colors(r.is_leader)
