@@ -1419,7 +1419,7 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
                 mline = present.mean(axis=1)
             if meas.size <= _MAX_FOLLOWER_LINES:
                 for k, i in enumerate(meas):
-                    (ln,) = ax_t.plot(r.t, per[:, k], color=colors[i], lw=0.9, alpha=0.85,
+                    (ln,) = ax_t.plot(r.t, per[:, k], color=colors[i], lw=0.8, alpha=0.6,
                                       zorder=2 + 0.01 * k, label=f"UAV {i}",
                                       gid=f"availability:follower:{i}")  # fmt: skip
                     handles.append(ln)
