@@ -423,3 +423,20 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
     assert "figures/success_heatmap.png" in res.stdout
     res = runner.invoke(app, ["report", str(tmp_path)])
     assert res.exit_code == 2 and "no sweep store here" in res.stderr
+
+
+def test_numba_threads_set_after_import_do_not_break_a_worker() -> None:
+    """A Dask worker gets NUMBA_NUM_THREADS=1 after numba was imported; launching the thread
+    pool for a batch must use it, or the worker's first compile fails."""
+    code = (
+        "import os, numba\n"
+        "os.environ['NUMBA_NUM_THREADS'] = '1'\n"
+        "from slaft.sim.engine import _blocks\n"
+        "print(_blocks(32), numba.get_num_threads())\n"
+        "numba.njit(lambda x: x + 1)(1)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         timeout=120)  # fmt: skip
+    assert res.returncode == 0, res.stderr[-500:]
+    assert res.stdout.split() == ["(1,", "32)", "1"]
