@@ -425,18 +425,29 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "no sweep store here" in res.stderr
 
 
-def test_numba_threads_set_after_import_do_not_break_a_worker() -> None:
-    """A Dask worker gets NUMBA_NUM_THREADS=1 after numba was imported; launching the thread
-    pool for a batch must use it, or the worker's first compile fails."""
-    code = (
-        "import os, numba\n"
-        "os.environ['NUMBA_NUM_THREADS'] = '1'\n"
-        "from slaft.sim.engine import _blocks\n"
-        "print(_blocks(32), numba.get_num_threads())\n"
-        "numba.njit(lambda x: x + 1)(1)\n"
-    )
+_WORKER_PROBE = """
+import numba  # the main module imports numba, as slaft's CLI does
+
+from slaft.sweep import run as sweep_run
+
+
+def probe():
+    numba.set_num_threads(1)  # what run_block does in a worker: launches the pool
+    return numba.get_num_threads(), numba.njit(lambda x: x + 1)(1)
+
+
+if __name__ == "__main__":
+    with sweep_run._client(1, None, None) as client:
+        print(client.submit(probe, pure=False).result())
+"""
+
+
+def test_a_local_cluster_worker_compiles(tmp_path: Path) -> None:
+    """A worker of slaft's LocalCluster launches numba's threads and then compiles.  A worker
+    whose NUMBA_NUM_THREADS Dask set after its main module imported numba failed that
+    compile (a sweep on a cold cache did: "Cannot set NUMBA_NUM_THREADS ...")."""
+    script = write(tmp_path, _WORKER_PROBE, name="probe.py")
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         timeout=120)  # fmt: skip
-    assert res.returncode == 0, res.stderr[-500:]
-    assert res.stdout.split() == ["(1,", "32)", "1"]
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=300)  # fmt: skip
+    assert res.returncode == 0 and res.stdout.strip() == "(1, 2)", res.stderr[-800:]

@@ -479,15 +479,7 @@ def _blocks(B: int) -> tuple[int, int]:
     if B == 1:
         return 1, 1
     import numba
-    from numba.core.config import reload_config
 
-    # numba sizes its thread pool by NUMBA_NUM_THREADS as it was at import, and checks it
-    # again at every compile: a process whose environment set it after the import (a Dask
-    # worker, docs/sweeps.md) would run 2 threads and fail its first compile ("Cannot set
-    # NUMBA_NUM_THREADS ...").  Read the setting now and use no more threads than it says.
-    reload_config()
-    if numba.get_num_threads() > numba.config.NUMBA_NUM_THREADS:
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     nblk = max(1, min(numba.get_num_threads(), B // 8))
     return nblk, -(-B // nblk)
 

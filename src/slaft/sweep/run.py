@@ -200,10 +200,13 @@ def _client(workers: int | None, scheduler: str | None,
         finally:
             client.close()
         return
+    # no NUMBA_NUM_THREADS in the workers' environment: Dask sets it after the worker has
+    # imported its main module (numba, when that is slaft's CLI), and numba's first compile
+    # then fails ("Cannot set NUMBA_NUM_THREADS ..."); run_block limits each task to one
+    # numba thread instead
     cluster = LocalCluster(
         n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address="127.0.0.1:0", env={"NUMBA_NUM_THREADS": "1"},
-        silence_logs=logging.ERROR,
+        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
     )  # fmt: skip
     client = Client(cluster)
     try:
