@@ -390,6 +390,23 @@ def test_docs_example_is_a_valid_sweep(tmp_path: Path) -> None:
     assert spec.point(5).overrides == ("controller.k_delta=1.0", "controller.k_p=2.0")
 
 
+def test_bundled_sweeps_load_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bundled robustness sweeps load by name; a file of that name in the way wins."""
+    from slaft.sweep import bundled_sweeps
+
+    assert set(bundled_sweeps()) == {"robustness-noise-latency", "robustness-dropout-messages"}
+    spec = load_sweep("robustness-noise-latency")
+    assert (spec.name, spec.n_points, spec.seeds) == ("robustness-noise-latency", 15, 8)
+    assert spec.point(0).overrides == ("sensing.noise_deg=0.0", "sensing.latency_s=0.0")
+    spec = load_sweep("robustness-dropout-messages")
+    assert (spec.n_points, spec.n_runs) == (20, 160)
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path, SMALL, name="robustness-noise-latency")
+    assert load_sweep("robustness-noise-latency").name == "small"
+    with pytest.raises(SweepError, match="cannot read"):
+        load_sweep("no-such-sweep")
+
+
 def test_cli_sweep_and_report(tmp_path: Path) -> None:
     f = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 1"))
     res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "o")])
@@ -406,3 +423,31 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
     assert "figures/success_heatmap.png" in res.stdout
     res = runner.invoke(app, ["report", str(tmp_path)])
     assert res.exit_code == 2 and "no sweep store here" in res.stderr
+
+
+_WORKER_PROBE = """
+import numba  # the main module imports numba, as slaft's CLI does
+
+from slaft.sweep import run as sweep_run
+
+
+def probe():
+    numba.set_num_threads(1)  # what run_block does in a worker: launches the pool
+    return numba.get_num_threads(), numba.njit(lambda x: x + 1)(1)
+
+
+if __name__ == "__main__":
+    with sweep_run._client(1, None, None) as client:
+        print(client.submit(probe, pure=False).result())
+"""
+
+
+def test_a_local_cluster_worker_compiles(tmp_path: Path) -> None:
+    """A worker of slaft's LocalCluster launches numba's threads and then compiles.  A worker
+    whose NUMBA_NUM_THREADS Dask set after its main module imported numba failed that
+    compile (a sweep on a cold cache did: "Cannot set NUMBA_NUM_THREADS ...")."""
+    script = write(tmp_path, _WORKER_PROBE, name="probe.py")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=300)  # fmt: skip
+    assert res.returncode == 0 and res.stdout.strip() == "(1, 2)", res.stderr[-800:]
