@@ -10,7 +10,8 @@ a. in-process: the whole sweep through :func:`slaft.sweep.run_sweep` (one proces
    numba's threads), runs/s;
 b. ``LocalCluster`` of 2 single-threaded workers (start-up included, and without it);
 c. single runs: a few ``slaft run``-equivalent runs (scenario, ``simulate`` of one run,
-   ``summarize``) timed and extrapolated to the sweep's count;
+   ``summarize``) timed and extrapolated to the sweep's count; c'. real ``slaft run``
+   processes (start-up, load, simulate, summarize, write the run directory);
 d. the peak resident memory of the in-process sweep and of each worker process.
 
 The numbers depend on the machine's load (printed at the start).
@@ -51,13 +52,40 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def cli_runs(sweep_file: Path, n: int) -> float:
+    """Median wall time of ``n`` ``slaft run`` processes of the sweep's first grid point."""
+    import subprocess
+
+    spec = load_sweep(sweep_file)
+    point = spec.point(1)
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(max(1, n)):
+            sets = [*spec.sets, *point.overrides, f"sim.seed={k}"]
+            exe = Path(sys.executable).with_name("slaft")  # the console script of this venv
+            cmd = [str(exe), "run", spec.scenario, "--quiet", "--out", str(Path(tmp) / f"r{k}")]
+            for item in sets:
+                cmd += ["--set", item]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return sorted(times)[len(times) // 2]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000, help="runs of the sweep (default 1000)")
     ap.add_argument("--singles", type=int, default=8, help="single runs to time (default 8)")
+    ap.add_argument("--cli-only", action="store_true", help="only c'. (slaft run processes)")
     args = ap.parse_args()
     seeds = max(1, args.runs // 4)
     runs = 4 * seeds
+    if args.cli_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            f = Path(tmp) / "bench.toml"
+            f.write_text(SWEEP.format(seeds=seeds), encoding="utf-8")
+            print(f"c'. `slaft run` processes: median {cli_runs(f, args.singles // 2):.2f} s/run")
+        return
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, numba threads "
           f"{numba.get_num_threads()}, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     print("scenario: paper-3d-realistic with sim.t_end=60")
@@ -107,6 +135,11 @@ def main() -> None:
               f"{rate_c:7.2f} runs/s -> {runs} runs in {runs * per:.0f} s (extrapolated); "
               f"in-process batched is {rate_a / rate_c:.1f}x, the cluster "
               f"{rate_b / rate_c:.1f}x")  # fmt: skip
+        per_cli = cli_runs(f, args.singles // 2)
+        print(f"c'. `slaft run` processes:    median {per_cli:.2f} s/run over {args.singles // 2}"
+              f" (a new process per run: start-up, load, simulate, summarize, write result.nc,"
+              f" CSV, summary) -> in-process batched is {rate_a * per_cli:.1f}x, the cluster "
+              f"{rate_b * per_cli:.1f}x")  # fmt: skip
         print(f"d. peak memory: in-process sweep {mem_a:.0f} MB (this process, "
               f"incl. the single runs' set-up); per worker: see below")  # fmt: skip
         from distributed import Client, LocalCluster
