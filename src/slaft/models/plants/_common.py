@@ -110,28 +110,15 @@ class FixedWingConfig(PlantConfigBase):
         return self.envelope is not None and self.envelope.active
 
 
-class FixedWingParams(NamedTuple):
-    """Airframe constants and the envelope by name for the fixed-wing kernels.
-
-    The envelope's fields (:class:`~slaft.models.envelope.EnvelopeLimits`) are repeated flat,
-    so that the kernels pass ``par`` itself as the limits: numba's parallel loop cannot take
-    a tuple nested in a tuple argument.
-    """
-
-    mass: float
-    g: float
-    drag: float
-    thrust_min: float
-    thrust_max: float
-    bank_max: float
-    n_min: float
-    n_max: float
-    speed_min: float
-    speed_max: float
-    gamma_max: float
-    guidance_rate: float
-    stall_prevention: float
-    enveloped: bool
+#: Airframe constants and the envelope by name for the fixed-wing kernels: mass, g, drag,
+#: then the fields of :class:`~slaft.models.envelope.EnvelopeLimits` flat (the kernels pass
+#: ``par`` itself as the limits: numba's parallel loop cannot take a tuple nested in a tuple
+#: argument), then ``enveloped``.
+FixedWingParams = NamedTuple(  # type: ignore[misc]
+    "FixedWingParams",
+    [("mass", float), ("g", float), ("drag", float),
+     *EnvelopeLimits.__annotations__.items(), ("enveloped", bool)],
+)  # fmt: skip
 
 
 def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
