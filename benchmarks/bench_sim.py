@@ -12,6 +12,15 @@ b. time per RK4 step vs swarm size for a 3-D formation of 10², 10³, 10⁴ agen
    per-edge cost and the log-log slope of time vs edges.
 c. throughput of 256 perturbed 2-D runs as one batch vs 256 single runs one after another,
    with the default record (L_Bff eigenvalues at every record step) and without them.
+d. with ``--ref PATH`` (another checkout of slaft, e.g. ``git worktree add /tmp/ref 9c5facd``):
+   the compiled loop of this checkout and of PATH side by side, in two worker processes
+   timed alternately (``_step_worker.py``): µs per step of the 10⁴- and 10³-agent steps of b
+   and of the two 170-s studies, min and median of ``--repeats``, and the ratio.
+e. ``--cold N``: CPU time of the first run of each combination (unicycle/slaft,
+   matrix/slaft) in a fresh process with an empty cache, N times (min).
+
+``--only abcde`` runs a subset of the sections (default: a, b, c; d with ``--ref``, e with
+``--cold``).
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -85,30 +95,31 @@ _COLD = textwrap.dedent(
     from _studies import study_2d, study_3d
     from slaft.sim import simulate
     out = []
-    for mk in (study_2d, study_3d):
+    for mk in {studies}:
         s = mk(t_end=1.0)
         t0 = time.perf_counter()
+        c0 = time.process_time()
         simulate(s.formation, s.maneuver, s.initial, plant=s.plant, controller=s.controller,
                  sim=s.sim)
-        out.append(time.perf_counter() - t0)
+        out += [time.perf_counter() - t0, time.process_time() - c0]
     print(*out)
     """
 )
 
 
-def cold_compile() -> tuple[float, float] | None:
-    """First 1-s run of each study in a fresh process with an empty numba cache."""
+def cold_compile(studies: str = "(study_2d, study_3d)") -> list[float] | None:
+    """First 1-s run of each study in a fresh process with an empty numba cache:
+    (wall, CPU) seconds per study, in order."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp, SLAFT_CACHE_DIR=tmp)
         res = subprocess.run(
-            [sys.executable, "-c", _COLD.format(here=str(HERE))],
-            env=env, capture_output=True, text=True, timeout=600,
+            [sys.executable, "-c", _COLD.format(here=str(HERE), studies=studies)],
+            env=env, capture_output=True, text=True, timeout=900,
         )  # fmt: skip
     if res.returncode != 0:
         print(res.stderr[-2000:])
         return None
-    a, b = (float(x) for x in res.stdout.split())
-    return a, b
+    return [float(x) for x in res.stdout.split()]
 
 
 def bench_vs_naive(quick: bool) -> None:
@@ -154,7 +165,7 @@ def bench_vs_naive(quick: bool) -> None:
     if cold is not None:
         print(
             f"cold JIT compile (fresh process, empty numba cache, 1-s runs): first 2-D run "
-            f"{cold[0]:.1f} s, then first 3-D run {cold[1]:.1f} s (one compiled loop per "
+            f"{cold[0]:.1f} s, then first 3-D run {cold[2]:.1f} s (one compiled loop per "
             "combination of components: unicycle/slaft, then matrix/slaft)"
         )
     print()
@@ -258,15 +269,136 @@ def bench_throughput(quick: bool) -> None:
     print()
 
 
+# ------------------------------------------------------ d. side by side with a reference
+class _Worker:
+    """A ``_step_worker.py`` process timing the slaft of ``src`` (None: this checkout)."""
+
+    def __init__(self, src: Path | None) -> None:
+        env = dict(os.environ)
+        if src is not None:
+            env["PYTHONPATH"] = os.pathsep.join(
+                [str(src)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
+            )
+        self.proc = subprocess.Popen(
+            [sys.executable, str(HERE / "_step_worker.py")], env=env, text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+
+    def ask(self, request: str) -> tuple[float, int]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(request + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"worker failed on {request!r} (exit {self.proc.wait()})")
+        per, count = line.split()
+        return float(per), int(count)
+
+    def close(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def bench_reference(ref: Path, repeats: int) -> None:
+    """This checkout's compiled loop and a reference checkout's, timed alternately."""
+    src = ref / "src"
+    if not (src / "slaft").is_dir():
+        raise SystemExit(f"--ref {ref}: no src/slaft there")
+    rev = subprocess.run(["git", "-C", str(ref), "log", "-1", "--format=%h %s"],
+                         capture_output=True, text=True).stdout.strip()  # fmt: skip
+    print(f"== d. compiled loop side by side: this checkout vs {ref} ({rev[:70]})")
+    cases = [("scale 10000 100", "10⁴ agents, 3-D matrix"), ("scale 1000 400", "10³ agents"),
+             ("study 2d", "paper-2d, 170 s"), ("study 3d", "paper-3d, 170 s")]  # fmt: skip
+    this, other = _Worker(None), _Worker(src)
+    try:
+        times: dict[str, tuple[list[float], list[float]]] = {}
+        for req, _ in cases:
+            this.ask(req)  # warm: compile or load, set up
+            other.ask(req)
+            a, b = [], []
+            for rep in range(repeats):  # alternate who goes first
+                first, second = (this, other) if rep % 2 == 0 else (other, this)
+                x = first.ask(req)[0]
+                y = second.ask(req)[0]
+                a.append(x if first is this else y)
+                b.append(y if first is this else x)
+            times[req] = (a, b)
+    finally:
+        this.close()
+        other.close()
+    hdr = (f"{'case':24s} {'this min':>10s} {'ref min':>10s} {'this/ref':>9s} "
+           f"{'this med':>10s} {'ref med':>10s} {'this/ref':>9s}  [µs/step]")  # fmt: skip
+    print(hdr)
+    print("-" * len(hdr))
+    for req, label in cases:
+        a, b = times[req]
+        print(f"{label:24s} {min(a) * 1e6:10.1f} {min(b) * 1e6:10.1f} {min(a) / min(b):9.3f} "
+              f"{statistics.median(a) * 1e6:10.1f} {statistics.median(b) * 1e6:10.1f} "
+              f"{statistics.median(a) / statistics.median(b):9.3f}")  # fmt: skip
+    print(
+        f"{repeats} alternating repeats each (engine runner: maneuver grid + compiled RK4, "
+        "one run, after a warm-up call); target for 10⁴ agents: this/ref ≤ 1.10"
+    )
+    print()
+
+
+# ------------------------------------------------------------------ e. cold compile CPU time
+def bench_cold(repeats: int) -> None:
+    """CPU time of the first run of a combination in a fresh process with an empty cache."""
+    print(f"== e. cold start: first 1-s run of a combination, empty cache, min of {repeats}")
+    runs: dict[str, list[list[float]]] = {"2-D then 3-D": [], "3-D alone": []}
+    for _ in range(repeats):
+        for key, studies in (("2-D then 3-D", "(study_2d, study_3d)"),
+                             ("3-D alone", "(study_3d,)")):  # fmt: skip
+            load = os.getloadavg()[0]
+            out = cold_compile(studies)
+            if out is not None:
+                runs[key].append([*out, load])
+    for key, rows in runs.items():
+        if not rows:
+            continue
+        arr = np.array(rows)
+        loads = ", ".join(f"{x:.2f}" for x in arr[:, -1])
+        if key == "2-D then 3-D":
+            print(f"unicycle/slaft (2-D) from an empty cache: CPU {arr[:, 1].min():.1f} s, "
+                  f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
+            print(f"matrix/slaft (3-D) next (law kernels cached): CPU {arr[:, 3].min():.1f} s, "
+                  f"wall {arr[:, 2].min():.1f} s")  # fmt: skip
+        else:
+            print(f"matrix/slaft (3-D) from an empty cache: CPU {arr[:, 1].min():.1f} s, "
+                  f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
+        print(f"  (1-minute load average before each try: {loads})")
+    print(
+        "CPU = time.process_time() of the first simulate() call (compile + the 1-s run, "
+        "~0.1 s); target ≤ 15 s"
+    )
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (about a minute)")
+    ap.add_argument("--ref", type=Path, help="another checkout to time side by side (d)")
+    ap.add_argument("--repeats", type=int, default=7, help="repeats of d (default 7)")
+    ap.add_argument("--cold", type=int, default=0, metavar="N", help="cold starts of e")
+    ap.add_argument("--only", default=None, help="sections to run, e.g. 'de'")
     args = ap.parse_args()
+    only = args.only or ("abc" + ("d" if args.ref else "") + ("e" if args.cold else ""))
     t0 = time.perf_counter()
     hardware()
-    bench_vs_naive(args.quick)
-    bench_scaling(args.quick)
-    bench_throughput(args.quick)
+    if "a" in only:
+        bench_vs_naive(args.quick)
+    if "b" in only:
+        bench_scaling(args.quick)
+    if "c" in only:
+        bench_throughput(args.quick)
+    if "d" in only:
+        if args.ref is None:
+            raise SystemExit("section d needs --ref PATH")
+        bench_reference(args.ref, args.repeats)
+    if "e" in only:
+        bench_cold(max(args.cold, 1))
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"total benchmark time {time.perf_counter() - t0:.0f} s; load average at the end: "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numba threading layer used: "

@@ -146,28 +146,36 @@ def test_directed_law_path_equals_reciprocal_path(dim: int) -> None:
     phat = P + np.pad(RNG.normal(size=(n, dim, B)), ((0, 0), (0, 3 - dim), (0, 0)))
     vel = np.zeros((n, 3, B))
     vel[:, :dim] = RNG.normal(size=(n, dim, B))
-    g = np.zeros((2 * G.sens_i.size, 3, B))
-    present = np.ones((g.shape[0], B), dtype=bool)
+    g = np.zeros((G.sens_i.size, 3, B))  # a reciprocal sensor: one row per undirected edge
+    present = np.ones((2 * G.sens_i.size, B), dtype=bool)
     SENSORS["ideal"].measure(0.0, 0, Bus(P, vel, P, P, phat), G, (), (), g, present)
+    g_dir = np.zeros((2 * G.sens_i.size, 3, B))  # the same bearings, one row per directed edge
+    g_dir[0::2], g_dir[1::2] = g, -g
     rows_s, rows_e = COMMUNICATION["ideal"].rows(
         f, f.sensing_edges, np.stack([G.str_i, G.str_j], -1)
     )
     outs = []
-    for rec in (True, False):
+    for gg, g_rec, rec in ((g, True, True), (g, True, False), (g_dir, False, False)):
         est = np.zeros((n, 3, B))
-        L.estimator_rate(phat, vel, phat, rows_s, g, present, G.sens_i, G.sens_j,
-                         G.is_leader, 0.7, rec, est)  # fmt: skip
+        L.estimator_rate(phat, vel, phat, rows_s, gg, present, G.sens_i, G.sens_j,
+                         G.is_leader, 0.7, g_rec, rec, est)  # fmt: skip
         F = np.zeros((n, 3, B))
         L.stress_feedback(phat, vel, phat, vel, rows_e, G.str_i, G.str_j, G.str_w,
                           G.is_leader, 1.3, 2.0, rec, F)  # fmt: skip
         outs.append((est, F))
-    for a, b in zip(outs[0], outs[1], strict=True):
-        np.testing.assert_array_equal(a[f.followers], b[f.followers])
+    for other in outs[1:]:
+        for a, b in zip(outs[0], other, strict=True):
+            np.testing.assert_array_equal(a[f.followers], b[f.followers])
+    sig = [np.zeros((n, B)), np.zeros((n, B))]
+    L.bearing_mismatch(phat, phat, rows_s, g, present, G.sens_i, G.sens_j, True, sig[0])
+    L.bearing_mismatch(phat, phat, rows_s, g_dir, present, G.sens_i, G.sens_j, False, sig[1])
+    np.testing.assert_array_equal(sig[0], sig[1])
+    assert np.all(sig[0][f.followers] > 0)
     # an absent measurement drops exactly its term
     present[0] = False
     est = np.zeros((n, 3, B))
     L.estimator_rate(phat, vel, phat, rows_s, g, present, G.sens_i, G.sens_j, G.is_leader,
-                     0.7, False, est)  # fmt: skip
+                     0.7, True, False, est)  # fmt: skip
     i = G.sens_i[0]
     if not G.is_leader[i]:
         assert not np.allclose(est[i], outs[0][0][i])
@@ -192,16 +200,18 @@ def test_sensor_contract(kind: str) -> None:
     streams = run_streams(*run_keys(0, B))
     draws = tuple(np.ascontiguousarray(np.moveaxis(a, 0, -1))[None]
                   for a in S.draws(cfg, f, SimConfig(), streams, 0, 1))  # fmt: skip
-    g = np.zeros((2 * G.sens_i.size, 3, B))
-    present = np.ones((g.shape[0], B), dtype=bool)
+    # a reciprocal sensor writes one row per undirected edge (g_ji = -g_ij implied)
+    g = np.zeros(((1 if S.RECIPROCAL else 2) * G.sens_i.size, 3, B))
+    present = np.ones((2 * G.sens_i.size, B), dtype=bool)
     par = S.params(cfg, f, SimConfig())
     S.step_start(0.0, 0, 0, 0, bus, G, par, mem, draws, g, present)
     S.measure(0.0, 0, bus, G, par, mem, g, present)
     norms = np.linalg.norm(g, axis=1)
-    np.testing.assert_allclose(norms[present], 1.0, rtol=1e-12)
     if S.RECIPROCAL:
         assert present.all()
-        np.testing.assert_array_equal(g[1::2], -g[0::2])
+        np.testing.assert_allclose(norms, 1.0, rtol=1e-12)
+    else:
+        np.testing.assert_allclose(norms[present], 1.0, rtol=1e-12)
 
 
 @pytest.mark.parametrize("kind", sorted(COMMUNICATION))

@@ -51,19 +51,24 @@ FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 # IEEE semantics inside compiled loops: x/0 gives inf/nan (the engine reports it) instead
 # of raising ZeroDivisionError.
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 @njit(**_JIT)
 def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader, k_delta,
-                   reciprocal, out):  # fmt: skip
+                   g_reciprocal, reciprocal, out):  # fmt: skip
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
     ``phat``, ``vel`` (n, 3, B): own estimates (leaders' rows = true positions) and velocities.
     Directed sensing edges: 2k = i->j and 2k+1 = j->i of edge k = (sens_i[k], sens_j[k]);
-    ``g`` (2 m_s, 3, B) and ``present`` (2 m_s, B) are the measurements; what receiver i
-    knows of neighbour j is row ``nrow[e]`` of ``nphat``.  ``reciprocal``: the measurements
-    satisfy g_ji = -g_ij, all present, and ``nphat``/``nrow`` are the true estimates (ideal
-    sensing and communication): one projection serves both directions.  Writes ``out``.
+    ``present`` (2 m_s, B) and ``g`` are the measurements: ``g_reciprocal`` (a reciprocal
+    sensor, docs/architecture.md) g is (m_s, 3, B), row k = g_ij and g_ji = -g_ij; else
+    (2 m_s, 3, B), one row per directed edge.  What receiver i knows of neighbour j is row
+    ``nrow[e]`` of ``nphat``.  ``reciprocal``: the sensor is reciprocal (all present) and
+    ``nphat``/``nrow`` are the true estimates (ideal communication): one projection serves
+    both directions.  Writes ``out``.
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -75,15 +80,14 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
         j = sens_j[k]
         li = is_leader[i]
         lj = is_leader[j]
-        e = 2 * k
         if reciprocal:  # the true estimates: the neighbour's row is j
             for b in range(B):
                 dx = phat[i, 0, b] - phat[j, 0, b]
                 dy = phat[i, 1, b] - phat[j, 1, b]
                 dz = phat[i, 2, b] - phat[j, 2, b]
-                gx = g[e, 0, b]
-                gy = g[e, 1, b]
-                gz = g[e, 2, b]
+                gx = g[k, 0, b]
+                gy = g[k, 1, b]
+                gz = g[k, 2, b]
                 gd = gx * dx + gy * dy + gz * dz
                 px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
                 py = k_delta * (dy - gy * gd)
@@ -97,24 +101,27 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
                     out[j, 1, b] += py
                     out[j, 2, b] += pz
             continue
+        e = 2 * k
         ri = nrow[e]
         rj = nrow[e + 1]
+        gi = k if g_reciprocal else e  # the rows of g_ij and g_ji, and the sign of g_ji
+        gj = k if g_reciprocal else e + 1
+        sj = -1.0 if g_reciprocal else 1.0
         for b in range(B):
             if not li and present[e, b]:
-                _project_into(phat, nphat, g, i, ri, e, b, k_delta, out)
+                _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b], b,
+                              k_delta, out)  # fmt: skip
             if not lj and present[e + 1, b]:
-                _project_into(phat, nphat, g, j, rj, e + 1, b, k_delta, out)
+                _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
+                              sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
 
 
-@njit(**_JIT)
-def _project_into(phat, nphat, g, i, r, e, b, k_delta, out):
-    """out_i -= k_δ π_{g_e} (p̂_i - nphat_r) for one directed edge e in run b."""
+@njit(**_INLINE)
+def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, out):
+    """out_i -= k_δ π_g (p̂_i - nphat_r) for one directed edge with bearing g in run b."""
     dx = phat[i, 0, b] - nphat[r, 0, b]
     dy = phat[i, 1, b] - nphat[r, 1, b]
     dz = phat[i, 2, b] - nphat[r, 2, b]
-    gx = g[e, 0, b]
-    gy = g[e, 1, b]
-    gz = g[e, 2, b]
     gd = gx * dx + gy * dy + gz * dz
     out[i, 0, b] -= k_delta * (dx - gx * gd)
     out[i, 1, b] -= k_delta * (dy - gy * gd)
@@ -195,12 +202,13 @@ def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, 
 
 
 @njit(**_JIT)
-def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, out):
+def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal, out):
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
     ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ with p̂_j the message ``nphat[nrow[e]]`` (leaders: true
     positions) over the present directed sensing edges e; an edge whose two estimates
-    coincide contributes 0 (ĝ undefined).  Writes ``out`` (n, B).
+    coincide contributes 0 (ĝ undefined).  ``g`` as in :func:`estimator_rate` (row k and
+    g_ji = -g_ij if ``g_reciprocal``).  Writes ``out`` (n, B).
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -210,6 +218,8 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, out):
         k = e // 2
         i = sens_i[k] if e % 2 == 0 else sens_j[k]
         r = nrow[e]
+        row = k if g_reciprocal else e
+        sg = -1.0 if g_reciprocal and e % 2 == 1 else 1.0
         for b in range(B):
             if not present[e, b]:
                 continue
@@ -221,8 +231,8 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, out):
                 continue
             inv = 1.0 / nrm
             out[i, b] += np.sqrt(
-                (ex * inv - g[e, 0, b]) ** 2 + (ey * inv - g[e, 1, b]) ** 2
-                + (ez * inv - g[e, 2, b]) ** 2
+                (ex * inv - sg * g[row, 0, b]) ** 2 + (ey * inv - sg * g[row, 1, b]) ** 2
+                + (ez * inv - sg * g[row, 2, b]) ** 2
             )  # fmt: skip
 
 
@@ -242,7 +252,7 @@ def kappa(t, d, scale, decay, out):
         out[1] = amp * np.sin(t)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def perturbation(vel_err, sigma, kap, eps):
     """One component of ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per.
 
@@ -255,7 +265,7 @@ def perturbation(vel_err, sigma, kap, eps):
     return sigma * (s - kap)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
     """Virtual inputs (τ_i, ω_i) of eq. SLAF_ori for one follower in one run.
 
@@ -290,7 +300,7 @@ def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
     )
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
     """eq. 2D_LAF for one follower: v = h·q, ω = h^⊥·q + ω_ff.
 
@@ -366,7 +376,7 @@ def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap
             CMD[k, 3, b] = wz
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def estimate_rates(EST, followers, c0, d, dX):
     """Copy the estimator rates of the followers into their state columns c0 .. c0+d-1."""
     B = dX.shape[2]

@@ -39,6 +39,9 @@ KIND = "perturbed"
 INPUTS = ("unicycle", "fixedwing")
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(SlaftGains):
@@ -94,13 +97,14 @@ def params(config: Config) -> PerturbedParams:
     )  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _mismatch(t, d, G, par, bus, meas, nb, ws):
-    bearing_mismatch(bus.PHAT, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i, G.sens_j, ws.sig)
+    bearing_mismatch(bus.PHAT, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i, G.sens_j,
+                     meas.reciprocal, ws.sig)  # fmt: skip
     kappa(t, d, par.kappa_scale, par.kappa_decay, ws.kap)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """The 2-D analogue of eq. LAF_per: CMD = (v, ω)."""
     _mismatch(t, 2, G, par, bus, meas, nb, ws)
@@ -110,7 +114,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
                      ws.kap, par.eps, CMD)  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. LAF_per: CMD = (τ, ω)."""
     _mismatch(t, 3, G, par, bus, meas, nb, ws)
@@ -120,12 +124,12 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
                       ws.sig, ws.kap, par.eps, CMD)  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti plus (``par.extra``) Σ k_p ϖ_ij (ṗ_i - ṗ_j), into columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,
-                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal and nb.reciprocal,
-                   ws.EST)  # fmt: skip
+                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal,
+                   meas.reciprocal and nb.reciprocal, ws.EST)  # fmt: skip
     if par.extra:
         add_relative_velocity_term(bus.VEL, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
                                    G.is_leader, par.k_p, ws.EST)  # fmt: skip

@@ -36,6 +36,9 @@ KIND = "slaft"
 INPUTS = ("unicycle", "fixedwing")
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(SlaftGains):
@@ -68,13 +71,13 @@ def params(config: Config) -> SlaftParams:
     )  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def workspace(n, B):
     """Scratch arrays of a block of B runs (ς_i and κ unused by this scheme)."""
     return Workspace(np.zeros((n, 3, B)), np.zeros((n, 3, B)), np.zeros((n, B)), np.zeros(3))
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. 2D_LAF: CMD = (v, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
@@ -83,7 +86,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
                      ws.kap, 0.0, CMD)  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. SLAF_ori with the feedforward ``par.ff``: CMD = (τ, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
@@ -105,16 +108,16 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     )
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti into the state columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,
-                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal and nb.reciprocal,
-                   ws.EST)  # fmt: skip
+                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal,
+                   meas.reciprocal and nb.reciprocal, ws.EST)  # fmt: skip
     estimate_rates(ws.EST, G.followers, c0, d, dX)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def estimates(X, c0, followers, d, PHAT):
     """The followers' estimates p̂_i (state columns c0 .. c0+d-1) into their rows of PHAT."""
     B = X.shape[2]

@@ -39,6 +39,12 @@ RECIPROCAL_SENSOR = sensor.RECIPROCAL
 RECIPROCAL_COMM = comm.RECIPROCAL
 SENSOR_STEP_START = sensor.STEP_START
 COMM_STEP_START = comm.STEP_START
+# plain constants, so that numba prunes the branches they guard before compiling them
+STEP_START = SENSOR_STEP_START or COMM_STEP_START
+# a unicycle's velocity is its command: with sampled communication the one it gives now,
+# from what it knows before this step's arrivals, goes into its messages (an extra
+# evaluation, stage -1, before the step-start hooks)
+FIRST_STAGE = -1 if COMM_STEP_START and plant.INPUT == "unicycle" else 0
 
 # the signal bus W (N_BUS, n, 3, B): true positions, velocities, unit headings, speeds
 # (coordinate 0), estimates (leaders: true positions); 2-D problems keep z = 0
@@ -48,6 +54,9 @@ N_BUS = 5
 T_P, T_V, T_A = range(3)
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# the glue between the components is inlined into its callers (numba IR): each compiled
+# function is compiled with everything it calls, so fewer levels compile faster
+_INLINE = {**_JIT, "inline": "always"}
 
 
 @njit(**_JIT)
@@ -68,7 +77,7 @@ def targets(A, dA, ddA, b, db, ddb, r, T):
             T[T_A, a, c] = acs
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def leaders_and_estimates(T, G, X, c0, W):
     """Bus rows of the leaders (from the target) and the followers' estimates (from the
     controller's columns c0 .. of ``X``)."""
@@ -84,27 +93,27 @@ def leaders_and_estimates(T, G, X, c0, W):
     controller.estimates(X, c0, G.followers, D, W[B_PHAT])
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def gather(X, T, G, W):
     """The bus: leaders from the target, followers from the plant and the estimator."""
     leaders_and_estimates(T, G, X, S_PLANT, W)
     plant.kinematics(X, G.followers, W[B_P], W[B_VEL], W[B_H], W[B_SPD])
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def bus_of(W):
     """The named views of the bus array."""
     return Bus(W[B_P], W[B_VEL], W[B_H], W[B_SPD], W[B_PHAT])
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _estimator_bus(blk, bus, par, mem):
     """The bus the estimator reads: its own velocity from the sensor (true, or noisy)."""
     vel = sensor.own_velocity(blk, bus, par.sensor, mem.sensor)
     return Bus(bus.P, vel, bus.H, bus.SPD, bus.PHAT)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk):
     """Closed-loop right-hand side dX = F(t, X) of B runs; ``T`` holds the targets at t.
 
@@ -151,7 +160,7 @@ def sense_and_estimate(t, G, par, mem, W, g, present, rows, ws, dX, c0, blk):
 @njit(**_JIT)
 def step_start(t, gs, s, blk, G, par, mem, draws, W, g, present):
     """The sensor's and the communication's step-start hooks on a filled bus."""
-    if SENSOR_STEP_START or COMM_STEP_START:
+    if STEP_START:
         bus = bus_of(W)
         sensor.step_start(t, gs, s, blk, bus, G, par.sensor, mem.sensor, draws[0], g, present)
         comm.step_start(t, gs, s, blk, bus, G, par.comm, mem.comm, draws[1])
@@ -242,33 +251,28 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
     A, dA, ddA, b, db, ddb = grid
     nblk, nf, S, Bb = X.shape
     n = r.shape[0]
-    ms2 = 2 * G.sens_i.shape[0]
+    ms = G.sens_i.shape[0]
+    n_g = ms if RECIPROCAL_SENSOR else 2 * ms  # rows of g: per undirected / directed edge
     for blk in prange(nblk):
         par = Parameters(par_plant, par_controller, par_sensor, par_comm)
         mem = Memory(mem_sensor, mem_comm)
         rows = (rows_s, rows_e)
         W = np.zeros((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
-        g = np.zeros((ms2, 3, Bb))
-        present = np.ones((ms2, Bb), dtype=np.bool_)
+        g = np.zeros((n_g, 3, Bb))
+        present = np.ones((2 * ms, Bb), dtype=np.bool_)
         ws = controller.workspace(n, Bb)
         CMD = np.zeros((nf, 4, Bb))
         Xb = X[blk]
-        k1 = np.empty((nf, S, Bb))
-        k2 = np.empty((nf, S, Bb))
-        k3 = np.empty((nf, S, Bb))
-        k4 = np.empty((nf, S, Bb))
+        K = np.empty((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
         tmp = np.empty((nf, S, Bb))
         U = np.zeros((nf, 4, Bb))
         ev = np.zeros((Bb, 3), dtype=np.int64)
         active = np.empty(Bb, dtype=np.bool_)
-        Ta = np.zeros((3, n, 3))
-        Tb = np.zeros((3, n, 3))
-        Tc = np.zeros((3, n, 3))
+        T = np.zeros((3, n, 3))  # the targets of the current stage
         for bb in range(Bb):
             active[bb] = status[blk, bb] == ST_OK
         last = nsteps + 1 if final else nsteps
-        # a bool variable, not the literal False: one specialisation of rhs, not two
-        no_u = rec_every < 0
+        done = False
         for s in range(last):
             n_active = 0
             for bb in range(Bb):
@@ -279,65 +283,66 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
             i0 = 2 * s
             gs = rec_first + s
             record = gs % rec_every == 0 or (final and s == nsteps)
-            targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, Ta)
-            if SENSOR_STEP_START or COMM_STEP_START:
-                if COMM_STEP_START and plant.INPUT == "unicycle":
-                    # a unicycle's velocity is its command: the one it gives now, from what
-                    # it knows before this step's arrivals, goes into its messages
-                    rhs(t, Xb, Ta, G, par, mem, W, g, present, rows, ws, CMD, k1, U, no_u, blk)
-                gather(Xb, Ta, G, W)
-                bus = bus_of(W)
-                sensor.step_start(t, gs, s, blk, bus, G, par_sensor, mem_sensor, draws_sensor, g,
-                                  present)  # fmt: skip
-                comm.step_start(t, gs, s, blk, bus, G, par_comm, mem_comm, draws_comm)
-            rhs(t, Xb, Ta, G, par, mem, W, g, present, rows, ws, CMD, k1, U, record, blk)
-            if record:
-                slot = (gs + rec_every - 1) // rec_every  # the last step may be off the grid
-                for k in range(nf):
-                    for c in range(S):
-                        for bb in range(Bb):
-                            if active[bb]:
-                                recX[blk, slot, k, c, bb] = Xb[k, c, bb]
-                    for c in range(4):
-                        for bb in range(Bb):
-                            if active[bb]:
-                                recU[blk, slot, k, c, bb] = U[k, c, bb]
-            if s == nsteps:
+            # the stages in a loop: one call site of rhs (inlined), so its code is compiled once
+            for st in range(FIRST_STAGE, 4):
+                if st == FIRST_STAGE:
+                    targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, T)
+                if STEP_START:
+                    if st == 0:
+                        gather(Xb, T, G, W)
+                        bus = bus_of(W)
+                        sensor.step_start(t, gs, s, blk, bus, G, par_sensor, mem_sensor,
+                                          draws_sensor, g, present)  # fmt: skip
+                        comm.step_start(t, gs, s, blk, bus, G, par_comm, mem_comm,
+                                        draws_comm)  # fmt: skip
+                if st > 0:
+                    _axpy(tmp, Xb, (0.5 if st < 3 else 1.0) * dt, K[st - 1])
+                if st == 1 or st == 3:
+                    i = i0 + (st + 1) // 2
+                    targets(A[i], dA[i], ddA[i], b[i], db[i], ddb[i], r, T)
+                ts = t if st <= 0 else (t + 0.5 * dt if st < 3 else t + dt)
+                rhs(ts, Xb if st <= 0 else tmp, T, G, par, mem, W, g, present, rows, ws, CMD,
+                    K[max(st, 0)], U, st == 0 and record, blk)  # fmt: skip
+                if st != 0:
+                    continue
+                if record:
+                    slot = (gs + rec_every - 1) // rec_every  # the last step may be off grid
+                    for k in range(nf):
+                        for c in range(S):
+                            for bb in range(Bb):
+                                if active[bb]:
+                                    recX[blk, slot, k, c, bb] = Xb[k, c, bb]
+                        for c in range(4):
+                            for bb in range(Bb):
+                                if active[bb]:
+                                    recU[blk, slot, k, c, bb] = U[k, c, bb]
+                if s == nsteps:
+                    done = True
+                    break
+                for k in range(nf):  # events of the step start (e.g. a commanded speed)
+                    for bb in range(Bb):
+                        if active[bb]:
+                            code = plant.start_event(U, k, bb, lim[1], lim[2])
+                            if code != ST_OK:
+                                status[blk, bb] = code
+                                ev_t[blk, bb] = t
+                                ev_i[blk, bb] = G.followers[k]
+                                active[bb] = False
+            if done:
                 break
-            for k in range(nf):  # events of the step start (e.g. a commanded speed)
-                for bb in range(Bb):
-                    if active[bb]:
-                        code = plant.start_event(U, k, bb, lim[1], lim[2])
-                        if code != ST_OK:
-                            status[blk, bb] = code
-                            ev_t[blk, bb] = t
-                            ev_i[blk, bb] = G.followers[k]
-                            active[bb] = False
-            _axpy(tmp, Xb, 0.5 * dt, k1)
-            i1 = i0 + 1
-            targets(A[i1], dA[i1], ddA[i1], b[i1], db[i1], ddb[i1], r, Tb)
-            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k2, U, no_u,
-                blk)  # fmt: skip
-            _axpy(tmp, Xb, 0.5 * dt, k2)
-            rhs(t + 0.5 * dt, tmp, Tb, G, par, mem, W, g, present, rows, ws, CMD, k3, U, no_u,
-                blk)  # fmt: skip
-            _axpy(tmp, Xb, dt, k3)
-            i2 = i0 + 2
-            targets(A[i2], dA[i2], ddA[i2], b[i2], db[i2], ddb[i2], r, Tc)
-            rhs(t + dt, tmp, Tc, G, par, mem, W, g, present, rows, ws, CMD, k4, U, no_u, blk)
             h6 = dt / 6.0
             for k in range(nf):
                 for c in range(S):
                     for bb in range(Bb):
                         if active[bb]:
                             Xb[k, c, bb] += h6 * (
-                                k1[k, c, bb]
-                                + 2.0 * k2[k, c, bb]
-                                + 2.0 * k3[k, c, bb]
-                                + k4[k, c, bb]
+                                K[0, k, c, bb]
+                                + 2.0 * K[1, k, c, bb]
+                                + 2.0 * K[2, k, c, bb]
+                                + K[3, k, c, bb]
                             )
             plant.project(Xb)
-            events(Xb, Tc, G, all_i, all_j, U, lim, W[B_P], active, ev)
+            events(Xb, T, G, all_i, all_j, U, lim, W[B_P], active, ev)
             for bb in range(Bb):
                 code = ev[bb, 0]
                 if code != ST_OK:
@@ -360,15 +365,14 @@ def rhs_single(t, X, grid, r, G, par, mem, rows):
     T = np.zeros((3, n, 3))
     targets(A, dA, ddA, b, db, ddb, r, T)
     W = np.zeros((N_BUS, n, 3, 1))
-    ms2 = 2 * G.sens_i.shape[0]
-    g = np.zeros((ms2, 3, 1))
-    present = np.ones((ms2, 1), dtype=np.bool_)
+    ms = G.sens_i.shape[0]
+    g = np.zeros((ms if RECIPROCAL_SENSOR else 2 * ms, 3, 1))
+    present = np.ones((2 * ms, 1), dtype=np.bool_)
     dX = np.zeros((nf, S, 1))
     U = np.zeros((nf, 4, 1))
     CMD = np.zeros((nf, 4, 1))
     ws = controller.workspace(n, 1)
-    blk = nf - nf  # variables, not literals: the same specialisation of rhs as run_chunk's
-    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, blk == 0, blk)
+    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, True, 0)
     return dX[:, :, 0].copy(), U[:, :, 0].copy()
 
 

@@ -117,9 +117,9 @@ def simulate_stepping(
     phat = np.ascontiguousarray(X0[:, S_p:, None])  # (n_f, d, 1): the estimator's state
     fol = f.followers
     W = np.zeros((loop.N_BUS, n, 3, 1))
-    ms2 = 2 * f.sensing_edges.shape[0]
-    g = np.zeros((ms2, 3, 1))
-    present = np.ones((ms2, 1), dtype=np.bool_)
+    ms = f.sensing_edges.shape[0]
+    g = np.zeros((ms if s.sensor.RECIPROCAL else 2 * ms, 3, 1))  # docs/architecture.md
+    present = np.ones((2 * ms, 1), dtype=np.bool_)
     ws = s.controller.workspace(n, 1)
     CMD = np.zeros((nf, 4, 1))
     T = np.zeros((3, n, 3))

@@ -18,6 +18,9 @@ STEP_START = False
 PURPOSES: tuple[str, ...] = ()
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(ConfigModel):
@@ -56,12 +59,12 @@ def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray
     return directed(sens), directed(strs)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def step_start(t, step, s, blk, bus, G, par, mem, draws):
     """Nothing to sample."""
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def neighbours(t, blk, bus, par, mem):
     """The true estimates and velocities."""
-    return bus[4], bus[1]
+    return bus.PHAT, bus.VEL

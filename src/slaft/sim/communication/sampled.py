@@ -27,6 +27,9 @@ STEP_START = True
 PURPOSES: tuple[str, ...] = ("messages",)
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 M_BUF, M_BUF_OK, M_HELD, M_PRESENT, M_NPHAT, M_NVEL = range(6)
 
@@ -111,7 +114,7 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws):
     message_step(step, t, bus.PHAT, bus.VEL, par.send, par, par, k0, draws[0][blk], st)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def neighbours(t, blk, bus, par, mem):
     """Per slot: the held message (extrapolated to t if asked); before the first arrival the
     receiver's own values (the neighbour's terms vanish)."""

@@ -1,7 +1,8 @@
 """Sensor ``ideal``: continuous, exact, omnidirectional bearings (the paper's sensing).
 
 g_ij = (p_j - p_i)/‖p_j - p_i‖ from the true positions of every right-hand-side evaluation,
-every measurement present; g_ji = -g_ij exactly (``RECIPROCAL``).
+every measurement present; g_ji = -g_ij exactly (``RECIPROCAL``: one row of g per
+undirected edge, docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ STEP_START = False
 PURPOSES: tuple[str, ...] = ()
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(ConfigModel):
@@ -49,14 +53,15 @@ def draws(
     return ()
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
     """Nothing to sample."""
 
 
 @njit(**_JIT)
 def measure(t, blk, bus, G, par, mem, g, present):
-    """Unit bearings of the true positions ``bus.P``; ``present`` stays all True."""
+    """Unit bearings g_ij of the true positions ``bus.P`` into row k of g (m_s, 3, B);
+    ``present`` stays all True."""
     P = bus.P
     sens_i = G.sens_i
     sens_j = G.sens_j
@@ -64,24 +69,17 @@ def measure(t, blk, bus, G, par, mem, g, present):
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
-        e = 2 * k
         for b in range(B):
             ex = P[j, 0, b] - P[i, 0, b]
             ey = P[j, 1, b] - P[i, 1, b]
             ez = P[j, 2, b] - P[i, 2, b]
             inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
-            gx = ex * inv
-            gy = ey * inv
-            gz = ez * inv
-            g[e, 0, b] = gx
-            g[e, 1, b] = gy
-            g[e, 2, b] = gz
-            g[e + 1, 0, b] = -gx
-            g[e + 1, 1, b] = -gy
-            g[e + 1, 2, b] = -gz
+            g[k, 0, b] = ex * inv
+            g[k, 1, b] = ey * inv
+            g[k, 2, b] = ez * inv
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def own_velocity(blk, bus, par, mem):
     """The own velocity the estimator uses: the true one."""
     return bus.VEL

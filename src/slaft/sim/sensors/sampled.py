@@ -31,6 +31,9 @@ PURPOSES: tuple[str, ...] = (
 MAX_PRESENCE_RECORD = 200_000
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
+# faster cold compiles (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 # memory slots (arrays of shape (n_blocks, *shape, runs per block), float)
 M_BAD, M_BUF_G, M_BUF_OK, M_G, M_PRESENT, M_TAKEN, M_VNOISE, M_REC, M_NINST, M_EVEL = range(10)
@@ -163,12 +166,12 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
                 rec[slot, e, b] = st.present[e, b]
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def measure(t, blk, bus, G, par, mem, g, present):
     """Nothing: the held bearings were written at the step start (constant in a step)."""
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def own_velocity(blk, bus, par, mem):
     """ṗ_i plus the held velocity noise (``bus.VEL`` itself when there is none)."""
     if par.velocity_sigma == 0.0:
