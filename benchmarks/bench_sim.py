@@ -300,7 +300,15 @@ class _Worker:
         self.proc.wait()
 
 
-def bench_reference(ref: Path, repeats: int) -> None:
+_REF_CASES = {
+    "10k": ("scale 10000 100", "10⁴ agents, 3-D matrix"),
+    "1k": ("scale 1000 400", "10³ agents"),
+    "2d": ("study 2d", "paper-2d, 170 s"),
+    "3d": ("study 3d", "paper-3d, 170 s"),
+}
+
+
+def bench_reference(ref: Path, repeats: int, which: str = "10k,1k,2d,3d") -> None:
     """This checkout's compiled loop and a reference checkout's, timed alternately."""
     src = ref / "src"
     if not (src / "slaft").is_dir():
@@ -308,8 +316,7 @@ def bench_reference(ref: Path, repeats: int) -> None:
     rev = subprocess.run(["git", "-C", str(ref), "log", "-1", "--format=%h %s"],
                          capture_output=True, text=True).stdout.strip()  # fmt: skip
     print(f"== d. compiled loop side by side: this checkout vs {ref} ({rev[:70]})")
-    cases = [("scale 10000 100", "10⁴ agents, 3-D matrix"), ("scale 1000 400", "10³ agents"),
-             ("study 2d", "paper-2d, 170 s"), ("study 3d", "paper-3d, 170 s")]  # fmt: skip
+    cases = [_REF_CASES[c] for c in which.split(",")]
     this, other = _Worker(None), _Worker(src)
     try:
         times: dict[str, tuple[list[float], list[float]]] = {}
@@ -381,6 +388,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="short runs (about a minute)")
     ap.add_argument("--ref", type=Path, help="another checkout to time side by side (d)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats of d (default 7)")
+    ap.add_argument("--cases", default="10k,1k,2d,3d", help="cases of d (default: all)")
     ap.add_argument("--cold", type=int, default=0, metavar="N", help="cold starts of e")
     ap.add_argument("--only", default=None, help="sections to run, e.g. 'de'")
     args = ap.parse_args()
@@ -396,7 +404,7 @@ def main() -> None:
     if "d" in only:
         if args.ref is None:
             raise SystemExit("section d needs --ref PATH")
-        bench_reference(args.ref, args.repeats)
+        bench_reference(args.ref, args.repeats, args.cases)
     if "e" in only:
         bench_cold(max(args.cold, 1))
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3

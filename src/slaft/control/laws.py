@@ -54,6 +54,8 @@ _JIT = {"cache": True, "error_model": "numpy"}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}
+# kernels called only from compiled code: no wrappers for calls from Python
+_INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
 @njit(**_JIT)
@@ -175,7 +177,7 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                         )
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j).
 
@@ -236,7 +238,7 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
             )  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def kappa(t, d, scale, decay, out):
     """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0 (DESIGN §3.6).
 
@@ -313,7 +315,7 @@ def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
 HFF_DESIRED, HFF_PAPER = 0, 1
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap, eps, CMD):
     """eq. 2D_LAF for every follower: CMD[k] = (v, ω) from q = -F_i + ṗ_i* (- ð_i).
 
@@ -346,7 +348,7 @@ def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap,
             CMD[k, 1, b] = om
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap, eps, CMD):
     """eq. SLAF_ori (eqs. 3D_AffineCtrl1_1-2) for every follower: CMD[k] = (τ, ω).
 

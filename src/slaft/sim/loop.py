@@ -57,9 +57,11 @@ _JIT = {"cache": True, "error_model": "numpy"}
 # the glue between the components is inlined into its callers (numba IR): each compiled
 # function is compiled with everything it calls, so fewer levels compile faster
 _INLINE = {**_JIT, "inline": "always"}
+# kernels called only from compiled code: no wrappers for calls from Python
+_INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def targets(A, dA, ddA, b, db, ddb, r, T):
     """p_i*, ṗ_i*, p̈_i* = (A, Ȧ, Ä) r_i + (b, ḃ, b̈) of every agent (Def. 1), into T."""
     n, d = r.shape
@@ -166,7 +168,7 @@ def step_start(t, gs, s, blk, G, par, mem, draws, W, g, present):
         comm.step_start(t, gs, s, blk, bus, G, par.comm, mem.comm, draws[1])
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def _axpy(out, x, h, k):
     """out = x + h k (an RK4 stage state)."""
     nf, S, B = x.shape
@@ -176,7 +178,7 @@ def _axpy(out, x, h, k):
                 out[i, c, b] = x[i, c, b] + h * k[i, c, b]
 
 
-@njit(**_JIT)
+@njit(**_INNER)
 def events(X, Tn, G, all_i, all_j, U, lim, P, active, out):
     """Per run: 0 or a status code, with the agents involved, into ``out`` (B, 3).
 
