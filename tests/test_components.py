@@ -155,27 +155,35 @@ def test_directed_law_path_equals_reciprocal_path(dim: int) -> None:
         f, f.sensing_edges, np.stack([G.str_i, G.str_j], -1)
     )
     outs = []
-    for gg, g_rec, rec in ((g, True, True), (g, True, False), (g_dir, False, False)):
+    # no rows: the reciprocal paths; the rows of ideal communication: the directed paths
+    for gg, g_rec, rs, re in ((g, True, None, None), (g, True, rows_s, rows_e),
+                              (g_dir, False, rows_s, rows_e)):  # fmt: skip
         est = np.zeros((n, 3, B))
-        L.estimator_rate(phat, vel, phat, rows_s, gg, present, G.sens_i, G.sens_j,
-                         G.is_leader, 0.7, g_rec, rec, est)  # fmt: skip
+        L.estimator_rate(phat, vel, phat, rs, gg, present, G.sens_i, G.sens_j,
+                         G.is_leader, 0.7, g_rec, est)  # fmt: skip
         F = np.zeros((n, 3, B))
-        L.stress_feedback(phat, vel, phat, vel, rows_e, G.str_i, G.str_j, G.str_w,
-                          G.is_leader, 1.3, 2.0, rec, F)  # fmt: skip
+        L.stress_feedback(phat, vel, phat, vel, re, G.str_i, G.str_j, G.str_w,
+                          G.is_leader, 1.3, 2.0, F)  # fmt: skip
         outs.append((est, F))
     for other in outs[1:]:
         for a, b in zip(outs[0], other, strict=True):
             np.testing.assert_array_equal(a[f.followers], b[f.followers])
     sig = [np.zeros((n, B)), np.zeros((n, B))]
-    L.bearing_mismatch(phat, phat, rows_s, g, present, G.sens_i, G.sens_j, True, sig[0])
+    L.bearing_mismatch(phat, phat, None, g, present, G.sens_i, G.sens_j, True, sig[0])
     L.bearing_mismatch(phat, phat, rows_s, g_dir, present, G.sens_i, G.sens_j, False, sig[1])
     np.testing.assert_array_equal(sig[0], sig[1])
     assert np.all(sig[0][f.followers] > 0)
+    ext = [np.zeros((n, 3, B)), np.zeros((n, 3, B))]
+    L.add_relative_velocity_term(vel, vel, None, G.str_i, G.str_j, G.str_w, G.is_leader, 1.3,
+                                 ext[0])  # fmt: skip
+    L.add_relative_velocity_term(vel, vel, rows_e, G.str_i, G.str_j, G.str_w, G.is_leader,
+                                 1.3, ext[1])  # fmt: skip
+    np.testing.assert_array_equal(ext[0][f.followers], ext[1][f.followers])
     # an absent measurement drops exactly its term
     present[0] = False
     est = np.zeros((n, 3, B))
     L.estimator_rate(phat, vel, phat, rows_s, g, present, G.sens_i, G.sens_j, G.is_leader,
-                     0.7, True, False, est)  # fmt: skip
+                     0.7, True, est)  # fmt: skip
     i = G.sens_i[0]
     if not G.is_leader[i]:
         assert not np.allclose(est[i], outs[0][0][i])

@@ -60,7 +60,7 @@ _INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 @njit(**_JIT)
 def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader, k_delta,
-                   g_reciprocal, reciprocal, out):  # fmt: skip
+                   g_reciprocal, out):  # fmt: skip
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
 
     ``phat``, ``vel`` (n, 3, B): own estimates (leaders' rows = true positions) and velocities.
@@ -68,9 +68,9 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
     ``present`` (2 m_s, B) and ``g`` are the measurements: ``g_reciprocal`` (a reciprocal
     sensor, docs/architecture.md) g is (m_s, 3, B), row k = g_ij and g_ji = -g_ij; else
     (2 m_s, 3, B), one row per directed edge.  What receiver i knows of neighbour j is row
-    ``nrow[e]`` of ``nphat``.  ``reciprocal``: the sensor is reciprocal (all present) and
-    ``nphat``/``nrow`` are the true estimates (ideal communication): one projection serves
-    both directions.  Writes ``out``.
+    ``nrow[e]`` of ``nphat``.  ``nrow`` None: the sensor is reciprocal (all present) and
+    ``nphat`` are the true estimates (ideal communication), so one projection serves both
+    directions (numba compiles only that path).  Writes ``out``.
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -82,7 +82,7 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
         j = sens_j[k]
         li = is_leader[i]
         lj = is_leader[j]
-        if reciprocal:  # the true estimates: the neighbour's row is j
+        if nrow is None:  # the true estimates: the neighbour's row is j
             for b in range(B):
                 dx = phat[i, 0, b] - phat[j, 0, b]
                 dy = phat[i, 1, b] - phat[j, 1, b]
@@ -102,20 +102,20 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
                     out[j, 0, b] += px
                     out[j, 1, b] += py
                     out[j, 2, b] += pz
-            continue
-        e = 2 * k
-        ri = nrow[e]
-        rj = nrow[e + 1]
-        gi = k if g_reciprocal else e  # the rows of g_ij and g_ji, and the sign of g_ji
-        gj = k if g_reciprocal else e + 1
-        sj = -1.0 if g_reciprocal else 1.0
-        for b in range(B):
-            if not li and present[e, b]:
-                _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b], b,
-                              k_delta, out)  # fmt: skip
-            if not lj and present[e + 1, b]:
-                _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
-                              sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
+        else:
+            e = 2 * k
+            ri = nrow[e]
+            rj = nrow[e + 1]
+            gi = k if g_reciprocal else e  # the rows of g_ij and g_ji, and the sign of g_ji
+            gj = k if g_reciprocal else e + 1
+            sj = -1.0 if g_reciprocal else 1.0
+            for b in range(B):
+                if not li and present[e, b]:
+                    _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b],
+                                  b, k_delta, out)  # fmt: skip
+                if not lj and present[e + 1, b]:
+                    _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
+                                  sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
 
 
 @njit(**_INLINE)
@@ -132,12 +132,12 @@ def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, out):
 
 @njit(**_JIT)
 def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, k_v,
-                    reciprocal, out):  # fmt: skip
+                    out):  # fmt: skip
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
 
     With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Neighbour
     values come from the messages ``nphat``/``nvel`` row ``nrow[e]`` of directed stress edge
-    e (2k = i->j, 2k+1 = j->i); ``reciprocal``: they are the true values (ideal
+    e (2k = i->j, 2k+1 = j->i); ``nrow`` None: they are the true values (ideal
     communication), one difference serves both ends.  Writes ``out`` (n, 3, B).
     """
     n, _, B = phat.shape
@@ -152,7 +152,7 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
         lj = is_leader[j]
         wp = str_w[k] * k_p
         wv = str_w[k] * k_v
-        if reciprocal:  # the true values: the neighbour's row is j
+        if nrow is None:  # the true values: the neighbour's row is j
             for b in range(B):
                 fx = wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
                 fy = wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
@@ -165,23 +165,24 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                     out[j, 0, b] -= fx
                     out[j, 1, b] -= fy
                     out[j, 2, b] -= fz
-            continue
-        ri = nrow[2 * k]
-        rj = nrow[2 * k + 1]
-        for b in range(B):
-            for a, r, la in ((i, ri, li), (j, rj, lj)):
-                if not la:
-                    for c in range(3):
-                        out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
-                            vel[a, c, b] - nvel[r, c, b]
-                        )
+        else:
+            ri = nrow[2 * k]
+            rj = nrow[2 * k + 1]
+            for b in range(B):
+                for a, r, la in ((i, ri, li), (j, rj, lj)):
+                    if not la:
+                        for c in range(3):
+                            out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
+                                vel[a, c, b] - nvel[r, c, b]
+                            )
 
 
-@njit(**_INNER)
+@njit(**_JIT)
 def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j).
 
-    ṗ_j is the message ``nvel[nrow[e]]`` of directed stress edge e (2k = i->j, 2k+1 = j->i).
+    ṗ_j is the message ``nvel[nrow[e]]`` of directed stress edge e (2k = i->j, 2k+1 = j->i);
+    ``nrow`` None: the neighbour's own row (ideal communication).
     """
     B = vel.shape[2]
     for k in range(str_i.shape[0]):
@@ -190,8 +191,12 @@ def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, 
         li = is_leader[i]
         lj = is_leader[j]
         w = k_p * str_w[k]
-        ri = nrow[2 * k]
-        rj = nrow[2 * k + 1]
+        if nrow is None:
+            ri = j
+            rj = i
+        else:
+            ri = nrow[2 * k]
+            rj = nrow[2 * k + 1]
         for b in range(B):
             if not li:
                 out[i, 0, b] += w * (vel[i, 0, b] - nvel[ri, 0, b])
@@ -208,9 +213,10 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
     ĝ_ij = (p̂_j - p̂_i)/‖p̂_j - p̂_i‖ with p̂_j the message ``nphat[nrow[e]]`` (leaders: true
-    positions) over the present directed sensing edges e; an edge whose two estimates
-    coincide contributes 0 (ĝ undefined).  ``g`` as in :func:`estimator_rate` (row k and
-    g_ji = -g_ij if ``g_reciprocal``).  Writes ``out`` (n, B).
+    positions; ``nrow`` None: the neighbour's own row) over the present directed sensing
+    edges e; an edge whose two estimates coincide contributes 0 (ĝ undefined).  ``g`` as in
+    :func:`estimator_rate` (row k and g_ji = -g_ij if ``g_reciprocal``).  Writes ``out``
+    (n, B).
     """
     n, _, B = phat.shape
     for a in range(n):
@@ -219,7 +225,10 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
     for e in range(2 * sens_i.shape[0]):
         k = e // 2
         i = sens_i[k] if e % 2 == 0 else sens_j[k]
-        r = nrow[e]
+        if nrow is None:
+            r = sens_j[k] if e % 2 == 0 else sens_i[k]
+        else:
+            r = nrow[e]
         row = k if g_reciprocal else e
         sg = -1.0 if g_reciprocal and e % 2 == 1 else 1.0
         for b in range(B):

@@ -109,7 +109,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """The 2-D analogue of eq. LAF_per: CMD = (v, ω)."""
     _mismatch(t, 2, G, par, bus, meas, nb, ws)
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
-                    G.is_leader, par.k_p, 0.0, nb.reciprocal, ws.F)  # fmt: skip
+                    G.is_leader, par.k_p, 0.0, ws.F)  # fmt: skip
     unicycle_command(T[1], T[2], bus.H, ws.F, G.followers, par.hff, par.omega_r, True, ws.sig,
                      ws.kap, par.eps, CMD)  # fmt: skip
 
@@ -119,7 +119,7 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. LAF_per: CMD = (τ, ω)."""
     _mismatch(t, 3, G, par, bus, meas, nb, ws)
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
-                    G.is_leader, par.k_p, par.k_v, nb.reciprocal, ws.F)  # fmt: skip
+                    G.is_leader, par.k_p, par.k_v, ws.F)  # fmt: skip
     fixedwing_command(T[1], T[2], bus.VEL, bus.H, bus.SPD, ws.F, G.followers, par.ff, True,
                       ws.sig, ws.kap, par.eps, CMD)  # fmt: skip
 
@@ -128,8 +128,7 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti plus (``par.extra``) Σ k_p ϖ_ij (ṗ_i - ṗ_j), into columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,
-                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal,
-                   meas.reciprocal and nb.reciprocal, ws.EST)  # fmt: skip
+                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal, ws.EST)  # fmt: skip
     if par.extra:
         add_relative_velocity_term(bus.VEL, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
                                    G.is_leader, par.k_p, ws.EST)  # fmt: skip

@@ -81,7 +81,7 @@ def workspace(n, B):
 def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. 2D_LAF: CMD = (v, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
-                    G.is_leader, par.k_p, 0.0, nb.reciprocal, ws.F)  # fmt: skip
+                    G.is_leader, par.k_p, 0.0, ws.F)  # fmt: skip
     unicycle_command(T[1], T[2], bus.H, ws.F, G.followers, par.hff, par.omega_r, False, ws.sig,
                      ws.kap, 0.0, CMD)  # fmt: skip
 
@@ -90,7 +90,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
 def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. SLAF_ori with the feedforward ``par.ff``: CMD = (τ, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
-                    G.is_leader, par.k_p, par.k_v, nb.reciprocal, ws.F)  # fmt: skip
+                    G.is_leader, par.k_p, par.k_v, ws.F)  # fmt: skip
     fixedwing_command(
         T[1],
         T[2],
@@ -112,8 +112,7 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti into the state columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,
-                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal,
-                   meas.reciprocal and nb.reciprocal, ws.EST)  # fmt: skip
+                   G.sens_j, G.is_leader, par.k_delta, meas.reciprocal, ws.EST)  # fmt: skip
     estimate_rates(ws.EST, G.followers, c0, d, dX)
 
 

@@ -33,12 +33,14 @@ Arguments shared by the kernels:
   velocities, unit headings, speeds (``SPD[a, 0]``) and estimates (leaders' rows: true
   positions) of all agents, (n, 3, B);
 - ``meas`` (:class:`~slaft.sim.signals.Measurements`: g, present, reciprocal): the sensor's
-  bearings per directed sensing edge (2k = i->j, 2k+1 = j->i) (2 m_s, 3, B), presence flags
-  (2 m_s, B) and whether they are ideal (g_ji = -g_ij, all present);
-- ``nb`` (:class:`~slaft.sim.signals.Neighbours`: phat, vel, rows_s, rows_e, reciprocal):
-  what a receiver knows of a neighbour: row ``rows_s[e]`` (directed sensing edge e) or
-  ``rows_e[e]`` (directed stress edge e) of ``phat``/``vel``; ``reciprocal`` when those are
-  the true values (ideal communication).
+  bearings per directed sensing edge (2k = i->j, 2k+1 = j->i) (2 m_s, 3, B) — or, if
+  ``reciprocal`` (g_ji = -g_ij, all present), per undirected edge k (m_s, 3, B) —, and the
+  presence flags (2 m_s, B);
+- ``nb`` (:class:`~slaft.sim.signals.Neighbours`: phat, vel, rows_s, rows_e): what a
+  receiver knows of a neighbour: row ``rows_s[e]`` (directed sensing edge e) or
+  ``rows_e[e]`` (directed stress edge e) of ``phat``/``vel``; a row array is None when those
+  are the true values (ideal communication; ``rows_s`` also needs a reciprocal sensor), and
+  the laws of :mod:`slaft.control.laws` then take their one-term-per-edge paths.
 
 workspace(n, B) -> tuple
     Scratch arrays of one block of runs.

@@ -302,7 +302,8 @@ class _Setup:
     G: Graph
     all_i: NDArray[np.int64]
     all_j: NDArray[np.int64]
-    rows: tuple[NDArray, NDArray]  # communication rows (sensing, stress)
+    # communication rows (sensing, stress); None: the true values (signals.Neighbours)
+    rows: tuple[NDArray | None, NDArray | None]
     par: Parameters  # the components' parameters by name
     lim: NDArray[np.float64]  # safety distance, v_min, sin(alpha_max)
     keys: tuple[NDArray[np.int64], NDArray[np.int64]]  # per-run (seed, index)
@@ -415,8 +416,19 @@ def _prepare(
         f, maneuver, P, pc, C, controller, Sn, sc, M, mc, sim, X0,
         np.ascontiguousarray(f.nominal, dtype=float), G,
         np.ascontiguousarray(f.edges[:, 0]), np.ascontiguousarray(f.edges[:, 1]),
-        M.rows(f, sens, strs), par, lim, run_keys(sim.seed, B, seeds, indices),
+        _rows(Sn, M, f, sens, strs), par, lim, run_keys(sim.seed, B, seeds, indices),
     )  # fmt: skip
+
+
+def _rows(sensor: ModuleType, comm: ModuleType, f: Formation, sens: NDArray,
+          strs: NDArray) -> tuple[NDArray | None, NDArray | None]:  # fmt: skip
+    """The communication's rows, None where the laws may take their reciprocal paths
+    (:class:`~slaft.sim.signals.Neighbours`): ideal communication, and for the sensing rows
+    a reciprocal sensor too."""
+    rows_s, rows_e = comm.rows(f, sens, strs)
+    if not comm.RECIPROCAL:
+        return rows_s, rows_e
+    return (None if sensor.RECIPROCAL else rows_s), None
 
 
 #: RK4's stability region {|R(z)| ≤ 1} meets the negative real axis at -2.785 and lies in the

@@ -127,7 +127,7 @@ def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk):
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
     nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
-    nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
+    nb = Neighbours(nphat, nvel, rows[0], rows[1])
     meas = Measurements(g, present, RECIPROCAL_SENSOR)
     command(t, T, G, par.controller, bus, meas, nb, ws, CMD)
     plant.rates(X, CMD, G.followers, par.plant, W[B_VEL], dX, U, want_u)
@@ -141,7 +141,7 @@ def sense_and_command(t, T, G, par, mem, W, g, present, rows, ws, CMD, blk):
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
     nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
-    nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
+    nb = Neighbours(nphat, nvel, rows[0], rows[1])
     command(t, T, G, par.controller, bus, Measurements(g, present, RECIPROCAL_SENSOR), nb, ws,
             CMD)  # fmt: skip
 
@@ -153,7 +153,7 @@ def sense_and_estimate(t, G, par, mem, W, g, present, rows, ws, dX, c0, blk):
     bus = bus_of(W)
     sensor.measure(t, blk, bus, G, par.sensor, mem.sensor, g, present)
     nphat, nvel = comm.neighbours(t, blk, bus, par.comm, mem.comm)
-    nb = Neighbours(nphat, nvel, rows[0], rows[1], RECIPROCAL_COMM)
+    nb = Neighbours(nphat, nvel, rows[0], rows[1])
     meas = Measurements(g, present, RECIPROCAL_SENSOR)
     controller.estimator(t, G, par.controller, _estimator_bus(blk, bus, par, mem), meas, nb, ws,
                          c0, D, dX)  # fmt: skip

@@ -41,7 +41,7 @@ class Bus(NamedTuple):
 class Measurements(NamedTuple):
     """The sensor's output: bearings ``g`` (2 m_s, 3, B) per directed sensing edge
     (2k = i->j, 2k+1 = j->i), ``present`` (2 m_s, B), and ``reciprocal`` (ideal: g_ji = -g_ij,
-    all present)."""
+    all present; then ``g`` is (m_s, 3, B), row k = g_ij of undirected edge k)."""
 
     g: NDArray[np.float64]
     present: NDArray[np.bool_]
@@ -50,14 +50,15 @@ class Measurements(NamedTuple):
 
 class Neighbours(NamedTuple):
     """What receivers know of their neighbours: rows ``rows_s[e]`` (directed sensing edge e)
-    and ``rows_e[e]`` (directed stress edge e) of ``phat``/``vel``; ``reciprocal``: these are
-    the true values (ideal communication)."""
+    and ``rows_e[e]`` (directed stress edge e) of ``phat``/``vel``.  ``rows_e`` None: these
+    are the true values (ideal communication), the neighbour's row is its agent index;
+    ``rows_s`` None: so, and the sensor is reciprocal too (the laws' one-term-per-undirected-
+    edge paths, the only ones numba then compiles; docs/architecture.md)."""
 
     phat: NDArray[np.float64]
     vel: NDArray[np.float64]
-    rows_s: NDArray[np.int64]
-    rows_e: NDArray[np.int64]
-    reciprocal: bool
+    rows_s: NDArray[np.int64] | None
+    rows_e: NDArray[np.int64] | None
 
 
 class Parameters(NamedTuple):
