@@ -54,8 +54,6 @@ _JIT = {"cache": True, "error_model": "numpy"}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}
-# kernels called only from compiled code: no wrappers for calls from Python
-_INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
 @njit(**_JIT)
@@ -247,7 +245,7 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
             )  # fmt: skip
 
 
-@njit(**_INNER)
+@njit(**_JIT)
 def kappa(t, d, scale, decay, out):
     """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0 (DESIGN §3.6).
 
@@ -324,7 +322,7 @@ def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
 HFF_DESIRED, HFF_PAPER = 0, 1
 
 
-@njit(**_INNER)
+@njit(**_JIT)
 def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap, eps, CMD):
     """eq. 2D_LAF for every follower: CMD[k] = (v, ω) from q = -F_i + ṗ_i* (- ð_i).
 
@@ -357,7 +355,7 @@ def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap,
             CMD[k, 1, b] = om
 
 
-@njit(**_INNER)
+@njit(**_JIT)
 def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap, eps, CMD):
     """eq. SLAF_ori (eqs. 3D_AffineCtrl1_1-2) for every follower: CMD[k] = (τ, ω).
 

@@ -36,7 +36,6 @@ D = plant.DIM
 S_PLANT = len(plant.STATE)
 command = getattr(controller, "command_" + plant.INPUT)
 RECIPROCAL_SENSOR = sensor.RECIPROCAL
-RECIPROCAL_COMM = comm.RECIPROCAL
 SENSOR_STEP_START = sensor.STEP_START
 COMM_STEP_START = comm.STEP_START
 # plain constants, so that numba prunes the branches they guard before compiling them
@@ -57,11 +56,12 @@ _JIT = {"cache": True, "error_model": "numpy"}
 # the glue between the components is inlined into its callers (numba IR): each compiled
 # function is compiled with everything it calls, so fewer levels compile faster
 _INLINE = {**_JIT, "inline": "always"}
-# kernels called only from compiled code: no wrappers for calls from Python
+# kernels called only from the compiled loop: no wrappers for calls from Python (calling
+# one from Python would crash; slaft.sim.stepping calls targets and the inlined glue)
 _INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
-@njit(**_INNER)
+@njit(**_JIT)
 def targets(A, dA, ddA, b, db, ddb, r, T):
     """p_i*, ṗ_i*, p̈_i* = (A, Ȧ, Ä) r_i + (b, ḃ, b̈) of every agent (Def. 1), into T."""
     n, d = r.shape
