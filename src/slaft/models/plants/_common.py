@@ -13,6 +13,7 @@ from ..._config import ConfigModel
 from ..airframe import Airframe
 from ..envelope import AIRFRAME_PRESETS, LIMIT_NAMES, SAT_BITS, Envelope, EnvelopeLimits
 from ..fixedwing import virtual_to_real_array
+from .template import EVENT_NONE
 
 __all__ = [
     "FIXEDWING_INPUTS",
@@ -21,6 +22,7 @@ __all__ = [
     "PlantConfigBase",
     "fixedwing_params",
     "fixedwing_result_variables",
+    "fixedwing_start_event",
     "record_inputs",
 ]
 
@@ -128,6 +130,13 @@ def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
 
 
 @njit(cache=True, error_model="numpy")
+def fixedwing_start_event(U, k, b, vmin, sin_amax):
+    """No event at a step start (the ``start_event`` of both fixed-wing plants: their speed
+    is a state, checked after the step)."""
+    return EVENT_NONE
+
+
+@njit(cache=True, error_model="numpy")
 def record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags):
     """Write follower k's recorded inputs of run b (:data:`FIXEDWING_INPUTS`) into ``U``."""
     U[k, 0, b] = thrust
@@ -141,10 +150,11 @@ def record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags):
 
 
 def fixedwing_result_variables(
-    recU: NDArray, vel: NDArray, speed: NDArray, star: tuple[NDArray, NDArray, NDArray],
-    followers: NDArray, config: FixedWingConfig,
+    recX: NDArray, recU: NDArray, star: tuple[NDArray, NDArray, NDArray],
+    followers: NDArray, stopped: NDArray, speed: NDArray, vel: NDArray, config: FixedWingConfig,
 ) -> dict[str, tuple[NDArray, dict[str, Any]]]:  # fmt: skip
-    """Flight-path and heading angles, thrust, lift, bank, load factor and τ of every agent.
+    """Flight-path and heading angles, thrust, lift, bank, load factor and τ of every agent
+    (the ``result_variables`` of both fixed-wing plants).
 
     Leaders fly p_i* exactly: τ = h·p̈*, ω = h × p̈* / v, converted by eqs. 3D_Trans1-3.
     With an envelope, also the demanded inputs (``thrust_demand``, ``lift_demand``,

@@ -8,7 +8,7 @@ bank (eqs. 3D_Trans1-3) are computed only at record steps, or at every evaluatio
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from numba import njit
@@ -23,6 +23,7 @@ from ._common import (
     FixedWingParams,
     fixedwing_params,
     fixedwing_result_variables,
+    fixedwing_start_event,
     record_inputs,
 )
 from .template import EVENT_NONE, EVENT_SINGULAR, EVENT_STALL
@@ -50,10 +51,8 @@ class Config(FixedWingConfig):
 
 Params = FixedWingParams
 
-
-def params(config: Config) -> FixedWingParams:
-    """Mass, g, the drag constant (for thrust, lift and bank) and the envelope."""
-    return fixedwing_params(config)
+#: Mass, g, the drag constant and the envelope (the fixed-wing plants share them).
+params = fixedwing_params
 
 
 def initial_state(
@@ -75,12 +74,8 @@ def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
     return recX[..., _V : _V + 1] * recX[..., _HX : _HZ + 1]
 
 
-def result_variables(
-    recX: NDArray, recU: NDArray, star: tuple[NDArray, NDArray, NDArray],
-    followers: NDArray, stopped: NDArray, speed: NDArray, vel: NDArray, config: Config,
-) -> dict[str, tuple[NDArray, dict[str, Any]]]:  # fmt: skip
-    """The fixed-wing variables (angles, thrust, lift, bank, load factor, τ)."""
-    return fixedwing_result_variables(recU, vel, speed, star, followers, config)
+#: Angles, thrust, lift, bank, load factor, τ and the envelope's demands and flags.
+result_variables = fixedwing_result_variables
 
 
 @njit(**_JIT)
@@ -156,10 +151,7 @@ def project(X):
                 X[k, _HZ, b] /= nrm
 
 
-@njit(**_JIT)
-def start_event(U, k, b, vmin, sin_amax):
-    """None (the speed is a state, checked after the step)."""
-    return EVENT_NONE
+start_event = fixedwing_start_event  # none: the speed is a state, checked after the step
 
 
 @njit(**_JIT)
