@@ -74,7 +74,10 @@ def params(config: Config) -> SlaftParams:
 @njit(**_INLINE)
 def workspace(n, B):
     """Scratch arrays of a block of B runs (ς_i and κ unused by this scheme)."""
-    return Workspace(np.zeros((n, 3, B)), np.zeros((n, 3, B)), np.zeros((n, B)), np.zeros(3))
+    # 1-D allocations reshaped: fewer compiled np.zeros overloads (docs/architecture.md)
+    m = n * 3 * B
+    return Workspace(np.zeros(m).reshape((n, 3, B)), np.zeros(m).reshape((n, 3, B)),
+                     np.zeros(n * B).reshape((n, B)), np.zeros(3))  # fmt: skip
 
 
 @njit(**_INLINE)

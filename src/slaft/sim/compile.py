@@ -12,6 +12,12 @@ The file name carries a hash of the sources of ``slaft.sim``, ``slaft.control``,
 runs a stale loop.
 The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 ``$XDG_CACHE_HOME/slaft`` (``~/.cache/slaft``).  See ``docs/architecture.md``.
+
+:func:`compiling` is the scope in which the loops are called: while numba compiles in it,
+LLVM optimises at level 2 (not numba's default 3) and skips loop strength reduction.  Both
+leave floating-point arithmetic unchanged (results are bit for bit those of the defaults)
+and the compiled loop as fast, and cut the cold compile of a combination by about a fifth
+(docs/architecture.md, "Compile time").  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -20,13 +26,21 @@ import hashlib
 import importlib.util
 import os
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
 from types import ModuleType
 
+import llvmlite.binding as llvm
 import numba
+from numba.core import config as numba_config
 
-__all__ = ["NOTICE", "cache_dir", "is_cold", "loop_module"]
+__all__ = ["NOTICE", "OPT_LEVEL", "cache_dir", "compiling", "is_cold", "loop_module"]
+
+#: LLVM's optimisation level for slaft's kernels (numba's default is 3; see :func:`compiling`).
+OPT_LEVEL = 2
 
 #: Where the compile notice goes: ``NOTICE[0](text)``; ``None`` silences it (the CLI says
 #: it in its own words, or not at all with --quiet).
@@ -83,6 +97,38 @@ def _is_cached(mod: ModuleType) -> bool:
         return Path(mod.run_chunk._cache._cache_file._index_path).exists()
     except AttributeError:  # pragma: no cover - numba internals moved: assume cold
         return False
+
+
+_SCOPE = threading.Lock()
+_DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
+
+
+@contextmanager
+def compiling() -> Iterator[None]:
+    """Compile options of slaft's kernels while numba compiles inside this scope.
+
+    LLVM's optimisation level :data:`OPT_LEVEL` (unless ``NUMBA_OPT`` is set) and no loop
+    strength reduction (LLVM's ``-disable-lsr``): together about a fifth of the cold compile
+    of a combination (on ``run_chunk``, loop strength reduction alone took 1.4 s of code
+    generation), with the same floating-point code and the same speed (docs/architecture.md).
+    Both are restored when the last open scope (of any thread) closes, so numba code compiled
+    elsewhere keeps numba's defaults.  Inside, already compiled loops run as they are.
+    """
+    with _SCOPE:
+        if _DEPTH[0] == 0:
+            _DEPTH[1] = numba_config.OPT
+            if "NUMBA_OPT" not in os.environ:
+                numba_config.OPT = numba_config._OptLevel(OPT_LEVEL)
+            llvm.set_option("slaft", "-disable-lsr")
+        _DEPTH[0] += 1
+    try:
+        yield
+    finally:
+        with _SCOPE:
+            _DEPTH[0] -= 1
+            if _DEPTH[0] == 0:
+                llvm.set_option("slaft", "-disable-lsr=false")
+                numba_config.OPT = _DEPTH[1]
 
 
 def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,

@@ -41,7 +41,7 @@ from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
 from ..models.plants import PLANTS, get_plant
 from .communication import COMMUNICATION
-from .compile import loop_module
+from .compile import compiling, loop_module
 from .cost import check_memory, estimate_cost
 from .randomness import run_keys, run_streams
 from .results import MAX_EIG_SIZE, Record, build_dataset
@@ -719,7 +719,8 @@ def simulate(
     )  # fmt: skip
     t_start = _time.perf_counter()
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
-    rec = runner(s, progress)
+    with compiling():  # slaft's compile options, should the loop compile (docs/architecture.md)
+        rec = runner(s, progress)
     rec = replace(rec, wall=_time.perf_counter() - t_start)
     extra = {}
     if s.sensor.KIND != "ideal":

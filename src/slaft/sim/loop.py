@@ -260,18 +260,20 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
         par = Parameters(par_plant, par_controller, par_sensor, par_comm)
         mem = Memory(mem_sensor, mem_comm)
         rows = (rows_s, rows_e)
-        W = np.zeros((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
-        g = np.zeros((n_g, 3, Bb))
-        present = np.ones((2 * ms, Bb), dtype=np.bool_)
+        # 1-D allocations reshaped: every shape type of np.zeros is one more compiled
+        # overload, so the loop allocates only 1-D arrays (docs/architecture.md, cold start)
+        W = np.zeros(N_BUS * n * 3 * Bb).reshape((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
+        g = np.zeros(n_g * 3 * Bb).reshape((n_g, 3, Bb))
+        present = np.ones(2 * ms * Bb, dtype=np.bool_).reshape((2 * ms, Bb))
         ws = controller.workspace(n, Bb)
-        CMD = np.zeros((nf, 4, Bb))
+        CMD = np.zeros(nf * 4 * Bb).reshape((nf, 4, Bb))
         Xb = X[blk]
-        K = np.empty((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
-        tmp = np.empty((nf, S, Bb))
-        U = np.zeros((nf, N_U, Bb))
-        ev = np.zeros((Bb, 3), dtype=np.int64)
-        active = np.empty(Bb, dtype=np.bool_)
-        T = np.zeros((3, n, 3))  # the targets of the current stage
+        K = np.zeros(4 * nf * S * Bb).reshape((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
+        tmp = np.zeros(nf * S * Bb).reshape((nf, S, Bb))
+        U = np.zeros(nf * N_U * Bb).reshape((nf, N_U, Bb))
+        ev = np.zeros(Bb * 3, dtype=np.int64).reshape((Bb, 3))
+        active = np.ones(Bb, dtype=np.bool_)
+        T = np.zeros(3 * n * 3).reshape((3, n, 3))  # the targets of the current stage
         for bb in range(Bb):
             active[bb] = status[blk, bb] == ST_OK
         last = nsteps + 1 if final else nsteps

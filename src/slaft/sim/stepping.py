@@ -33,7 +33,7 @@ from ..errors import SimulationError
 from ..formation.graph import Formation
 from ..maneuver.plan import AffineManeuver
 from ..models.plants import PLANTS
-from .compile import loop_module
+from .compile import compiling, loop_module
 from .engine import InitialConditions, SimConfig, _grid, _prepare, record_times
 from .randomness import run_streams
 from .results import Record, build_dataset
@@ -83,6 +83,7 @@ def _interface(plant: SteppingPlant) -> Any:
     raise SimulationError(f"no controller interface for a {plant.DIM}-D {plant.INPUT!r} plant")
 
 
+@compiling()  # slaft's compile options, should the loop compile (docs/architecture.md)
 def simulate_stepping(
     formation: Formation,
     maneuver: AffineManeuver,

@@ -39,6 +39,9 @@ V_MIN = 3.0
 _PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
+# own, a faster cold start (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(FixedWingConfig):
@@ -136,7 +139,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def project(X):
     """Nothing to project (angles)."""
 
@@ -144,7 +147,7 @@ def project(X):
 start_event = fixedwing_start_event  # none: the speed is a state, checked after the step
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def end_event(X, U, k, b, vmin, sin_amax):
     """Stall (v ≤ v_min) or singular (|sin α| ≥ sin α_max)."""
     if X[k, _V, b] <= vmin:

@@ -28,6 +28,9 @@ V_MIN = 0.0
 _PX, _PY, _HX, _HY = (STATE.index(c) for c in ("x", "y", "hx", "hy"))
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
+# own, a faster cold start (docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(PlantConfigBase):
@@ -138,13 +141,13 @@ def project(X):
                 X[k, _HY, b] /= nrm
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def start_event(U, k, b, vmin, sin_amax):
     """Stall: the commanded speed at the step start is at or below v_min."""
     return EVENT_STALL if U[k, 0, b] <= vmin else EVENT_NONE
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def end_event(X, U, k, b, vmin, sin_amax):
     """None (the stall is checked on the command at the step start)."""
     return EVENT_NONE
