@@ -263,3 +263,37 @@ def test_loop_is_generated_per_combination(tmp_path, monkeypatch) -> None:
     assert "import slaft.control.perturbed as controller" in src
     assert "PARALLEL = True" in src and "from ..models" not in src
     assert C.cache_dir() == tmp_path
+
+
+def test_compile_scope_sets_and_restores_the_optimisation_level(monkeypatch) -> None:
+    """Inside `compiling` numba optimises at OPT_LEVEL; the last scope to close (any thread)
+    restores numba's own level; a NUMBA_OPT set by the user is kept."""
+    import threading
+
+    from numba.core import config as numba_config
+
+    from slaft.sim import compile as C
+
+    before = numba_config.OPT
+    monkeypatch.delenv("NUMBA_OPT", raising=False)
+    entered, release = threading.Event(), threading.Event()
+
+    def other() -> None:
+        with C.compiling():
+            entered.set()
+            release.wait(10)
+
+    th = threading.Thread(target=other)
+    th.start()
+    assert entered.wait(10)
+    assert int(numba_config.OPT) == C.OPT_LEVEL != int(before)
+    with C.compiling():
+        assert int(numba_config.OPT) == C.OPT_LEVEL
+    assert int(numba_config.OPT) == C.OPT_LEVEL  # the other thread's scope is still open
+    release.set()
+    th.join(10)
+    assert numba_config.OPT == before and type(numba_config.OPT) is type(before)
+    monkeypatch.setenv("NUMBA_OPT", "3")
+    with C.compiling():
+        assert numba_config.OPT == before
+    assert C._DEPTH[0] == 0

@@ -13,11 +13,12 @@ runs a stale loop.
 The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 ``$XDG_CACHE_HOME/slaft`` (``~/.cache/slaft``).  See ``docs/architecture.md``.
 
-:func:`compiling` is the scope in which the loops are called: while numba compiles in it,
-LLVM optimises at level 2 (not numba's default 3) and skips loop strength reduction.  Both
-leave floating-point arithmetic unchanged (results are bit for bit those of the defaults)
-and the compiled loop as fast, and cut the cold compile of a combination by about a fifth
-(docs/architecture.md, "Compile time").  A ``NUMBA_OPT`` set by the user wins.
+:func:`compiling` is the scope in which the serial loops (one run, small batches) are called:
+while numba compiles in it, LLVM optimises at level 2 (not numba's default 3) and skips loop
+strength reduction.  Neither changes floating-point arithmetic (results are bit for bit
+those of the defaults); together they cut the first run of a combination by about a fifth
+(docs/architecture.md, "Compile time").  The parallel loops of batches compile with numba's
+defaults.  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def compiling() -> Iterator[None]:
     LLVM's optimisation level :data:`OPT_LEVEL` (unless ``NUMBA_OPT`` is set) and no loop
     strength reduction (LLVM's ``-disable-lsr``): together about a fifth of the cold compile
     of a combination (on ``run_chunk``, loop strength reduction alone took 1.4 s of code
-    generation), with the same floating-point code and the same speed (docs/architecture.md).
+    generation), with the same floating-point code (docs/architecture.md).
     Both are restored when the last open scope (of any thread) closes, so numba code compiled
     elsewhere keeps numba's defaults.  Inside, already compiled loops run as they are.
     """

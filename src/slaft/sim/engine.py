@@ -13,6 +13,7 @@ from __future__ import annotations
 import time as _time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, replace
 from types import ModuleType
 from typing import Any, Literal
@@ -543,8 +544,11 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
         return grid, draws  # type: ignore[return-value]
 
     # the next chunk's inputs are computed (numpy, one thread, in order) while the compiled
-    # loop runs the current chunk without the GIL
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    # loop runs the current chunk without the GIL; a serial loop (one run, small batches)
+    # compiles with slaft's quick options, a parallel one with numba's defaults (compiled
+    # for batches, where its speed counts more than its compile; docs/architecture.md)
+    quick = nullcontext() if nblk > 1 else compiling()
+    with ThreadPoolExecutor(max_workers=1) as pool, quick:
         nxt = pool.submit(inputs, *chunks[0])
         for k, (done, steps) in enumerate(chunks):
             grid, draws = nxt.result()
@@ -577,6 +581,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     )  # fmt: skip
 
 
+@compiling()  # slaft's quick compile options (docs/architecture.md)
 def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     from scipy.integrate import solve_ivp
 
@@ -719,8 +724,7 @@ def simulate(
     )  # fmt: skip
     t_start = _time.perf_counter()
     runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
-    with compiling():  # slaft's compile options, should the loop compile (docs/architecture.md)
-        rec = runner(s, progress)
+    rec = runner(s, progress)
     rec = replace(rec, wall=_time.perf_counter() - t_start)
     extra = {}
     if s.sensor.KIND != "ideal":
