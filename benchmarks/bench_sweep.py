@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import resource
 import sys
 import tempfile
 import time
@@ -49,7 +48,16 @@ estimate_std = 5.0
 
 
 def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    """Peak resident memory of this process (VmHWM), MB.
+
+    Not ``getrusage(...).ru_maxrss``: a worker process spawned by Dask (fork + exec) inherits
+    its parent's maximum there, so every worker reported the parent's peak.
+    """
+    with open("/proc/self/status", encoding="ascii") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
 
 
 def cli_runs(sweep_file: Path, n: int) -> float:
@@ -153,7 +161,7 @@ def main() -> None:
 
             futs = [cli.submit(run_block, blk, b, pure=False) for b in list(blocks(blk, 32))[:2]]
             cli.gather(futs)
-            peaks = cli.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+            peaks = cli.run(_peak_mb)
         for w, mb in sorted(peaks.items()):
             print(f"   worker {w}: peak RSS {mb:.0f} MB after a block of 32 runs")
 
