@@ -17,7 +17,8 @@ d. with ``--ref PATH`` (another checkout of slaft, e.g. ``git worktree add /tmp/
    timed alternately (``_step_worker.py``): µs per step of the 10⁴- and 10³-agent steps of b
    and of the two 170-s studies, min and median of ``--repeats``, and the ratio.
 e. ``--cold N``: CPU time of the first run of each combination (unicycle/slaft,
-   matrix/slaft) in a fresh process with an empty cache, N times (min).
+   matrix/slaft, and paper-3d-realistic's matrix/slaft/sampled/sampled) in a fresh process
+   with an empty cache, N times (min).
 
 ``--only abcde`` runs a subset of the sections (default: a, b, c; d with ``--ref``, e with
 ``--cold``).
@@ -93,14 +94,22 @@ _COLD = textwrap.dedent(
     import sys, time
     sys.path.insert(0, {here!r})
     from _studies import study_2d, study_3d
+    from slaft.scenario import load_scenario
     from slaft.sim import simulate
+
+    def study_realistic(t_end):
+        return load_scenario("paper-3d-realistic", overrides=[f"sim.t_end={{t_end}}"])
+
     out = []
     for mk in {studies}:
         s = mk(t_end=1.0)
         t0 = time.perf_counter()
         c0 = time.process_time()
-        simulate(s.formation, s.maneuver, s.initial, plant=s.plant, controller=s.controller,
-                 sim=s.sim)
+        if mk is study_realistic:
+            s.simulate()
+        else:
+            simulate(s.formation, s.maneuver, s.initial, plant=s.plant, controller=s.controller,
+                     sim=s.sim)
         out += [time.perf_counter() - t0, time.process_time() - c0]
     print(*out)
     """
@@ -354,10 +363,12 @@ def bench_reference(ref: Path, repeats: int, which: str = "10k,1k,2d,3d") -> Non
 def bench_cold(repeats: int) -> None:
     """CPU time of the first run of a combination in a fresh process with an empty cache."""
     print(f"== e. cold start: first 1-s run of a combination, empty cache, min of {repeats}")
-    runs: dict[str, list[list[float]]] = {"2-D then 3-D": [], "3-D alone": []}
+    runs: dict[str, list[list[float]]] = {"2-D then 3-D": [], "3-D alone": [],
+                                          "realistic alone": []}  # fmt: skip
     for _ in range(repeats):
         for key, studies in (("2-D then 3-D", "(study_2d, study_3d)"),
-                             ("3-D alone", "(study_3d,)")):  # fmt: skip
+                             ("3-D alone", "(study_3d,)"),
+                             ("realistic alone", "(study_realistic,)")):  # fmt: skip
             load = os.getloadavg()[0]
             out = cold_compile(studies)
             if out is not None:
@@ -372,9 +383,12 @@ def bench_cold(repeats: int) -> None:
                   f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
             print(f"matrix/slaft (3-D) next (law kernels cached): CPU {arr[:, 3].min():.1f} s, "
                   f"wall {arr[:, 2].min():.1f} s")  # fmt: skip
-        else:
+        elif key == "3-D alone":
             print(f"matrix/slaft (3-D) from an empty cache: CPU {arr[:, 1].min():.1f} s, "
                   f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
+        else:
+            print(f"matrix/slaft/sampled/sampled (paper-3d-realistic) from an empty cache: "
+                  f"CPU {arr[:, 1].min():.1f} s, wall {arr[:, 0].min():.1f} s")  # fmt: skip
         print(f"  (1-minute load average before each try: {loads})")
     print(
         "CPU = time.process_time() of the first simulate() call (compile + the 1-s run, "
