@@ -18,11 +18,14 @@ from slaft.models.envelope import (
     Envelope,
     airframe_preset,
     apply_envelope,
+    bank_limit,
     clip_real_inputs,
+    flight_path_angle,
+    flown_virtual,
     real_to_virtual,
     shape_guidance,
 )
-from slaft.models.fixedwing import fixedwing_rates, virtual_to_real
+from slaft.models.fixedwing import angles_from_heading, fixedwing_rates, virtual_to_real
 
 AF = Airframe()
 M, G, KD = AF.mass, AF.g, AF.drag_coeff
@@ -246,3 +249,60 @@ def test_target_checks_name_stage_time_and_agent() -> None:
     # cruise only: passes
     ok = target_envelope_checks(f, base, AF, Envelope(bank_max_deg=45.0), [0.0, 5.0])
     assert ok[0].passed
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        {},
+        {"bank_max_deg": 30.0},
+        {"load_factor_min": 0.5, "load_factor_max": 1.5},
+        {"thrust_min": 0.0, "thrust_max": 5.0},
+        {"speed_min": 10.0, "speed_max": 20.0, "stall_prevention": True},
+        {"speed_min": 10.0, "stall_prevention": True, "bank_max_deg": 80.0},
+        {"flight_path_max_deg": 20.0, "guidance_rate": 2.0},
+        dict(airframe_preset("small-uav")[1].model_dump(exclude_unset=True)),
+        {"thrust_min": 0.0, "thrust_max": 3.0, "bank_max_deg": 20.0, "load_factor_min": 0.8,
+         "load_factor_max": 1.2, "speed_min": 14.0, "speed_max": 16.0,
+         "flight_path_max_deg": 5.0, "stall_prevention": True},
+    ],
+)  # fmt: skip
+def test_flown_virtual_is_the_angle_form_up_to_round_off(limits: dict) -> None:
+    """The direction-cosine kernel of the matrix plant equals apply_envelope followed by
+    real_to_virtual (the angle form) to round-off, for headings of any length, and passes a
+    command inside the envelope bit for bit."""
+    lim = Envelope(**limits).limits()
+    cbm, sbm = bank_limit(lim)
+    rng = np.random.default_rng(7)
+    worst, clipped = 0.0, 0
+    for v, al, be, tau, wx, wy, wz in _random_commands(3000, seed=3):
+        scale_h = rng.uniform(0.98, 1.02)  # an RK4 stage's h is off unit length
+        hx = scale_h * math.cos(al) * math.cos(be)
+        hy = scale_h * math.cos(al) * math.sin(be)
+        hz = scale_h * math.sin(al)
+        a, b = angles_from_heading(hx, hy, hz)
+        T, L, bank, _, _, _, flags = apply_envelope(v, a, b, tau, wx, wy, wz, M, G, KD, lim)
+        ref = (tau, wx, wy, wz)
+        if flags:
+            clipped += 1
+            w = real_to_virtual(v, a, b, T, L, bank, M, G, KD)
+            ref = (w[3], w[0], w[1], w[2])
+        got = flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, M, G, KD, lim, cbm, sbm)
+        if not flags:
+            assert got == ref  # inside the envelope: the command itself
+        scale = max(1.0, abs(tau), math.hypot(wx, wy, wz), abs(ref[0]), math.hypot(*ref[1:]))
+        worst = max(worst, max(abs(x - y) for x, y in zip(got, ref, strict=True)) / scale)
+    assert worst < 1e-12
+    assert clipped > 0 or not limits
+
+
+def test_flight_path_angle_is_atan2_to_an_ulp_or_two() -> None:
+    """The branch-free atan2(h_z, |h_xy|) of the matrix plant's envelope against libm."""
+    rng = np.random.default_rng(11)
+    hz = np.concatenate([rng.normal(0.0, 1.0, 20000), rng.normal(0.0, 1e-3, 2000),
+                         [0.0, -0.0, 1.0, -1.0, 0.66, 2.414213562373095, 1e-300]])  # fmt: skip
+    hxy = np.abs(np.concatenate([rng.normal(0.0, 1.0, 20000), rng.normal(0.0, 1.0, 2000),
+                                 [1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0]]))  # fmt: skip
+    got = np.array([flight_path_angle(z, r) for z, r in zip(hz, hxy, strict=True)])
+    ref = np.arctan2(hz, hxy)
+    assert np.all(np.abs(got - ref) <= 2 * np.spacing(np.abs(ref)) + 1e-300)

@@ -60,12 +60,17 @@ __all__ = [
     "EnvelopeLimits",
     "airframe_preset",
     "apply_envelope",
+    "bank_limit",
     "clip_real_inputs",
+    "flight_path_angle",
+    "flown_virtual",
     "real_to_virtual",
     "shape_guidance",
 ]
 
 _JIT = {"cache": True, "fastmath": False, "error_model": "numpy"}
+# inlined into its caller (numba IR), so that the caller's loop over runs vectorises
+_INLINE = {**_JIT, "inline": "always"}
 
 #: The limits, in the order of their saturation bits (``SAT_BITS[name]``); the names are the
 #: scenario keys of ``[plant.envelope]`` and the summary's ``saturation.<name>`` keys.
@@ -408,3 +413,171 @@ def apply_envelope(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff, lim):
     td, ld, bd, _, _ = virtual_to_real(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff)
     thrust, lift, bank, f2 = clip_real_inputs(v, td, ld, bd, mass, g, lim)
     return thrust, lift, bank, td, ld, bd, flags | f2
+
+
+# ------------------------------------------------ the flown inputs without trigonometry
+@njit(**_JIT)
+def bank_limit(lim):
+    """cos and sin of ``lim.bank_max`` (cos -inf: no bank limit), for :func:`flown_virtual`.
+
+    Run- and agent-invariant: a caller evaluates it once, outside its loops.
+    """
+    if lim.bank_max < math.inf:
+        return math.cos(lim.bank_max), math.sin(lim.bank_max)
+    return -math.inf, 1.0
+
+
+# Cephes' atan (S. L. Moshier, Cephes Math Library, atan.c: relative error ~2e-16 in IEEE
+# double): P/Q on [0, 0.66] after the reductions to tan(3π/8) < x and 0.66 < x ≤ tan(3π/8)
+_ATAN_P = (-8.750608600031904122785e-1, -1.615753718733365076637e1,
+           -7.500855792314704667340e1, -1.228866684490136173410e2,
+           -6.485021904942025371773e1)  # fmt: skip
+_ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+           4.853903996359136964868e2, 1.945506571482613964425e2)  # fmt: skip
+_T3P8 = 2.41421356237309504880  # tan(3π/8)
+_MOREBITS = 6.123233995736765886130e-17  # π/2 - fl(π/2)
+
+
+@njit(**_INLINE)
+def flight_path_angle(hz, hxy):
+    """α = atan2(h_z, |h_xy|) for |h_xy| ≥ 0, within an ulp or two of ``math.atan2``.
+
+    Branch-free (selects), so that a loop over runs that calls it vectorises (``math.atan2``
+    is a libm call per element).  Cephes' reduction and rational approximation, with the
+    reduced argument formed as one quotient of h_z and |h_xy|.
+    """
+    az = abs(hz)
+    big = az > _T3P8 * hxy  # atan(x) = π/2 + atan(-1/x), x = |h_z|/|h_xy|
+    mid = az > 0.66 * hxy  # atan(x) = π/4 + atan((x - 1)/(x + 1))
+    num = -hxy if big else (az - hxy if mid else az)
+    den = az if big else (az + hxy if mid else hxy)
+    x = num / den if den > 0.0 else 0.0
+    y = 0.5 * math.pi if big else (0.25 * math.pi if mid else 0.0)
+    extra = _MOREBITS if big else (0.5 * _MOREBITS if mid else 0.0)
+    z = x * x
+    p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
+    q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z + _ATAN_Q[4]
+    a = y + ((x * (z * p / q) + x) + extra)
+    return -a if hz < 0.0 else a
+
+
+@njit(**_INLINE)
+def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm, sbm):
+    r"""The (τ, ω) a matrix plant flies under the envelope, without trigonometry.
+
+    The same map as :func:`apply_envelope` followed (when a limit acted) by
+    :func:`real_to_virtual`, written in the direction cosines of h instead of its angles
+    (docs/envelope.md): :math:`\cos\alpha = |h_{xy}|/|h|`, :math:`\sin\alpha = h_z/|h|`,
+    :math:`\cos\beta = h_x/|h_{xy}|`, :math:`\sin\beta = h_y/|h_{xy}|`; the bank enters
+    only through :math:`L\cos\varrho = m\,\mathrm{den}` and :math:`L\sin\varrho =
+    m\,\mathrm{num}` of eqs. 3D_Trans2-3, a bank limit through :math:`\cos\varrho_{max}`,
+    :math:`\sin\varrho_{max}` (``cbm``, ``sbm`` of :func:`bank_limit`; with stall
+    prevention :math:`\cos\varrho_{stall} = (v_{min}/v)^2`).  The results equal the
+    angle form's up to round-off (tests/test_envelope_plant.py); the branches are selects,
+    so a loop over runs of this function vectorises (the flight-path angle of a flight-path
+    limit comes from :func:`flight_path_angle`).  Inside the envelope the command is
+    returned as given (bit for bit).
+
+    Returns (τ', ω_x', ω_y', ω_z').
+    """
+    # reciprocals instead of repeated divisions (the divider is a loop's bottleneck)
+    hxy = math.sqrt(hx * hx + hy * hy)
+    nh = math.sqrt(hxy * hxy + hz * hz)
+    inv_nh = 1.0 / nh
+    inv_xy = 1.0 / hxy
+    ca = hxy * inv_nh
+    sa = hz * inv_nh
+    level = hxy > 0.0  # vertical h: β = 0 by convention (angles_from_heading)
+    cb = hx * inv_xy if level else 1.0
+    sb = hy * inv_xy if level else 0.0
+    ux = ca * cb  # the unit heading of (α, β)
+    uy = ca * sb
+    # 1. guidance shaping (shape_guidance, eq. env_cbf)
+    inv_v = 1.0 / v
+    inv_m = 1.0 / mass  # loop-invariant: hoisted
+    flags = 0
+    k = lim.guidance_rate
+    lo = -k * (v - lim.speed_min)
+    hi = k * (lim.speed_max - v)
+    t_s = tau
+    if t_s < lo:
+        t_s = lo
+        flags |= _B_VMIN
+    elif t_s > hi:
+        t_s = hi
+        flags |= _B_VMAX
+    w_x = wx
+    w_y = wy
+    w_z = wz
+    if lim.gamma_max < math.inf:
+        alpha = flight_path_angle(hz, hxy)
+        hdx = w_y * sa - w_z * uy
+        hdy = w_z * ux - w_x * sa
+        hdz = w_x * uy - w_y * ux
+        ex = -sa * cb
+        ey = -sa * sb
+        alphad = ex * hdx + ey * hdy + ca * hdz
+        turn = -sb * hdx + cb * hdy
+        a_lo = -k * (alpha + lim.gamma_max)
+        a_hi = k * (lim.gamma_max - alpha)
+        if alphad < a_lo or alphad > a_hi:
+            alphad = a_lo if alphad < a_lo else a_hi
+            flags |= _B_GAMMA
+            hdx = ex * alphad - sb * turn
+            hdy = ey * alphad + cb * turn
+            hdz = ca * alphad
+            wh = w_x * ux + w_y * uy + w_z * sa
+            w_x = uy * hdz - sa * hdy + wh * ux
+            w_y = sa * hdx - ux * hdz + wh * uy
+            w_z = ux * hdy - uy * hdx + wh * sa
+    # 2. eqs. 3D_Trans1-3 (virtual_to_real): T, and L (cos ϱ, sin ϱ) = m (den, num)
+    alphad = w_x * sb - w_y * cb
+    betad = w_z - sa * (w_x * cb + w_y * sb) * (nh * inv_xy)  # 1/cos α = |h|/|h_xy|
+    thrust = mass * t_s + drag_coeff * v * v + mass * g * sa
+    num = v * ca * betad
+    den = g * ca + v * alphad
+    r = math.sqrt(num * num + den * den)
+    # 3. clipping (clip_real_inputs): signed lift ℓ with |ϱ| ≤ 90°, i.e. cos ϱ ≥ 0
+    sg = -1.0 if den < 0.0 else 1.0
+    ell = sg * mass * r
+    inv_r = sg / r
+    cr = den * inv_r if r > 0.0 else 1.0
+    sr = num * inv_r if r > 0.0 else 0.0
+    cmax = cbm
+    smax = sbm
+    if lim.stall_prevention > 0.0:
+        ratio = lim.speed_min * inv_v
+        c = ratio * ratio  # cos ϱ_stall = (v_min/v)², ϱ_stall = 0 when c ≥ 1
+        cst = c if c < 1.0 else 1.0
+        if cst > cmax:
+            cmax = cst
+            smax = math.sqrt((1.0 - cst) * (1.0 + cst))
+    if cr < cmax:  # |ϱ| > ϱ_max: keep L cos ϱ
+        ell = ell * cr / cmax
+        sr = smax if sr > 0.0 else -smax
+        cr = cmax
+        flags |= _B_BANK
+    weight = mass * g
+    if ell < lim.n_min * weight:
+        ell = lim.n_min * weight
+        flags |= _B_NMIN
+    elif ell > lim.n_max * weight:
+        ell = lim.n_max * weight
+        flags |= _B_NMAX
+    if thrust < lim.thrust_min:
+        thrust = lim.thrust_min
+        flags |= _B_TMIN
+    elif thrust > lim.thrust_max:
+        thrust = lim.thrust_max
+        flags |= _B_TMAX
+    # the (τ, ω) of the clipped inputs (real_to_virtual, eq. env_inverse)
+    inv_mv = inv_m * inv_v
+    t_f = (thrust - drag_coeff * v * v) * inv_m - g * sa
+    a_f = (ell * cr - mass * g * ca) * inv_mv
+    turn_f = ell * sr * inv_mv
+    hdx = -sa * cb * a_f - sb * turn_f
+    hdy = -sa * sb * a_f + cb * turn_f
+    hdz = ca * a_f
+    if flags == 0:
+        return tau, wx, wy, wz
+    return t_f, uy * hdz - sa * hdy, sa * hdx - ux * hdz, ux * hdy - uy * hdx

@@ -15,7 +15,7 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..envelope import apply_envelope, real_to_virtual
+from ..envelope import apply_envelope, bank_limit, flown_virtual, real_to_virtual
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
     FIXEDWING_INPUTS,
@@ -97,45 +97,75 @@ def kinematics(X, followers, P, VEL, H, SPD):
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = :data:`INPUTS` only if ``want_u``.
 
-    With an envelope (docs/envelope.md) the command is converted to (T, L, ϱ) at every
-    evaluation, clipped, and the plant flies the (τ, ω) of the clipped inputs
-    (eq. env_inverse); a command inside the envelope is flown as given, bit for bit.
+    With an envelope (docs/envelope.md) the command is shaped and clipped at every
+    evaluation and the plant flies the (τ, ω) of the clipped inputs (eq. env_inverse), in
+    the direction-cosine form of :func:`~slaft.models.envelope.flown_virtual` (a loop over
+    runs without trigonometry); a command inside the envelope is flown as given, bit for
+    bit.  The recorded (T, L, ϱ), demands and saturation bits (``want_u``) come from the
+    angle form (:func:`~slaft.models.envelope.apply_envelope`).
     """
     B = X.shape[2]
-    for k in range(followers.shape[0]):
-        for b in range(B):
-            hx = X[k, _HX, b]
-            hy = X[k, _HY, b]
-            hz = X[k, _HZ, b]
-            v = X[k, _V, b]
-            tau = CMD[k, 0, b]
-            wx = CMD[k, 1, b]
-            wy = CMD[k, 2, b]
-            wz = CMD[k, 3, b]
-            if par.enveloped:
+    nf = followers.shape[0]
+    if par.enveloped:
+        cbm, sbm = bank_limit(par)
+        for k in range(nf):
+            for b in range(B):
+                hx = X[k, _HX, b]
+                hy = X[k, _HY, b]
+                hz = X[k, _HZ, b]
+                v = X[k, _V, b]
+                tau, wx, wy, wz = flown_virtual(
+                    hx, hy, hz, v, CMD[k, 0, b], CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
+                    par.mass, par.g, par.drag, par, cbm, sbm,
+                )  # fmt: skip
+                r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
+                dX[k, _PX, b] = r0
+                dX[k, _PY, b] = r1
+                dX[k, _PZ, b] = r2
+                dX[k, _HX, b] = r3
+                dX[k, _HY, b] = r4
+                dX[k, _HZ, b] = r5
+                dX[k, _V, b] = r6
+    else:
+        for k in range(nf):
+            for b in range(B):
+                r0, r1, r2, r3, r4, r5, r6 = matrix_rates(
+                    X[k, _HX, b], X[k, _HY, b], X[k, _HZ, b], X[k, _V, b], CMD[k, 0, b],
+                    CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
+                )  # fmt: skip
+                dX[k, _PX, b] = r0
+                dX[k, _PY, b] = r1
+                dX[k, _PZ, b] = r2
+                dX[k, _HX, b] = r3
+                dX[k, _HY, b] = r4
+                dX[k, _HZ, b] = r5
+                dX[k, _V, b] = r6
+    if want_u:
+        for k in range(nf):
+            for b in range(B):
+                hx = X[k, _HX, b]
+                hy = X[k, _HY, b]
+                hz = X[k, _HZ, b]
+                v = X[k, _V, b]
+                tau = CMD[k, 0, b]
+                wx = CMD[k, 1, b]
+                wy = CMD[k, 2, b]
+                wz = CMD[k, 3, b]
                 al, be = angles_from_heading(hx, hy, hz)
-                thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
-                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par
-                )
-                if flags != 0:
-                    wx, wy, wz, tau = real_to_virtual(
-                        v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
+                if par.enveloped:
+                    thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
+                        v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par
                     )
-                record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
-            elif want_u:
-                al, be = angles_from_heading(hx, hy, hz)
-                thrust, lift, bank, _, _ = virtual_to_real(
-                    v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
-                )
-                record_inputs(U, k, b, thrust, lift, bank, tau, thrust, lift, bank, 0)
-            r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
-            dX[k, _PX, b] = r0
-            dX[k, _PY, b] = r1
-            dX[k, _PZ, b] = r2
-            dX[k, _HX, b] = r3
-            dX[k, _HY, b] = r4
-            dX[k, _HZ, b] = r5
-            dX[k, _V, b] = r6
+                    if flags != 0:
+                        tau = real_to_virtual(
+                            v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
+                        )[3]
+                    record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
+                else:
+                    thrust, lift, bank, _, _ = virtual_to_real(
+                        v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
+                    )
+                    record_inputs(U, k, b, thrust, lift, bank, tau, thrust, lift, bank, 0)
 
 
 @njit(**_JIT)
