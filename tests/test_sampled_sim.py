@@ -3,6 +3,8 @@ batches, threads, chunks, the ideal default, presence timing, field of view, sum
 
 from __future__ import annotations
 
+import dataclasses
+
 import numba
 import numpy as np
 import pytest
@@ -180,3 +182,30 @@ def test_cli_run_check_and_bad_keys(tmp_path) -> None:
         lines = [ln for ln in res.output.splitlines() if ln.strip()]
         assert len(lines) == 1 and key in lines[0] and "Traceback" not in res.output
         assert not (tmp_path / "bad").exists()
+
+
+def test_batch_summary_equals_the_summary_of_each_run_selected() -> None:
+    """summarize() of a batch with sampled sensing and an envelope (saturation, availability)
+    gives, per run, the summary of that run selected with xarray (rows after an event
+    dropped), key for key."""
+    scn = load_scenario("paper-3d-realistic", overrides=["sim.t_end=4"])
+    ini = scn.initial
+    rng = np.random.default_rng(5)
+    B = 3
+    pos = np.repeat(ini.positions[:1], B, axis=0) + rng.normal(0.0, 1.0, (B, 5, 3))
+    est = np.repeat(ini.estimates[:1], B, axis=0)
+    ic = InitialConditions(pos, est, np.repeat(ini.headings[:1], B, axis=0),
+                           np.repeat(ini.speeds[:1], B, axis=0))  # fmt: skip
+    ds = dataclasses.replace(scn, initial=ic).simulate(seeds=[1, 2, 3])
+    rows = summarize(ds, pe_condition=False)
+    assert isinstance(rows, list) and len(rows) == B
+    assert "saturation" in rows[0]
+    for k in range(B):
+        one: xr.Dataset = ds.isel(run=k)
+        one.attrs = {**ds.attrs, "status": str(one["status"].values),
+                     "status_message": str(one["status_message"].values)}  # fmt: skip
+        keep = np.isfinite(one["position"]).all(("agent", "axis")).values
+        one = one.drop_vars(["status", "status_message", "event_time"]).isel(
+            time=np.flatnonzero(keep)
+        )
+        assert rows[k] == summarize(one, pe_condition=False), k

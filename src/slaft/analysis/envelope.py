@@ -27,7 +27,7 @@ from ..models.envelope import LIMIT_NAMES, Envelope
 from ..models.fixedwing import virtual_to_real_array
 from ..sim.results import ResultInfo, formation_from_result
 
-__all__ = ["saturation_summary", "target_demands", "target_envelope_checks"]
+__all__ = ["saturation_of", "saturation_summary", "target_demands", "target_envelope_checks"]
 
 #: Per limit: the variable of its demanded quantity, the display scale, and whether the
 #: peak is the largest (True) or the least (False) value.  The guidance limits (speed,
@@ -57,17 +57,28 @@ def saturation_summary(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
     """
     info = ResultInfo.of(ds)
     env = info.plant_config.get("envelope") or {}
-    names = [n for n in LIMIT_NAMES if env.get(n) is not None and f"saturated_{n}" in ds]
+    if not any(env.get(n) is not None and f"saturated_{n}" in ds for n in LIMIT_NAMES):
+        return {}
+    names = [f"saturated_{n}" for n in LIMIT_NAMES] + [v for v, _, _ in _PEAK.values()]
+    values = {v: ds[v].values for v in dict.fromkeys(names) if v in ds}
+    return saturation_of(env, formation_from_result(ds).followers, ds["time"].values, values)
+
+
+def saturation_of(
+    env: dict[str, Any], fol: NDArray, t: NDArray, values: dict[str, NDArray]
+) -> dict[str, dict[str, Any]]:
+    """:func:`saturation_summary` of one run's arrays: ``env`` its ``[plant.envelope]``,
+    ``fol`` the followers, ``t`` the record times, ``values`` the variables by name (time
+    first; the absent ones left out)."""
+    names = [n for n in LIMIT_NAMES if env.get(n) is not None and f"saturated_{n}" in values]
     if not names:
         return {}
-    fol = formation_from_result(ds).followers
-    t = ds["time"].values
     dt_rec = np.diff(t, append=t[-1]) if t.size > 1 else np.zeros(1)
     out: dict[str, dict[str, Any]] = {}
     for name in names:
-        flag = ds[f"saturated_{name}"].values[:, fol] != 0
+        flag = values[f"saturated_{name}"][:, fol] != 0
         var, scale, largest = _PEAK[name]
-        vals = ds[var].values[:, fol] * scale
+        vals = values[var][:, fol] * scale
         if name in ("bank_max_deg", "flight_path_max_deg"):
             vals = np.abs(vals)
         fin = vals[np.isfinite(vals)]

@@ -6,6 +6,8 @@ read back from NetCDF): a single run gives one dict, a batch one dict per run.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -16,7 +18,7 @@ from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..models.envelope import LIMIT_NAMES
 from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
-from .envelope import saturation_summary
+from .envelope import saturation_of
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = [
@@ -63,16 +65,21 @@ def edge_availability(ds: xr.Dataset) -> float:
     From the variable ``edge_availability`` (docs/results.md); 1 for ideal sensing (every
     bearing is always present).
     """
-    if "edge_availability" not in ds:
+    return _availability({"edge_availability": ds["edge_availability"].values}
+                         if "edge_availability" in ds else {})  # fmt: skip
+
+
+def _availability(values: dict[str, np.ndarray]) -> float:
+    if "edge_availability" not in values:
         return 1.0
-    v = ds["edge_availability"].values
+    v = values["edge_availability"]
     return float(np.mean(v)) if v.size else 1.0
 
 
-def _rng(ds: xr.Dataset, name: str, scale: float = 1.0) -> list[float] | None:
-    if name not in ds:
+def _rng(values: dict[str, np.ndarray], name: str, scale: float = 1.0) -> list[float] | None:
+    if name not in values:
         return None
-    v = ds[name].values
+    v = values[name]
     if not np.isfinite(v).any():
         return None
     return [float(np.nanmin(v)) * scale, float(np.nanmax(v)) * scale]
@@ -85,16 +92,28 @@ _USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "
          *(f"saturated_{n}" for n in LIMIT_NAMES))  # fmt: skip
 
 
-def _one_run(ds: xr.Dataset, k: int) -> xr.Dataset:
-    """Run k of a batch as a single-run result (status attrs, no rows after its event)."""
-    one = ds.isel(run=k)
-    one.attrs = {**ds.attrs, "status": str(one["status"].values)}  # a copy: ds keeps its own
-    if "status_message" in one:
-        one.attrs["status_message"] = str(one["status_message"].values)
-    keep = np.isfinite(one["position"]).all(("agent", "axis")).values
-    return one.drop_vars(["status", "status_message", "event_time"], errors="ignore").isel(
-        time=np.flatnonzero(keep)
-    )
+def _runs(ds: xr.Dataset, used: list[str]) -> Iterator[tuple[int, np.ndarray, dict]]:
+    """Per run k of a batch: (k, the record times, the ``used`` variables' arrays), without
+    the rows after its event: what ``ds.isel(run=k)`` restricted to the finite positions
+    holds, sliced from arrays read once (xarray's selection per run costs milliseconds)."""
+    t = ds["time"].values
+    arrays = []
+    for name in used:
+        da = ds[name]
+        dims = list(da.dims)
+        a = da.values
+        if "run" in dims:
+            a = np.moveaxis(a, dims.index("run"), 0)
+            dims.remove("run")
+        arrays.append((name, a, "run" in da.dims, dims.index("time") if "time" in dims else -1))
+    pos = ds["position"].values
+    for k in range(ds.sizes["run"]):
+        idx = np.flatnonzero(np.isfinite(pos[k]).all(axis=(1, 2)))
+        out = {}
+        for name, a, per_run, tax in arrays:
+            v = a[k] if per_run else a
+            out[name] = v if tax < 0 else np.take(v, idx, axis=tax)
+        yield k, t[idx], out
 
 
 def summarize(
@@ -148,38 +167,55 @@ def summarize(
     """
     if not isinstance(ds, xr.Dataset):
         raise SlaftError(f"summarize() takes an xarray.Dataset, got {type(ds).__name__}")
-    if "run" in ds.dims:
-        if "position" not in ds or "status" not in ds:
-            raise SlaftError("summarize() needs a result of slaft.sim.simulate (a batch with "
-                             "position and status)")  # fmt: skip
-        opts = dict(loc_threshold=loc_threshold, track_threshold=track_threshold,
-                    pe_window=pe_window, steady_window=steady_window,
-                    pe_condition=pe_condition)  # fmt: skip
-        used = [v for v in (*_USED, "status", "status_message") if v in ds]
-        sub = ds[used]  # only what a summary reads: selecting runs is then cheaper
-        return [summarize(_one_run(sub, k), **opts) for k in range(ds.sizes["run"])]  # type: ignore[misc]
+    if "run" in ds.dims and ("position" not in ds or "status" not in ds):
+        raise SlaftError("summarize() needs a result of slaft.sim.simulate (a batch with "
+                         "position and status)")  # fmt: skip
     missing = [k for k in ("nominal", "edges", "leaders", "stresses", "sensing", "sim",
                            "controller", "status") if k not in ds.attrs]  # fmt: skip
     if missing or "position" not in ds or "loc_error" not in ds:
         what = ", ".join(missing) or "its variables"
         raise SlaftError(f"summarize() needs a result of slaft.sim.simulate (missing {what})")
-    loc_threshold = check_number(loc_threshold, "loc_threshold", gt=0)
-    track_threshold = check_number(track_threshold, "track_threshold", gt=0)
-    steady_window = check_number(steady_window, "steady_window", gt=0)
-    if pe_window is not None:
-        pe_window = check_number(pe_window, "pe_window", gt=0)
+    thresholds = _checked(loc_threshold, track_threshold, steady_window, pe_window)
+    info = ResultInfo.of(ds)
     f = formation_from_result(ds)
+    if "run" in ds.dims:  # one summary per run, from arrays read once
+        status = ds["status"].values
+        message = ds["status_message"].values if "status_message" in ds else None
+        rows = []
+        for k, t, values in _runs(ds, [v for v in _USED if v in ds]):
+            one = replace(info, status=str(status[k]),
+                          status_message=info.status_message if message is None
+                          else str(message[k]))  # fmt: skip
+            rows.append(_summary(t, values, f, one, *thresholds, pe_condition))
+        return rows
+    values = {v: ds[v].values for v in _USED if v in ds}
+    return _summary(ds["time"].values, values, f, info, *thresholds, pe_condition)
+
+
+def _checked(loc_threshold: float, track_threshold: float, steady_window: float,
+             pe_window: float | None) -> tuple[float, float, float, float | None]:  # fmt: skip
+    return (
+        check_number(loc_threshold, "loc_threshold", gt=0),
+        check_number(track_threshold, "track_threshold", gt=0),
+        check_number(steady_window, "steady_window", gt=0),
+        None if pe_window is None else check_number(pe_window, "pe_window", gt=0),
+    )
+
+
+def _summary(t: np.ndarray, values: dict[str, np.ndarray], f: Any, info: ResultInfo,
+             loc_threshold: float, track_threshold: float, steady_window: float,
+             pe_window: float | None, pe_condition: bool) -> dict[str, Any]:  # fmt: skip
+    """The summary of one run from its arrays (``values``: the variables of :data:`_USED`
+    present, time first) and attributes (``info``)."""
     fol = f.followers
-    t = ds["time"].values
-    loc = ds["loc_error"].values[:, fol]
-    trk = ds["track_error"].values[:, fol]
+    loc = values["loc_error"][:, fol]
+    trk = values["track_error"][:, fol]
     loc_max = loc.max(axis=1)
     trk_max = trk.max(axis=1)
-    pos = ds["position"].values
+    pos = values["position"]
     e = f.edges
     dist = np.linalg.norm(pos[:, e[:, 1]] - pos[:, e[:, 0]], axis=-1)
     k_t, k_e = np.unravel_index(int(np.argmin(dist)), dist.shape)
-    info = ResultInfo.of(ds)
     window = float(pe_window if pe_window is not None else info.sim["pe_window"])
     out: dict[str, Any] = {
         "status": info.status,
@@ -190,7 +226,7 @@ def summarize(
         "steady_tracking_rms": steady_rms(t, trk, steady_window),
         "steady_localization_rms": steady_rms(t, loc, steady_window),
         "steady_window": float(steady_window),
-        "edge_availability": edge_availability(ds),
+        "edge_availability": _availability(values),
         "t_localized": _first_time_below(t, loc_max, loc_threshold),
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,
@@ -244,18 +280,18 @@ def summarize(
         out["measured_rate"] = None
     out["wall_time_s"] = info.wall_time_s
     out["steps"] = info.steps
-    out["speed_range"] = _rng(ds, "speed")
+    out["speed_range"] = _rng(values, "speed")
     deg = float(np.rad2deg(1.0))
-    out["flight_path_angle_range_deg"] = _rng(ds, "flight_path_angle", deg)
-    out["bank_range_deg"] = _rng(ds, "bank", deg)
-    out["thrust_range"] = _rng(ds, "thrust")
-    out["lift_range"] = _rng(ds, "lift")
-    out["load_factor_range"] = _rng(ds, "load_factor")
+    out["flight_path_angle_range_deg"] = _rng(values, "flight_path_angle", deg)
+    out["bank_range_deg"] = _rng(values, "bank", deg)
+    out["thrust_range"] = _rng(values, "thrust")
+    out["lift_range"] = _rng(values, "lift")
+    out["load_factor_range"] = _rng(values, "load_factor")
     out["negative_thrust"] = bool(out["thrust_range"] is not None and out["thrust_range"][0] < 0)
-    sat = saturation_summary(ds)
+    sat = saturation_of(info.plant_config.get("envelope") or {}, fol, t, values)
     if sat:
         out["saturation"] = sat
-    if "speed_command" in ds:
-        out["speed_command_range"] = _rng(ds, "speed_command")
-        out["negative_speed_command"] = bool(np.nanmin(ds["speed_command"].values) <= 0)
+    if "speed_command" in values:
+        out["speed_command_range"] = _rng(values, "speed_command")
+        out["negative_speed_command"] = bool(np.nanmin(values["speed_command"]) <= 0)
     return out
