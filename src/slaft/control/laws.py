@@ -107,13 +107,17 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
             gi = k if g_reciprocal else e  # the rows of g_ij and g_ji, and the sign of g_ji
             gj = k if g_reciprocal else e + 1
             sj = -1.0 if g_reciprocal else 1.0
-            for b in range(B):
-                if not li and present[e, b]:
-                    _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b],
-                                  b, k_delta, out)  # fmt: skip
-                if not lj and present[e + 1, b]:
-                    _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
-                                  sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
+            # the leader tests outside the loops over runs
+            if not li:
+                for b in range(B):
+                    if present[e, b]:
+                        _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b],
+                                      g[gi, 2, b], b, k_delta, out)  # fmt: skip
+            if not lj:
+                for b in range(B):
+                    if present[e + 1, b]:
+                        _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
+                                      sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
 
 
 @njit(**_INLINE)
@@ -164,15 +168,15 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                     out[j, 1, b] -= fy
                     out[j, 2, b] -= fz
         else:
-            ri = nrow[2 * k]
-            rj = nrow[2 * k + 1]
-            for b in range(B):
-                for a, r, la in ((i, ri, li), (j, rj, lj)):
-                    if not la:
-                        for c in range(3):
-                            out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
-                                vel[a, c, b] - nvel[r, c, b]
-                            )
+            # each end from its own message row; the leader test outside the loop over runs
+            for a, r, la in ((i, nrow[2 * k], li), (j, nrow[2 * k + 1], lj)):
+                if la:
+                    continue
+                for c in range(3):
+                    for b in range(B):
+                        out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
+                            vel[a, c, b] - nvel[r, c, b]
+                        )
 
 
 @njit(**_JIT)

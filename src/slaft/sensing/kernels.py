@@ -314,7 +314,8 @@ def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws
 
     ``P``, ``H`` (n, 3, B): true positions and unit headings at the step start; ``draws``
     (:class:`BearingDraws`) hold the instants k0, k0 + 1, ... of the current chunk.
-    Updates ``st`` (:class:`BearingState`) in place.
+    Updates ``st`` (:class:`BearingState`) in place; returns True when a sample became
+    available (the held measurements changed).
     """
     if s % tim.period_steps == 0:
         k = s // tim.period_steps
@@ -332,7 +333,7 @@ def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws
             sample_velocity_noise(
                 followers, par.d, par.velocity_sigma, draws.velocity[row], st.vel_noise
             )
-    advance_hold(s, tim, st.buf_g, st.buf_ok, False, st.g, st.present)
+    return advance_hold(s, tim, st.buf_g, st.buf_ok, False, st.g, st.present)
 
 
 @njit(**_JIT)

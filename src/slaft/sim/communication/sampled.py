@@ -52,6 +52,7 @@ class SampledCommParams(NamedTuple):
     depth: int
     recv: NDArray[np.int64]
     send: NDArray[np.int64]
+    recv_follower: NDArray[np.bool_]
 
 
 def _links(sens: NDArray, strs: NDArray) -> tuple[dict[tuple[int, int], int], NDArray, NDArray]:
@@ -83,7 +84,8 @@ def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray
 def params(config: Config, formation: Any, sim: Any) -> SampledCommParams:
     """The kernels' parameters."""
     _, recv, send = _links(formation.sensing_edges, _stress_edges(formation))
-    return SampledCommParams(*message_params(config), *config.timing(sim.dt), recv, send)
+    return SampledCommParams(*message_params(config), *config.timing(sim.dt), recv, send,
+                             np.ascontiguousarray(~formation.is_leader[recv]))  # fmt: skip
 
 
 def memory(config: Config, formation: Any, sim: Any) -> tuple[tuple[int, ...], ...]:
@@ -117,13 +119,16 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws):
 @njit(**_INLINE)
 def neighbours(t, blk, bus, par, mem):
     """Per slot: the held message (extrapolated to t if asked); before the first arrival the
-    receiver's own values (the neighbour's terms vanish)."""
+    receiver's own values (the neighbour's terms vanish).  Slots received by a leader are
+    left as they are: no law reads them (leaders' rows are ignored on output)."""
     held = mem[M_HELD][blk]
     pres = mem[M_PRESENT][blk]
     nphat = mem[M_NPHAT][blk]
     nvel = mem[M_NVEL][blk]
     L, _, B = held.shape
     for e in range(L):
+        if not par.recv_follower[e]:
+            continue
         i = par.recv[e]
         for b in range(B):
             if pres[e, b] != 0.0:

@@ -137,26 +137,29 @@ def draws(
 
 @njit(**_JIT)
 def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
-    """Sample (at t_k = k T_s), deliver what has arrived, hold; write g and ``present``."""
+    """Sample (at t_k = k T_s), deliver what has arrived, hold; write g and ``present``
+    (the loop's arrays, which keep their values within a chunk: only when the held
+    bearings changed, and at the chunk's first step ``s`` = 0)."""
     st = BearingState(mem[M_BAD][blk], mem[M_BUF_G][blk], mem[M_BUF_OK][blk], mem[M_G][blk],
                       mem[M_PRESENT][blk], mem[M_TAKEN][blk], mem[M_VNOISE][blk])  # fmt: skip
     dr = BearingDraws(draws[0][blk], draws[1][blk], draws[2][blk], draws[3][blk], draws[4][blk])
     n_per = par.period_steps
     k0 = -(-(step - s) // n_per)  # the chunk's first sample instant
     # par has the fields of BearingParams and SampleTiming: it serves as both
-    bearing_step(step, bus.P, bus.H, par.dir_i, par.dir_j, par.measures, G.followers, par, par,
-                 k0, dr, st)  # fmt: skip
+    changed = bearing_step(step, bus.P, bus.H, par.dir_i, par.dir_j, par.measures,
+                           G.followers, par, par, k0, dr, st)  # fmt: skip
     ninst = mem[M_NINST][blk]
     m, _, B = g.shape
     if step % n_per == 0:
         for b in range(B):
             ninst[0, b] += 1.0
-    for e in range(m):
-        for b in range(B):
-            g[e, 0, b] = st.g[e, 0, b]
-            g[e, 1, b] = st.g[e, 1, b]
-            g[e, 2, b] = st.g[e, 2, b]
-            present[e, b] = st.present[e, b] != 0.0
+    if changed or s == 0:
+        for e in range(m):
+            for b in range(B):
+                g[e, 0, b] = st.g[e, 0, b]
+                g[e, 1, b] = st.g[e, 1, b]
+                g[e, 2, b] = st.g[e, 2, b]
+                present[e, b] = st.present[e, b] != 0.0
     re = par.rec_every
     if par.record and (step % re == 0 or step == par.n_steps):
         rec = mem[M_REC][blk]
