@@ -273,6 +273,8 @@ def test_flown_virtual_is_the_angle_form_up_to_round_off(limits: dict) -> None:
     command inside the envelope bit for bit."""
     lim = Envelope(**limits).limits()
     cbm, sbm = bank_limit(lim)
+    signed_lift = lim.bank_max < math.inf or lim.stall_prevention > 0 or lim.n_min > -math.inf
+    signed_lift = signed_lift or lim.n_max < math.inf
     rng = np.random.default_rng(7)
     worst, clipped = 0.0, 0
     for v, al, be, tau, wx, wy, wz in _random_commands(3000, seed=3):
@@ -287,7 +289,18 @@ def test_flown_virtual_is_the_angle_form_up_to_round_off(limits: dict) -> None:
             clipped += 1
             w = real_to_virtual(v, a, b, T, L, bank, M, G, KD)
             ref = (w[3], w[0], w[1], w[2])
-        got = flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, M, G, KD, lim, cbm, sbm)
+        out = flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, M, G, KD, lim, cbm, sbm)
+        got = out[:4]
+        # what the plant records: apply_envelope's outputs
+        T2, ell, cr, sr, td2, num, den, flags2 = out[4:]
+        assert flags2 == flags
+        ref_rec = apply_envelope(v, a, b, tau, wx, wy, wz, M, G, KD, lim)
+        signed = signed_lift
+        rec = (T2, ell if signed else M * math.hypot(num, den),
+               math.atan2(sr, cr) if signed else math.atan2(num, den), td2,
+               M * math.hypot(num, den), math.atan2(num, den))  # fmt: skip
+        for x, y in zip(rec, ref_rec[:6], strict=True):
+            worst = max(worst, abs(x - y) / max(1.0, abs(y)))
         if not flags:
             assert got == ref  # inside the envelope: the command itself
         scale = max(1.0, abs(tau), math.hypot(wx, wy, wz), abs(ref[0]), math.hypot(*ref[1:]))

@@ -438,7 +438,7 @@ _T3P8 = 2.41421356237309504880  # tan(3π/8)
 _MOREBITS = 6.123233995736765886130e-17  # π/2 - fl(π/2)
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def flight_path_angle(hz, hxy):
     """α = atan2(h_z, |h_xy|) for |h_xy| ≥ 0, within an ulp or two of ``math.atan2``.
 
@@ -461,7 +461,7 @@ def flight_path_angle(hz, hxy):
     return -a if hz < 0.0 else a
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm, sbm):
     r"""The (τ, ω) a matrix plant flies under the envelope, without trigonometry.
 
@@ -478,7 +478,10 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     limit comes from :func:`flight_path_angle`).  Inside the envelope the command is
     returned as given (bit for bit).
 
-    Returns (τ', ω_x', ω_y', ω_z').
+    Returns (τ', ω_x', ω_y', ω_z', T, ℓ, cos ϱ, sin ϱ, T_d, num, den, flags): the flown
+    virtual inputs, then what the plant records (:func:`apply_envelope`'s outputs are T,
+    ℓ, ϱ = atan2(sin ϱ, cos ϱ) with the signed lift ℓ and |ϱ| ≤ 90°, the demands T_d,
+    m·hypot(num, den), atan2(num, den)) and the saturation bits.
     """
     # reciprocals instead of repeated divisions (the divider is a loop's bottleneck)
     hxy = math.sqrt(hx * hx + hy * hy)
@@ -534,6 +537,7 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     alphad = w_x * sb - w_y * cb
     betad = w_z - sa * (w_x * cb + w_y * sb) * (nh * inv_xy)  # 1/cos α = |h|/|h_xy|
     thrust = mass * t_s + drag_coeff * v * v + mass * g * sa
+    t_d = thrust
     num = v * ca * betad
     den = g * ca + v * alphad
     r = math.sqrt(num * num + den * den)
@@ -578,6 +582,7 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     hdx = -sa * cb * a_f - sb * turn_f
     hdy = -sa * sb * a_f + cb * turn_f
     hdz = ca * a_f
+    rec = (thrust, ell, cr, sr, t_d, num, den, flags)
     if flags == 0:
-        return tau, wx, wy, wz
-    return t_f, uy * hdz - sa * hdy, sa * hdx - ux * hdz, ux * hdy - uy * hdx
+        return (tau, wx, wy, wz, *rec)
+    return (t_f, uy * hdz - sa * hdy, sa * hdx - ux * hdz, ux * hdy - uy * hdx, *rec)

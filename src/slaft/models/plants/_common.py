@@ -164,17 +164,24 @@ def fixedwing_result_variables(
     """
     fol = followers
     a_star = star[2]
-    B, R, n, d = vel.shape
+    B, R, n, _ = vel.shape
     hvec = vel / np.maximum(speed, 1e-300)[..., None]
     alpha = np.arcsin(np.clip(hvec[..., 2], -1, 1))
     beta = np.arctan2(hvec[..., 1], hvec[..., 0])
-    acc = np.broadcast_to(a_star, (B, R, n, d))
-    tau = np.einsum("...c,...c->...", hvec, acc)
-    w = np.cross(hvec, acc) / np.maximum(speed, 1e-300)[..., None]
+    # the conversion for the leaders only (elementwise: the followers' inputs are recorded)
+    lead = np.setdiff1d(np.arange(n), fol)
+    h_l = hvec[:, :, lead]
+    spd_l = speed[:, :, lead]
+    acc = np.broadcast_to(a_star[:, lead], h_l.shape)
+    tau_l = np.einsum("...c,...c->...", h_l, acc)
+    w = np.cross(h_l, acc) / np.maximum(spd_l, 1e-300)[..., None]
     af = config.make_airframe()
-    T, L, bank, _, _ = virtual_to_real_array(
-        speed, alpha, beta, tau, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g, af.drag_coeff,
+    T_l, L_l, bank_l, _, _ = virtual_to_real_array(
+        spd_l, alpha[:, :, lead], beta[:, :, lead], tau_l, w[..., 0], w[..., 1], w[..., 2],
+        af.mass, af.g, af.drag_coeff,
     )  # fmt: skip
+    T, L, bank, tau = (np.empty((B, R, n)) for _ in range(4))
+    T[:, :, lead], L[:, :, lead], bank[:, :, lead], tau[:, :, lead] = T_l, L_l, bank_l, tau_l
     T[:, :, fol], L[:, :, fol], bank[:, :, fol] = recU[..., 0], recU[..., 1], recU[..., 2]
     tau[:, :, fol] = recU[..., 3]
     weight = af.mass * af.g

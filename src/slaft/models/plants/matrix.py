@@ -8,6 +8,7 @@ bank (eqs. 3D_Trans1-3) are computed only at record steps, or at every evaluatio
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -15,7 +16,7 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..envelope import apply_envelope, bank_limit, flown_virtual, real_to_virtual
+from ..envelope import bank_limit, flown_virtual
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
     FIXEDWING_INPUTS,
@@ -101,13 +102,14 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     evaluation and the plant flies the (τ, ω) of the clipped inputs (eq. env_inverse), in
     the direction-cosine form of :func:`~slaft.models.envelope.flown_virtual` (a loop over
     runs without trigonometry); a command inside the envelope is flown as given, bit for
-    bit.  The recorded (T, L, ϱ), demands and saturation bits (``want_u``) come from the
-    angle form (:func:`~slaft.models.envelope.apply_envelope`).
+    bit.  The recorded (T, L, ϱ), demands and saturation bits (``want_u``) are those of
+    the same evaluation, as :func:`~slaft.models.envelope.apply_envelope` gives them up
+    to round-off.
     """
     B = X.shape[2]
     nf = followers.shape[0]
+    cbm, sbm = bank_limit(par)
     if par.enveloped:
-        cbm, sbm = bank_limit(par)
         for k in range(nf):
             for b in range(B):
                 hx = X[k, _HX, b]
@@ -117,7 +119,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
                 tau, wx, wy, wz = flown_virtual(
                     hx, hy, hz, v, CMD[k, 0, b], CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
                     par.mass, par.g, par.drag, par, cbm, sbm,
-                )  # fmt: skip
+                )[:4]  # fmt: skip
                 r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
                 dX[k, _PX, b] = r0
                 dX[k, _PY, b] = r1
@@ -140,32 +142,49 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
                 dX[k, _HY, b] = r4
                 dX[k, _HZ, b] = r5
                 dX[k, _V, b] = r6
-    if want_u:
-        for k in range(nf):
-            for b in range(B):
-                hx = X[k, _HX, b]
-                hy = X[k, _HY, b]
-                hz = X[k, _HZ, b]
-                v = X[k, _V, b]
-                tau = CMD[k, 0, b]
-                wx = CMD[k, 1, b]
-                wy = CMD[k, 2, b]
-                wz = CMD[k, 3, b]
-                al, be = angles_from_heading(hx, hy, hz)
-                if par.enveloped:
-                    thrust, lift, bank, t_d, l_d, b_d, flags = apply_envelope(
-                        v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag, par
-                    )
-                    if flags != 0:
-                        tau = real_to_virtual(
-                            v, al, be, thrust, lift, bank, par.mass, par.g, par.drag
-                        )[3]
-                    record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
-                else:
-                    thrust, lift, bank, _, _ = virtual_to_real(
-                        v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
-                    )
-                    record_inputs(U, k, b, thrust, lift, bank, tau, thrust, lift, bank, 0)
+    if not want_u:
+        return
+    # the recorded inputs: the flown ones (signed lift and |ϱ| ≤ 90° when a bank or
+    # load-factor limit is set), the demands and the saturation bits
+    signed = par.bank_max < math.inf or par.stall_prevention > 0.0 or par.n_min > -math.inf
+    signed = signed or par.n_max < math.inf
+    for k in range(nf):
+        for b in range(B):
+            hx = X[k, _HX, b]
+            hy = X[k, _HY, b]
+            hz = X[k, _HZ, b]
+            v = X[k, _V, b]
+            tau = CMD[k, 0, b]
+            wx = CMD[k, 1, b]
+            wy = CMD[k, 2, b]
+            wz = CMD[k, 3, b]
+            al, be = angles_from_heading(hx, hy, hz)
+            thrust, lift, bank, _, _ = virtual_to_real(
+                v, al, be, tau, wx, wy, wz, par.mass, par.g, par.drag
+            )
+            if not par.enveloped:
+                record_inputs(U, k, b, thrust, lift, bank, tau, thrust, lift, bank, 0)
+                continue
+            out = flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, par.mass, par.g, par.drag, par,
+                                cbm, sbm)  # fmt: skip
+            flags = out[11]
+            if flags == 0:  # inside the envelope: the unclipped conversion, bit for bit
+                l_d = lift
+                b_d = bank
+                if signed and bank > 0.5 * math.pi:  # the same force, |ϱ| ≤ 90°
+                    bank -= math.pi
+                    lift = -lift
+                elif signed and bank < -0.5 * math.pi:
+                    bank += math.pi
+                    lift = -lift
+                record_inputs(U, k, b, thrust, lift, bank, tau, thrust, l_d, b_d, 0)
+                continue
+            thrust, ell, cr, sr, t_d, num, den, _ = out[4:]
+            b_d = math.atan2(num, den)
+            l_d = par.mass * math.hypot(num, den)
+            lift = ell if signed else l_d
+            bank = math.atan2(sr, cr) if signed else b_d
+            record_inputs(U, k, b, thrust, lift, bank, out[0], t_d, l_d, b_d, flags)
 
 
 @njit(**_JIT)
