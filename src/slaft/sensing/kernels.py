@@ -52,6 +52,11 @@ __all__ = [
 ]
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# every kernel here is inlined into its caller (numba IR), so that a sensor's or a
+# communication's ``step_start`` compiles as one unit: a chain of compiled units is linked and
+# optimised again at every level (3 s of the first run of paper-3d-realistic's combination,
+# docs/architecture.md)
+_INLINE = {**_JIT, "inline": "always"}
 _TWO_PI = 2.0 * np.pi
 
 
@@ -107,7 +112,7 @@ def message_params(cfg: CommunicationConfig) -> MessageParams:
     return MessageParams(p_drop=float(cfg.dropout), extrapolate=cfg.compensation == "extrapolate")
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def orthonormal_basis(gx, gy, gz):
     """Two unit vectors e1, e2 with (e1, e2, g) orthonormal, for a unit vector g.
 
@@ -121,7 +126,7 @@ def orthonormal_basis(gx, gy, gz):
     return 1.0 + s * gx * gx * a, s * b, -s * gx, b, s + gy * gy * a, -gy
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def noisy_bearing(gx, gy, gz, eps, zu, d):
     """g̃ = cos ε g + sin ε u with u ⊥ g a unit vector (tangent-plane noise).
 
@@ -143,7 +148,7 @@ def noisy_bearing(gx, gy, gz, eps, zu, d):
     return ce * gx + se * ux, ce * gy + se * uy, ce * gz + se * uz
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, bad, g, ok):
     """Take the bearing samples of one instant t_k of every directed edge, in every run.
 
@@ -196,7 +201,7 @@ def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, ba
             ok[e, b] = taken
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def sample_velocity_noise(followers, d, sigma, z, out):
     """Own-velocity noise of one instant: ``out[a, c, b] = σ z[k, c, b]``, a = followers[k].
 
@@ -210,7 +215,7 @@ def sample_velocity_noise(followers, d, sigma, z, out):
                 out[a, c, b] = sigma * z[k, c, b]
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def sample_messages(t, value, vel, link_send, p_drop, zd, buf, ok):
     """Messages of one instant t_k on every directed link, in every run.
 
@@ -230,7 +235,7 @@ def sample_messages(t, value, vel, link_send, p_drop, zd, buf, ok):
             ok[e, b] = not (p_drop > 0.0 and zd[e, b] < p_drop)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
     """At step ``s``, make the sample taken ``tim.latency_steps`` steps ago available.
 
@@ -259,7 +264,7 @@ def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
     return True
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def message_values(t, held, present, extrapolate, val, vel):
     """What the receivers use at time t: the held message, or p̂_j + (t - t_msg) ṗ_j.
 
@@ -308,7 +313,7 @@ class MessageState(NamedTuple):
     present: np.ndarray  # (m, B) bool: a message has arrived
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws, st):
     """The sampled sensor at the start of step ``s``: sample (at t_k = k T_s), then hold.
 
@@ -336,7 +341,7 @@ def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws
     return advance_hold(s, tim, st.buf_g, st.buf_ok, False, st.g, st.present)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def message_step(s, t, value, vel, link_send, par, tim, k0, zd, st):
     """Sampled communication at the start of step ``s`` (time ``t``): send, then deliver.
 
