@@ -4,7 +4,7 @@ Run ``python benchmarks/bench_sweep.py`` (about 5 minutes on 2 loaded cores) or 
 ``--runs 200`` for a shorter one.  The sweep: ``paper-3d-realistic`` (sampled, noisy,
 delayed, lossy bearings and messages, the small-uav envelope) with ``sim.t_end=60``,
 ``controller.k_delta`` ∈ {0.5, 1, 2, 4} × runs/4 seeds, initial perturbation 2 m / 5 m,
-blocks of 32 runs.  Printed:
+blocks of ``DEFAULT_BLOCK_SIZE`` runs (64).  Printed:
 
 a. in-process: the whole sweep through :func:`slaft.sweep.run_sweep` (one process,
    numba's threads), runs/s;
@@ -103,8 +103,9 @@ def main() -> None:
         f = Path(tmp) / "bench.toml"
         f.write_text(SWEEP.format(seeds=seeds), encoding="utf-8")
         spec = load_sweep(f)
-        # warm the numba cache (a cold compile is not part of a sweep's throughput)
-        warm = dataclasses.replace(spec, seeds=1)
+        # warm the numba cache (a cold compile is not part of a sweep's throughput): blocks of
+        # 16 runs compile the parallel loop the in-process sweep uses (1 run: only the serial)
+        warm = dataclasses.replace(spec, seeds=16)
         run_sweep(warm, Path(tmp) / "warm")
 
         t0 = time.perf_counter()

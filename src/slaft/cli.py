@@ -1188,7 +1188,7 @@ def sweep(
     ] = False,
     block_size: Annotated[
         int | None,
-        typer.Option("--block-size", "-b", help="Runs per block, one compiled batch (32)."),
+        typer.Option("--block-size", "-b", help="Runs per block, one compiled batch (64)."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
 ) -> None:

@@ -45,8 +45,10 @@ from .store import (
 
 __all__ = ["DEFAULT_BLOCK_SIZE", "SweepOutcome", "default_out", "run_block", "run_sweep"]
 
-#: Runs per block (one compiled batch) unless ``--block-size`` says otherwise.
-DEFAULT_BLOCK_SIZE = 32
+#: Runs per block (one compiled batch) unless ``--block-size`` says otherwise.  64: on
+#: paper-3d-realistic a sweep ran 22 (in-process) / 23 (2 workers) runs/s with blocks of 32
+#: and 33 / 26 with blocks of 64 (128: 34 / 27; docs/sweeps.md).
+DEFAULT_BLOCK_SIZE = 64
 
 #: The copy of the sweep file in the sweep's folder.
 SWEEP_COPY = "sweep.toml"
