@@ -311,6 +311,18 @@ def shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim):
     ``speed_min``, ``speed_max`` and ``flight_path_max_deg`` that were active.  Without
     those limits the input is returned unchanged (bit for bit).
     """
+    if lim.gamma_max < math.inf:
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+    else:  # unused without a flight-path limit
+        ca = sa = cb = sb = 0.0
+    return _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim)
+
+
+@njit(**_INLINE)
+def _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim):
+    """:func:`shape_guidance` with the cos and sin of α and β given (read only with a
+    flight-path limit): the one body of eq. env_cbf, also that of :func:`flown_virtual`."""
     flags = 0
     k = lim.guidance_rate
     lo = -k * (v - lim.speed_min)
@@ -322,10 +334,6 @@ def shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim):
         tau = hi
         flags |= _B_VMAX
     if lim.gamma_max < math.inf:
-        ca = math.cos(alpha)
-        sa = math.sin(alpha)
-        cb = math.cos(beta)
-        sb = math.sin(beta)
         hx = ca * cb
         hy = ca * sb
         hz = sa
@@ -498,41 +506,8 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     # 1. guidance shaping (shape_guidance, eq. env_cbf)
     inv_v = 1.0 / v
     inv_m = 1.0 / mass  # loop-invariant: hoisted
-    flags = 0
-    k = lim.guidance_rate
-    lo = -k * (v - lim.speed_min)
-    hi = k * (lim.speed_max - v)
-    t_s = tau
-    if t_s < lo:
-        t_s = lo
-        flags |= _B_VMIN
-    elif t_s > hi:
-        t_s = hi
-        flags |= _B_VMAX
-    w_x = wx
-    w_y = wy
-    w_z = wz
-    if lim.gamma_max < math.inf:
-        alpha = flight_path_angle(hz, hxy)
-        hdx = w_y * sa - w_z * uy
-        hdy = w_z * ux - w_x * sa
-        hdz = w_x * uy - w_y * ux
-        ex = -sa * cb
-        ey = -sa * sb
-        alphad = ex * hdx + ey * hdy + ca * hdz
-        turn = -sb * hdx + cb * hdy
-        a_lo = -k * (alpha + lim.gamma_max)
-        a_hi = k * (lim.gamma_max - alpha)
-        if alphad < a_lo or alphad > a_hi:
-            alphad = a_lo if alphad < a_lo else a_hi
-            flags |= _B_GAMMA
-            hdx = ex * alphad - sb * turn
-            hdy = ey * alphad + cb * turn
-            hdz = ca * alphad
-            wh = w_x * ux + w_y * uy + w_z * sa
-            w_x = uy * hdz - sa * hdy + wh * ux
-            w_y = sa * hdx - ux * hdz + wh * uy
-            w_z = ux * hdy - uy * hdx + wh * sa
+    alpha = flight_path_angle(hz, hxy) if lim.gamma_max < math.inf else 0.0
+    t_s, w_x, w_y, w_z, flags = _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim)
     # 2. eqs. 3D_Trans1-3 (virtual_to_real): T, and L (cos ϱ, sin ϱ) = m (den, num)
     alphad = w_x * sb - w_y * cb
     betad = w_z - sa * (w_x * cb + w_y * sb) * (nh * inv_xy)  # 1/cos α = |h|/|h_xy|

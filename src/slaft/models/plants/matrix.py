@@ -97,6 +97,18 @@ def kinematics(X, followers, P, VEL, H, SPD):
             SPD[a, 0, b] = X[k, _V, b]
 
 
+@njit(**_INLINE)
+def _store(dX, k, b, r):
+    """Follower k's rates ``r`` (eq. 3D_unicycle_matrix, :data:`STATE` order) of run b."""
+    dX[k, _PX, b] = r[0]
+    dX[k, _PY, b] = r[1]
+    dX[k, _PZ, b] = r[2]
+    dX[k, _HX, b] = r[3]
+    dX[k, _HY, b] = r[4]
+    dX[k, _HZ, b] = r[5]
+    dX[k, _V, b] = r[6]
+
+
 @njit(**_JIT)
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = :data:`INPUTS` only if ``want_u``.
@@ -123,28 +135,14 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
                     hx, hy, hz, v, CMD[k, 0, b], CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
                     par.mass, par.g, par.drag, par, cbm, sbm,
                 )[:4]  # fmt: skip
-                r0, r1, r2, r3, r4, r5, r6 = matrix_rates(hx, hy, hz, v, tau, wx, wy, wz)
-                dX[k, _PX, b] = r0
-                dX[k, _PY, b] = r1
-                dX[k, _PZ, b] = r2
-                dX[k, _HX, b] = r3
-                dX[k, _HY, b] = r4
-                dX[k, _HZ, b] = r5
-                dX[k, _V, b] = r6
+                _store(dX, k, b, matrix_rates(hx, hy, hz, v, tau, wx, wy, wz))
     else:
         for k in range(nf):
             for b in range(B):
-                r0, r1, r2, r3, r4, r5, r6 = matrix_rates(
+                _store(dX, k, b, matrix_rates(
                     X[k, _HX, b], X[k, _HY, b], X[k, _HZ, b], X[k, _V, b], CMD[k, 0, b],
                     CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
-                )  # fmt: skip
-                dX[k, _PX, b] = r0
-                dX[k, _PY, b] = r1
-                dX[k, _PZ, b] = r2
-                dX[k, _HX, b] = r3
-                dX[k, _HY, b] = r4
-                dX[k, _HZ, b] = r5
-                dX[k, _V, b] = r6
+                ))  # fmt: skip
     if not want_u:
         return
     # the recorded inputs: the flown ones (signed lift and |ϱ| ≤ 90° when a bank or
