@@ -539,6 +539,9 @@ def _draw_traj_3d(
     *,
     paths: bool = True,
 ) -> None:
+    # the caller sets the limits (_set_cube), so the collections do not autoscale: that
+    # was wasted work, and once raised "Axis limits cannot be NaN or Inf" on an overflow
+    # inside mplot3d
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     n = P.shape[1]
@@ -546,7 +549,7 @@ def _draw_traj_3d(
         segs, cols = _stage_polylines(run, P[:, i])
         lc = Line3DCollection(segs, colors=cols, linewidths=1.5, zorder=2)
         lc.set_gid(f"trajectory:{i}")
-        ax.add_collection3d(lc)  # type: ignore[attr-defined]
+        ax.add_collection3d(lc, autolim=False)  # type: ignore[attr-defined]
     lead = run.is_leader
     for k in snaps:
         X = P[k]
@@ -555,13 +558,13 @@ def _draw_traj_3d(
                                  colors=GRAPH_COLOR, linewidths=0.8, linestyles=_GRAPH_DASHES,
                                  zorder=3, alpha=0.85)  # fmt: skip
             g.set_gid(f"graph:{k}")
-            ax.add_collection3d(g)  # type: ignore[attr-defined]
+            ax.add_collection3d(g, autolim=False)  # type: ignore[attr-defined]
         faces = _icon_faces_3d(X, _headings(P, V, k), size, scale)
         fc = [LEADER_COLOR if lead[i] else FOLLOWER_COLOR for i in range(n) for _ in (0, 1)]
         ec = [LEADER_EDGE if lead[i] else FOLLOWER_EDGE for i in range(n) for _ in (0, 1)]
         pc = Poly3DCollection(faces, facecolors=fc, edgecolors=ec, linewidths=0.5, zorder=4)
         pc.set_gid(f"icons:{k}")
-        ax.add_collection3d(pc)  # type: ignore[attr-defined]
+        ax.add_collection3d(pc, autolim=False)  # type: ignore[attr-defined]
 
 
 def _traj_legend(fig: Figure, run: Run, title: str) -> None:
@@ -795,7 +798,7 @@ def _trajectories_3d(
             tg = Line3DCollection(list(np.swapaxes(Qt[di], 0, 1)), colors=TARGET_COLOR,
                                   linewidths=1.0, linestyles=(0, (2.0, 1.5)), zorder=1)  # fmt: skip
             tg.set_gid("target")
-            ax.add_collection3d(tg)  # type: ignore[attr-defined]
+            ax.add_collection3d(tg, autolim=False)  # type: ignore[attr-defined]
         _draw_traj_3d(ax, r, Q, V, np.array([k_end]), size, np.ones(3), r.edges)
         start = Q[0]
         ax.scatter(start[:, 0], start[:, 1], start[:, 2], s=14, marker="o",  # type: ignore[misc]
@@ -840,7 +843,7 @@ def _trajectories_3d(
                                            colors=TARGET_COLOR, linewidths=0.6,
                                            linestyles=(0, (1.5, 1.5)), zorder=1)  # fmt: skip
                 outline.set_gid(f"target:{k}")
-                ax.add_collection3d(outline)  # type: ignore[attr-defined]
+                ax.add_collection3d(outline, autolim=False)  # type: ignore[attr-defined]
             _draw_traj_3d(ax, r, Q, V, np.array([k]), ssize, np.ones(3), r.edges,
                           paths=False)  # fmt: skip
             _set_cube(ax, slim)
