@@ -187,19 +187,24 @@ def test_cli_run_check_and_bad_keys(tmp_path) -> None:
 def test_batch_summary_equals_the_summary_of_each_run_selected() -> None:
     """summarize() of a batch with sampled sensing and an envelope (saturation, availability)
     gives, per run, the summary of that run selected with xarray (rows after an event
-    dropped), key for key."""
+    dropped), key for key; run 2 collides after three record rows."""
     scn = load_scenario("paper-3d-realistic", overrides=["sim.t_end=4"])
-    ini = scn.initial
+    ini, f = scn.initial, scn.formation
     rng = np.random.default_rng(5)
     B = 3
     pos = np.repeat(ini.positions[:1], B, axis=0) + rng.normal(0.0, 1.0, (B, 5, 3))
+    leader = scn.maneuver.targets(f.nominal, [0.0])[0][0, f.leaders[0]]
+    pos[2, 0] = leader + [0.0, 0.0, 0.6]  # follower 4 starts 0.6 m above leader 0
     est = np.repeat(ini.estimates[:1], B, axis=0)
     ic = InitialConditions(pos, est, np.repeat(ini.headings[:1], B, axis=0),
                            np.repeat(ini.speeds[:1], B, axis=0))  # fmt: skip
     ds = dataclasses.replace(scn, initial=ic).simulate(seeds=[1, 2, 3])
+    assert list(ds["status"].values) == ["ok", "ok", "collision"]
+    assert np.isfinite(ds["position"].values[2, :3]).all()
+    assert np.isnan(ds["thrust"].values[2, 3:]).all()  # leaders too: no state after it
     rows = summarize(ds, pe_condition=False)
     assert isinstance(rows, list) and len(rows) == B
-    assert "saturation" in rows[0]
+    assert "saturation" in rows[0] and "saturation" in rows[2]
     for k in range(B):
         one: xr.Dataset = ds.isel(run=k)
         one.attrs = {**ds.attrs, "status": str(one["status"].values),

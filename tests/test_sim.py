@@ -398,3 +398,13 @@ def test_bad_setups_raise_simulation_error() -> None:
         InitialConditions(np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 2)))
     with pytest.raises(SimulationError, match="v_min"):
         simulate(paper_3d_formation(), paper_3d_maneuver(), ic_3d(), sim=SimConfig(v_min=20.0))
+
+
+def test_norm_last_is_numpys_norm_bit_for_bit() -> None:
+    """The record's norms (speed, errors, neighbour distances) are np.linalg.norm's numbers."""
+    from slaft._array import norm_last
+
+    rng = np.random.default_rng(3)
+    for shape in [(7, 3), (4, 11, 9, 3), (5, 2), (3, 6, 2)]:
+        a = rng.normal(size=shape) * rng.lognormal(0.0, 3.0, size=shape)
+        assert np.array_equal(norm_last(a), np.linalg.norm(a, axis=-1))

@@ -27,7 +27,13 @@ from ..models.envelope import LIMIT_NAMES, Envelope
 from ..models.fixedwing import virtual_to_real_array
 from ..sim.results import ResultInfo, formation_from_result
 
-__all__ = ["saturation_of", "saturation_summary", "target_demands", "target_envelope_checks"]
+__all__ = [
+    "saturation_of",
+    "saturation_runs",
+    "saturation_summary",
+    "target_demands",
+    "target_envelope_checks",
+]
 
 #: Per limit: the variable of its demanded quantity, the display scale, and whether the
 #: peak is the largest (True) or the least (False) value.  The guidance limits (speed,
@@ -70,30 +76,58 @@ def saturation_of(
     """:func:`saturation_summary` of one run's arrays: ``env`` its ``[plant.envelope]``,
     ``fol`` the followers, ``t`` the record times, ``values`` the variables by name (time
     first; the absent ones left out)."""
+    one = {k: v[None] for k, v in values.items()}
+    return saturation_runs(env, fol, t, one, np.ones((1, t.size), dtype=bool))[0]
+
+
+def _record_steps(t: NDArray) -> NDArray:
+    """The time each record sample stands for (the step to the next one; 0 for the last)."""
+    return np.diff(t, append=t[-1]) if t.size > 1 else np.zeros(t.size)
+
+
+def saturation_runs(
+    env: dict[str, Any], fol: NDArray, t: NDArray, values: dict[str, NDArray], valid: NDArray
+) -> list[dict[str, dict[str, Any]]]:
+    """:func:`saturation_of` of every run of a batch at once: ``values`` run first (run,
+    time, agent), ``valid`` (run, time) the record rows each run has (a run that stopped
+    has none after its event).  One dict per run."""
     names = [n for n in LIMIT_NAMES if env.get(n) is not None and f"saturated_{n}" in values]
+    B = valid.shape[0]
     if not names:
-        return {}
-    dt_rec = np.diff(t, append=t[-1]) if t.size > 1 else np.zeros(1)
-    out: dict[str, dict[str, Any]] = {}
+        return [{} for _ in range(B)]
+    rows = valid[:, :, None]
+    n_valid = valid.sum(axis=1)
+    out: list[dict[str, dict[str, Any]]] = [{} for _ in range(B)]
     for name in names:
-        flag = values[f"saturated_{name}"][:, fol] != 0
+        flag = (values[f"saturated_{name}"][:, :, fol] != 0) & rows
         var, scale, largest = _PEAK[name]
-        vals = values[var][:, fol] * scale
+        vals = values[var][:, :, fol] * scale
         if name in ("bank_max_deg", "flight_path_max_deg"):
             vals = np.abs(vals)
-        fin = vals[np.isfinite(vals)]
-        peak = None if fin.size == 0 else float(fin.max() if largest else fin.min())
-        row: dict[str, Any] = {
-            "fraction": float(flag.mean()) if flag.size else 0.0,
-            "agents": [int(a) for a in fol[flag.any(axis=0)]],
-            "peak_demanded": peak,
-        }
+        fin = np.isfinite(vals) & rows
+        peaks = np.where(fin, vals, -np.inf if largest else np.inf)
+        peak = peaks.max(axis=(1, 2)) if largest else peaks.min(axis=(1, 2))
+        has_peak = fin.any(axis=(1, 2))
+        count = flag.sum(axis=(1, 2))
+        size = n_valid * fol.size
+        agents = flag.any(axis=1)
+        outside = None
         if name in ("speed_min", "speed_max", "flight_path_max_deg"):
             lim = float(env[name])
             with np.errstate(invalid="ignore"):
-                outside = vals < lim if name == "speed_min" else vals > lim
-            row["time_outside"] = float(dt_rec[outside.any(axis=1)].sum())
-        out[name] = row
+                outside = ((vals < lim) if name == "speed_min" else (vals > lim)).any(axis=2)
+        for b in range(B):
+            row: dict[str, Any] = {
+                "fraction": float(count[b] / size[b]) if size[b] else 0.0,
+                "agents": [int(a) for a in fol[agents[b]]],
+                "peak_demanded": float(peak[b]) if has_peak[b] else None,
+            }
+            if outside is not None:
+                out_b = outside[b][valid[b]]
+                row["time_outside"] = (
+                    float(_record_steps(t[valid[b]])[out_b].sum()) if out_b.any() else 0.0
+                )
+            out[b][name] = row
     return out
 
 

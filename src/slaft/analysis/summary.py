@@ -6,7 +6,6 @@ read back from NetCDF): a single run gives one dict, a batch one dict per run.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
@@ -18,7 +17,7 @@ from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..models.envelope import LIMIT_NAMES
 from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
-from .envelope import saturation_of
+from .envelope import saturation_of, saturation_runs
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = [
@@ -92,11 +91,12 @@ _USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "
          *(f"saturated_{n}" for n in LIMIT_NAMES))  # fmt: skip
 
 
-def _runs(ds: xr.Dataset, used: list[str]) -> Iterator[tuple[int, np.ndarray, dict]]:
-    """Per run k of a batch: (k, the record times, the ``used`` variables' arrays), without
-    the rows after its event: what ``ds.isel(run=k)`` restricted to the finite positions
-    holds, sliced from arrays read once (xarray's selection per run costs milliseconds)."""
-    t = ds["time"].values
+def _runs(
+    ds: xr.Dataset, used: list[str]
+) -> tuple[np.ndarray, list[tuple[str, np.ndarray, bool, int]]]:
+    """The record rows of each run of a batch (``valid`` (run, time): a run that stopped at
+    an event has none after it) and the ``used`` variables' arrays, runs first, read once
+    (xarray's selection per run costs milliseconds): (name, array, per run, time axis)."""
     arrays = []
     for name in used:
         da = ds[name]
@@ -106,14 +106,34 @@ def _runs(ds: xr.Dataset, used: list[str]) -> Iterator[tuple[int, np.ndarray, di
             a = np.moveaxis(a, dims.index("run"), 0)
             dims.remove("run")
         arrays.append((name, a, "run" in da.dims, dims.index("time") if "time" in dims else -1))
-    pos = ds["position"].values
-    for k in range(ds.sizes["run"]):
-        idx = np.flatnonzero(np.isfinite(pos[k]).all(axis=(1, 2)))
-        out = {}
-        for name, a, per_run, tax in arrays:
-            v = a[k] if per_run else a
-            out[name] = v if tax < 0 else np.take(v, idx, axis=tax)
-        yield k, t[idx], out
+    valid = np.isfinite(ds["position"].values).all(axis=(2, 3))
+    return valid, arrays
+
+
+def _run(k: int, valid: np.ndarray, arrays: list[tuple[str, np.ndarray, bool, int]]) -> dict:
+    """Run k's arrays without the rows after its event: what ``ds.isel(run=k)`` restricted
+    to the finite positions holds."""
+    idx = None if valid[k].all() else np.flatnonzero(valid[k])
+    out = {}
+    for name, a, per_run, tax in arrays:
+        v = a[k] if per_run else a
+        out[name] = v if tax < 0 or idx is None else np.take(v, idx, axis=tax)
+    return out
+
+
+def _neighbor_distances(pos: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """‖p_j − p_i‖ of every edge (i, j) at every record time: (..., time, edge).
+
+    Coordinate by coordinate, as :func:`slaft._array.norm_last` (the same numbers as
+    ``np.linalg.norm``): indexing the agents of one coordinate at a time is several times
+    faster on a batch's record than indexing them across the coordinates.
+    """
+    s = np.zeros((*pos.shape[:-2], edges.shape[0]))
+    for c in range(pos.shape[-1]):
+        pc = pos[..., c]
+        dc = pc[..., edges[:, 1]] - pc[..., edges[:, 0]]
+        s += dc * dc
+    return np.sqrt(s)
 
 
 def summarize(
@@ -178,18 +198,28 @@ def summarize(
     thresholds = _checked(loc_threshold, track_threshold, steady_window, pe_window)
     info = ResultInfo.of(ds)
     f = formation_from_result(ds)
-    if "run" in ds.dims:  # one summary per run, from arrays read once
+    env = info.plant_config.get("envelope") or {}
+    if "run" in ds.dims:  # one summary per run, from arrays read once, vectorised over runs
         status = ds["status"].values
         message = ds["status_message"].values if "status_message" in ds else None
+        t_all = ds["time"].values
+        valid, arrays = _runs(ds, [v for v in _USED if v in ds])
+        whole = {name: a for name, a, per_run, _ in arrays if per_run}
+        dist = _neighbor_distances(whole["position"], f.edges)
+        sats = saturation_runs(env, f.followers, t_all, whole, valid)
         rows = []
-        for k, t, values in _runs(ds, [v for v in _USED if v in ds]):
+        for k in range(valid.shape[0]):
             one = replace(info, status=str(status[k]),
                           status_message=info.status_message if message is None
                           else str(message[k]))  # fmt: skip
-            rows.append(_summary(t, values, f, one, *thresholds, pe_condition))
+            rows.append(_summary(t_all[valid[k]], _run(k, valid, arrays), dist[k][valid[k]],
+                                 sats[k], f, one, *thresholds, pe_condition))  # fmt: skip
         return rows
     values = {v: ds[v].values for v in _USED if v in ds}
-    return _summary(ds["time"].values, values, f, info, *thresholds, pe_condition)
+    t = ds["time"].values
+    return _summary(t, values, _neighbor_distances(values["position"], f.edges),
+                    saturation_of(env, f.followers, t, values), f, info, *thresholds,
+                    pe_condition)  # fmt: skip
 
 
 def _checked(loc_threshold: float, track_threshold: float, steady_window: float,
@@ -202,11 +232,13 @@ def _checked(loc_threshold: float, track_threshold: float, steady_window: float,
     )
 
 
-def _summary(t: np.ndarray, values: dict[str, np.ndarray], f: Any, info: ResultInfo,
-             loc_threshold: float, track_threshold: float, steady_window: float,
-             pe_window: float | None, pe_condition: bool) -> dict[str, Any]:  # fmt: skip
+def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
+             sat: dict[str, Any], f: Any, info: ResultInfo, loc_threshold: float,
+             track_threshold: float, steady_window: float, pe_window: float | None,
+             pe_condition: bool) -> dict[str, Any]:  # fmt: skip
     """The summary of one run from its arrays (``values``: the variables of :data:`_USED`
-    present, time first) and attributes (``info``)."""
+    present, time first), its neighbour distances (time × edge), its saturation
+    (:func:`~slaft.analysis.envelope.saturation_of`) and attributes (``info``)."""
     fol = f.followers
     loc = values["loc_error"][:, fol]
     trk = values["track_error"][:, fol]
@@ -214,7 +246,6 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], f: Any, info: ResultI
     trk_max = trk.max(axis=1)
     pos = values["position"]
     e = f.edges
-    dist = np.linalg.norm(pos[:, e[:, 1]] - pos[:, e[:, 0]], axis=-1)
     k_t, k_e = np.unravel_index(int(np.argmin(dist)), dist.shape)
     window = float(pe_window if pe_window is not None else info.sim["pe_window"])
     out: dict[str, Any] = {
@@ -288,7 +319,6 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], f: Any, info: ResultI
     out["lift_range"] = _rng(values, "lift")
     out["load_factor_range"] = _rng(values, "load_factor")
     out["negative_thrust"] = bool(out["thrust_range"] is not None and out["thrust_range"][0] < 0)
-    sat = saturation_of(info.plant_config.get("envelope") or {}, fol, t, values)
     if sat:
         out["saturation"] = sat
     if "speed_command" in values:

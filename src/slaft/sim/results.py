@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from .._array import norm_last
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
@@ -97,7 +98,7 @@ def build_dataset(
     stopped = ~np.isfinite(recX).all(axis=(2, 3))  # (B, R)
     for arr in (pos, est, vel):
         arr[stopped] = np.nan
-    speed = np.linalg.norm(vel, axis=-1)
+    speed = norm_last(vel)
     axes = ["x", "y", "z"][:d]
     coords: dict[str, object] = {"time": t, "agent": np.arange(n), "axis": axes}
     lead_dims = ("run",) if batched else ()
@@ -111,11 +112,11 @@ def build_dataset(
         "velocity": (dims3, sq(vel), {"units": "m/s", "long_name": "velocity ṗ_i"}),
         "speed": (dims2, sq(speed), {"units": "m/s", "long_name": "speed v_i"}),
         "loc_error": (
-            dims2, sq(np.linalg.norm(est - pos, axis=-1)),
+            dims2, sq(norm_last(est - pos)),
             {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
         ),
         "track_error": (
-            dims2, sq(np.linalg.norm(pos - p_star, axis=-1)),
+            dims2, sq(norm_last(pos - p_star)),
             {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
         ),
         "stage": (("time",), st.stage, {"long_name": "active stage (index into stage_names)"}),

@@ -34,13 +34,13 @@ from .store import (
     SUMMARY_VARIABLES,
     Block,
     BlockResult,
+    BlockWriter,
     blocks,
     create_store,
     done_blocks,
     open_store,
     record_times,
     summary_value,
-    write_block,
 )
 
 __all__ = ["DEFAULT_BLOCK_SIZE", "SweepOutcome", "default_out", "run_block", "run_sweep"]
@@ -69,6 +69,20 @@ def _in_dask_worker() -> bool:
     return True
 
 
+#: The scenarios of the grid points last simulated in this process (a grid point has several
+#: blocks: its scenario is parsed and built once, not per block).
+_SCENARIOS: dict[tuple[str, int], Any] = {}
+
+
+def _scenario(spec: SweepSpec, point: int) -> Any:
+    key = (spec.fingerprint, point)
+    if key not in _SCENARIOS:
+        if len(_SCENARIOS) >= 8:
+            _SCENARIOS.clear()
+        _SCENARIOS[key] = spec.scenario_at(spec.point(point))
+    return _SCENARIOS[key]
+
+
 def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     """Simulate and summarise one block (runs ``block.k0 .. block.k1-1`` of its grid point).
 
@@ -80,7 +94,7 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
         import numba
 
         numba.set_num_threads(1)
-    scn = spec.scenario_at(spec.point(block.point))
+    scn = _scenario(spec, block.point)
     seeds = spec.run_seeds(block.k0, block.k1)
     init = perturbed_initial(scn.initial, seeds, spec)
     # run k's random streams are those of `slaft run --set sim.seed=<base_seed + k>`:
@@ -299,6 +313,7 @@ def run_sweep(
         runs_done = total - sum(b.k1 - b.k0 for b in todo)
         failures = _failures(path) if runs_done else 0
         before = runs_done
+        writer = BlockWriter(path, spec)
         t0 = time.perf_counter()
         if progress is not None:
             progress(runs_done, total, failures)
@@ -306,7 +321,7 @@ def run_sweep(
         def record(res: BlockResult) -> None:
             nonlocal runs_done, failures
             with _interrupt_deferred():
-                write_block(path, spec, bs, res)
+                writer.write(res)
             runs_done += res.block.k1 - res.block.k0
             failures += int(np.count_nonzero(res.status != "ok"))
             if progress is not None:

@@ -33,12 +33,12 @@ __all__ = [
     "SUMMARY_VARIABLES",
     "Block",
     "BlockResult",
+    "BlockWriter",
     "blocks",
     "create_store",
     "done_blocks",
     "open_store",
     "summary_value",
-    "write_block",
 ]
 
 STORE_NAME = "results.zarr"
@@ -218,24 +218,40 @@ def done_blocks(path: Path) -> NDArray[np.bool_]:
     return done.reshape(-1, done.shape[-1])
 
 
-def write_block(path: Path, spec: SweepSpec, block_size: int, res: BlockResult) -> None:
-    """Write a block's region, then (second write) its ``done`` flag."""
-    blk = res.block
-    pos = spec.point(blk.point).position
-    region: dict[str, slice] = {k: slice(i, i + 1) for k, i in zip(spec.keys, pos, strict=True)}
-    one = (1,) * len(pos)
-    run_dims = (*spec.keys, "seed")
-    data: dict[str, Any] = {}
-    for name, vals in res.values.items():
-        data[name] = (run_dims, vals.reshape(*one, -1))
-    data["status"] = (run_dims, res.status.astype(object).reshape(*one, -1))
-    data["status_message"] = (run_dims, res.message.astype(object).reshape(*one, -1))
-    for name, vals in res.records.items():
-        dims = RECORD_VARIABLES[name][1]
-        data[name] = ((*run_dims, "time", *dims), vals.reshape(*one, *vals.shape))
-    xr.Dataset(data).to_zarr(
-        path, region={**region, "seed": slice(blk.k0, blk.k1)}, consolidated=False
-    )
-    flag = xr.Dataset({"done": ((*spec.keys, "block"), np.ones((*one, 1), dtype=bool))})
-    flag.to_zarr(path, region={**region, "block": slice(blk.index, blk.index + 1)},
-                 consolidated=False)  # fmt: skip
+class BlockWriter:
+    """Writes blocks into a store: its arrays opened once, each block's region by zarr.
+
+    ``write(res)`` writes a block's data first and its ``done`` flag after, in a second
+    write (a sweep killed between the two redoes the block).  Writing with zarr directly,
+    not ``xarray.Dataset.to_zarr(region=...)``, which re-reads the store's metadata for
+    every block: 25 instead of 83 ms per block of a paper-3d-realistic sweep.
+    """
+
+    def __init__(self, path: Path, spec: SweepSpec) -> None:
+        import zarr
+
+        self._spec = spec
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # zarr's notes on v3 strings, as create_store
+            self._group = zarr.open_group(str(path), mode="r+")
+        self._arrays: dict[str, Any] = {}
+
+    def _array(self, name: str) -> Any:
+        if name not in self._arrays:
+            self._arrays[name] = self._group[name]
+        return self._arrays[name]
+
+    def write(self, res: BlockResult) -> None:
+        """Write one block's region, then its ``done`` flag."""
+        blk = res.block
+        pos = tuple(self._spec.point(blk.point).position)
+        runs = (*pos, slice(blk.k0, blk.k1))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for name, vals in res.values.items():
+                self._array(name)[runs] = vals
+            self._array("status")[runs] = res.status.astype(object)
+            self._array("status_message")[runs] = res.message.astype(object)
+            for name, vals in res.records.items():
+                self._array(name)[runs] = vals
+            self._array("done")[(*pos, blk.index)] = True

@@ -163,25 +163,28 @@ def fixedwing_result_variables(
     leaders are never clipped.
     """
     fol = followers
-    a_star = star[2]
     B, R, n, _ = vel.shape
     hvec = vel / np.maximum(speed, 1e-300)[..., None]
     alpha = np.arcsin(np.clip(hvec[..., 2], -1, 1))
     beta = np.arctan2(hvec[..., 1], hvec[..., 0])
-    # the conversion for the leaders only (elementwise: the followers' inputs are recorded)
+    # the conversion for the leaders only (elementwise: the followers' inputs are recorded);
+    # a leader flies its target in every run, so once for the record, not per run
     lead = np.setdiff1d(np.arange(n), fol)
-    h_l = hvec[:, :, lead]
-    spd_l = speed[:, :, lead]
-    acc = np.broadcast_to(a_star[:, lead], h_l.shape)
+    v_l = star[1][:, lead]  # (R, leaders): what vel holds for them in every run
+    spd_l = np.linalg.norm(v_l, axis=-1)
+    h_l = v_l / np.maximum(spd_l, 1e-300)[..., None]
+    acc = star[2][:, lead]
     tau_l = np.einsum("...c,...c->...", h_l, acc)
     w = np.cross(h_l, acc) / np.maximum(spd_l, 1e-300)[..., None]
     af = config.make_airframe()
     T_l, L_l, bank_l, _, _ = virtual_to_real_array(
-        spd_l, alpha[:, :, lead], beta[:, :, lead], tau_l, w[..., 0], w[..., 1], w[..., 2],
-        af.mass, af.g, af.drag_coeff,
+        spd_l, np.arcsin(np.clip(h_l[..., 2], -1, 1)), np.arctan2(h_l[..., 1], h_l[..., 0]),
+        tau_l, w[..., 0], w[..., 1], w[..., 2], af.mass, af.g, af.drag_coeff,
     )  # fmt: skip
     T, L, bank, tau = (np.empty((B, R, n)) for _ in range(4))
     T[:, :, lead], L[:, :, lead], bank[:, :, lead], tau[:, :, lead] = T_l, L_l, bank_l, tau_l
+    for arr in (T, L, bank, tau):  # a run that stopped has no state afterwards
+        arr[stopped] = np.nan
     T[:, :, fol], L[:, :, fol], bank[:, :, fol] = recU[..., 0], recU[..., 1], recU[..., 2]
     tau[:, :, fol] = recU[..., 3]
     weight = af.mass * af.g
