@@ -11,6 +11,7 @@ batch of B runs.  The result Dataset is built by :mod:`slaft.sim.results`.
 from __future__ import annotations
 
 import time as _time
+import weakref
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
@@ -487,6 +488,24 @@ def _grid(maneuver: AffineManeuver, t: NDArray[np.float64]) -> tuple[NDArray, ..
     return tuple(np.ascontiguousarray(a) for a in (st.A, st.dA, st.ddA, st.b, st.db, st.ddb))
 
 
+#: Per maneuver object, the chunks asked for (None) and, from their second request on,
+#: their grids: the blocks of a sweep's grid point (one scenario, docs/sweeps.md) integrate
+#: the same chunks, a single run keeps nothing.
+_CHUNK_GRIDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _chunk_grid(maneuver: AffineManeuver, step0: int, steps: int, dt: float) -> tuple:
+    """(A, Ȧ, Ä, b, ḃ, b̈) at the half-step times of steps step0 .. step0 + steps (the loop
+    only reads them)."""
+    seen = _CHUNK_GRIDS.setdefault(maneuver, {})
+    key = (step0, steps, dt)
+    grid = seen.get(key)
+    if grid is None:
+        grid = _grid(maneuver, step0 * dt + 0.5 * dt * np.arange(2 * steps + 1))
+        seen[key] = grid if key in seen else None
+    return grid
+
+
 def _blocks(B: int) -> tuple[int, int]:
     """Blocks of runs for the compiled loop: (number of blocks, runs per block)."""
     if B == 1:
@@ -536,7 +555,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
 
     def inputs(done: int, steps: int) -> tuple[tuple[NDArray, ...], tuple[tuple, tuple]]:
         """The maneuver grid and the components' random numbers of one chunk."""
-        grid = _grid(s.maneuver, done * sim.dt + 0.5 * sim.dt * np.arange(2 * steps + 1))
+        grid = _chunk_grid(s.maneuver, done, steps, sim.dt)
         draws = tuple(
             tuple(_to_blocks(a, nblk, Bb) for a in c.draws(cfg, f, sim, streams, done, steps))
             for c, cfg in ((s.sensor, s.sensor_config), (s.comm, s.comm_config))
