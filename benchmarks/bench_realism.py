@@ -28,6 +28,7 @@ from slaft.analysis.summary import steady_rms
 from slaft.analysis.theory import sampling_number
 from slaft.scenario import Scenario, load_scenario
 from slaft.sim import InitialConditions, simulate
+from slaft.sweep import DEFAULT_BLOCK_SIZE
 
 #: The settings each table varies; None = the baseline's own value.
 SWEEPS: dict[str, tuple[str, Sequence[float]]] = {
@@ -182,7 +183,9 @@ def cost(common: list[str]) -> None:
             for label, sets in (("ideal", []), ("sensing", sensing_only),
                                 ("sampled", sampled))}  # fmt: skip
     steps = round(40 / 0.005)
-    for B in (1, 32):
+    single: dict[str, float] = {}
+    # B = 64: a sweep's default block (slaft.sweep.DEFAULT_BLOCK_SIZE), 32 runs per thread
+    for B in (1, 32, DEFAULT_BLOCK_SIZE):
         walls = {label: np.inf for label in scns}
         for scn in scns.values():
             run_point(scn, B)  # compile
@@ -190,10 +193,17 @@ def cost(common: list[str]) -> None:
             for label, scn in scns.items():
                 walls[label] = min(walls[label], run_point(scn, B)["wall"][0])
         us = {k: 1e6 * w / steps / B for k, w in walls.items()}
+        if B == 1:
+            single = us
+        gain = "" if B == 1 else (
+            "; per run {:.1f}× / {:.1f}× / {:.1f}× faster than single runs".format(
+                *(single[k] / us[k] for k in ("ideal", "sensing", "sampled")))
+        )  # fmt: skip
         print(
             f"  B = {B:3d}: ideal {us['ideal']:7.3f} µs/step/run; sampled sensing "
             f"{us['sensing']:7.3f} ({walls['sensing'] / walls['ideal']:.2f}×); sampled "
             f"sensing + messages {us['sampled']:7.3f} ({walls['sampled'] / walls['ideal']:.2f}×)"
+            f"{gain}"
         )
     print("  (paper-3d-realistic settings; sampled sensing: its [sensing] table only)")
 
