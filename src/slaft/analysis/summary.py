@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .._array import edge_lengths
 from .._validate import check_number
 from ..errors import SlaftError
 from ..formation.bearing import bearing_laplacian_ff
@@ -121,21 +122,6 @@ def _run(k: int, valid: np.ndarray, arrays: list[tuple[str, np.ndarray, bool, in
     return out
 
 
-def _neighbor_distances(pos: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """‖p_j − p_i‖ of every edge (i, j) at every record time: (..., time, edge).
-
-    Coordinate by coordinate, as :func:`slaft._array.norm_last` (the same numbers as
-    ``np.linalg.norm``): indexing the agents of one coordinate at a time is several times
-    faster on a batch's record than indexing them across the coordinates.
-    """
-    s = np.zeros((*pos.shape[:-2], edges.shape[0]))
-    for c in range(pos.shape[-1]):
-        pc = pos[..., c]
-        dc = pc[..., edges[:, 1]] - pc[..., edges[:, 0]]
-        s += dc * dc
-    return np.sqrt(s)
-
-
 def summarize(
     ds: xr.Dataset,
     *,
@@ -205,7 +191,7 @@ def summarize(
         t_all = ds["time"].values
         valid, arrays = _runs(ds, [v for v in _USED if v in ds])
         whole = {name: a for name, a, per_run, _ in arrays if per_run}
-        dist = _neighbor_distances(whole["position"], f.edges)
+        dist = edge_lengths(whole["position"], f.edges)
         sats = saturation_runs(env, f.followers, t_all, whole, valid)
         rows = []
         for k in range(valid.shape[0]):
@@ -217,7 +203,7 @@ def summarize(
         return rows
     values = {v: ds[v].values for v in _USED if v in ds}
     t = ds["time"].values
-    return _summary(t, values, _neighbor_distances(values["position"], f.edges),
+    return _summary(t, values, edge_lengths(values["position"], f.edges),
                     saturation_of(env, f.followers, t, values), f, info, *thresholds,
                     pe_condition)  # fmt: skip
 
