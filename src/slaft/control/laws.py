@@ -50,7 +50,8 @@ FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 
 # IEEE semantics inside compiled loops: x/0 gives inf/nan (the engine reports it) instead
 # of raising ZeroDivisionError.
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}

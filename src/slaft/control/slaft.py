@@ -35,7 +35,8 @@ __all__ = [
 KIND = "slaft"
 INPUTS = ("unicycle", "fixedwing")
 
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}

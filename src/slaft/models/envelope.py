@@ -68,7 +68,8 @@ __all__ = [
     "shape_guidance",
 ]
 
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "no_cfunc_wrapper": True}
 # inlined into its caller (numba IR), so that the caller's loop over runs vectorises
 _INLINE = {**_JIT, "inline": "always"}
 

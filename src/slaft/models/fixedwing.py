@@ -109,7 +109,8 @@ ALPHA_SINGULAR: float = float(np.deg2rad(89.0))
 # cache: compiled once per machine; fastmath off: IEEE semantics (no reassociation, inf/nan
 # honoured); error_model "numpy": float division by zero gives inf/nan instead of raising
 # ZeroDivisionError inside the engine's compiled loop.
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "no_cfunc_wrapper": True}
 
 
 # --------------------------------------------------------------------------------------------

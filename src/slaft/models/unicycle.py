@@ -23,7 +23,7 @@ from ..errors import ModelError
 __all__ = ["Unicycle2D", "unicycle_rates"]
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
+@njit(cache=True, fastmath=False, error_model="numpy", no_cfunc_wrapper=True)
 def unicycle_rates(v: float, theta: float, omega: float) -> tuple[float, float, float]:
     """Right-hand side of the 2-D unicycle (Remark rema:2D) for one agent.
 

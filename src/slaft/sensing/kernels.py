@@ -51,7 +51,8 @@ __all__ = [
     "sample_velocity_noise",
 ]
 
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # every kernel here is inlined into its caller (numba IR), so that a sensor's or a
 # communication's ``step_start`` compiles as one unit: a chain of compiled units is linked and
 # optimised again at every level (3 s of the first run of paper-3d-realistic's combination,

@@ -37,6 +37,9 @@ from types import ModuleType
 import llvmlite.binding as llvm
 import numba
 from numba.core import config as numba_config
+from numba.core import inline_closurecall as numba_inline
+from numba.core import ir as numba_ir
+from numba.core.runtime import context as numba_nrt
 
 __all__ = ["NOTICE", "OPT_LEVEL", "cache_dir", "compiling", "is_cold", "loop_module"]
 
@@ -103,6 +106,60 @@ def _is_cached(mod: ModuleType) -> bool:
 _SCOPE = threading.Lock()
 _DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
 
+# Two shortcuts in numba's front end, installed while a scope of compiling() is open; the
+# code numba generates with them is the same (docs/architecture.md, "Compile time").
+_NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
+_NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
+_HAS_MEMINFO: dict = {}  # numba type -> whether its data model holds an NRT meminfo
+
+
+def _get_meminfos(self, builder, ty, val):  # type: ignore[no-untyped-def]
+    """numba's ``NRTContext.get_meminfos`` that descends only into the members holding a
+    meminfo: numba extracts every field of every array of a tuple (shapes, strides, data
+    pointers) to incref/decref it, thousands of dead ``extractvalue`` instructions per
+    loop that LLVM then parses and deletes."""
+    dmm = self._context.data_model_manager
+    model = dmm[ty]
+    out = []
+    if model.has_nrt_meminfo():
+        out.append((ty, model.get_nrt_meminfo(builder, val)))
+    for mtyp, getter in model.traverse(builder):
+        has = _HAS_MEMINFO.get(mtyp)
+        if has is None:
+            has = _HAS_MEMINFO[mtyp] = dmm[mtyp].contains_nrt_meminfo()
+        if has:
+            out.extend(self.get_meminfos(builder, mtyp, getter(val)))
+    return out
+
+
+class _BlockCopy:
+    """Stands for the ``copy`` module in numba's ``inline_ir``: its blocks are copied with
+    one memo per scope, so that the scope and its variables are copied once, not once per
+    block (numba copies the callee's whole scope for every block: quadratic in its size)."""
+
+    def __init__(self) -> None:
+        self.memos: dict[int, dict] = {}
+
+    def deepcopy(self, x, memo=None):  # type: ignore[no-untyped-def]
+        import copy
+
+        if memo is None and isinstance(x, numba_ir.Block):
+            memo = self.memos.setdefault(id(x.scope), {})
+        return copy.deepcopy(x, memo)
+
+
+def _inline_ir(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+    """numba's ``InlineWorker.inline_ir`` (untyped inlining, ``inline="always"``) with the
+    callee's blocks copied by :class:`_BlockCopy`."""
+    if self._permit_update_type_and_call_maps:  # typed inlining: numba's own
+        return _NUMBA_INLINE_IR(self, *args, **kwargs)
+    saved = numba_inline.copy
+    numba_inline.copy = _BlockCopy()  # type: ignore[assignment]
+    try:
+        return _NUMBA_INLINE_IR(self, *args, **kwargs)
+    finally:
+        numba_inline.copy = saved
+
 
 @contextmanager
 def compiling() -> Iterator[None]:
@@ -121,6 +178,8 @@ def compiling() -> Iterator[None]:
             if "NUMBA_OPT" not in os.environ:
                 numba_config.OPT = numba_config._OptLevel(OPT_LEVEL)
             llvm.set_option("slaft", "-disable-lsr")
+            numba_nrt.NRTContext.get_meminfos = _get_meminfos
+            numba_inline.InlineWorker.inline_ir = _inline_ir
         _DEPTH[0] += 1
     try:
         yield
@@ -130,6 +189,8 @@ def compiling() -> Iterator[None]:
             if _DEPTH[0] == 0:
                 llvm.set_option("slaft", "-disable-lsr=false")
                 numba_config.OPT = _DEPTH[1]
+                numba_nrt.NRTContext.get_meminfos = _NUMBA_GET_MEMINFOS
+                numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
 
 
 def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,

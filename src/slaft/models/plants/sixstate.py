@@ -38,7 +38,8 @@ V_MIN = 3.0
 
 _PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
 
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
 # own, a faster cold start (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}

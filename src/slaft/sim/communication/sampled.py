@@ -26,7 +26,8 @@ RECIPROCAL = False
 STEP_START = True
 PURPOSES: tuple[str, ...] = ("messages",)
 
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}
