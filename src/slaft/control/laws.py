@@ -244,10 +244,10 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
             if nrm < 1e-12:
                 continue
             inv = 1.0 / nrm
-            out[i, b] += np.sqrt(
-                (ex * inv - sg * g[row, 0, b]) ** 2 + (ey * inv - sg * g[row, 1, b]) ** 2
-                + (ez * inv - sg * g[row, 2, b]) ** 2
-            )  # fmt: skip
+            qx = ex * inv - sg * g[row, 0, b]
+            qy = ey * inv - sg * g[row, 1, b]
+            qz = ez * inv - sg * g[row, 2, b]
+            out[i, b] += np.sqrt(qx * qx + qy * qy + qz * qz)  # not ** 2: a power routine
 
 
 @njit(**_JIT)

@@ -227,7 +227,8 @@ def events(X, Tn, G, all_i, all_j, U, lim, P, active, out):
                 continue
             s = 0.0
             for c in range(D):
-                s += (P[j, c, b] - P[i, c, b]) ** 2
+                dp = P[j, c, b] - P[i, c, b]
+                s += dp * dp  # not ** 2: numba compiles a power routine for that
             if s < safety2:
                 out[b, 0] = ST_COLLISION
                 out[b, 1] = i

@@ -195,7 +195,10 @@ def project(X):
     nf, _, B = X.shape
     for k in range(nf):
         for b in range(B):
-            nrm = np.sqrt(X[k, _HX, b] ** 2 + X[k, _HY, b] ** 2 + X[k, _HZ, b] ** 2)
+            hx = X[k, _HX, b]
+            hy = X[k, _HY, b]
+            hz = X[k, _HZ, b]
+            nrm = np.sqrt(hx * hx + hy * hy + hz * hz)  # not ** 2: a power routine to compile
             if nrm > 0.0:
                 X[k, _HX, b] /= nrm
                 X[k, _HY, b] /= nrm
