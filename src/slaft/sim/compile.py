@@ -17,8 +17,11 @@ The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 while numba compiles in it, LLVM optimises at level 2 (not numba's default 3) and skips loop
 strength reduction.  Neither changes floating-point arithmetic (results are bit for bit
 those of the defaults); together they cut the first run of a combination by about a fifth
-(docs/architecture.md, "Compile time").  The parallel loops of batches compile with numba's
-defaults.  A ``NUMBA_OPT`` set by the user wins.
+(docs/architecture.md, "Compile time").  Two shortcuts in numba's front end are installed in
+the same scope (refcounting code without dead field extractions, inlining without copying
+the callee's scope once per block); the machine code is the same up to stack slots.  The
+parallel loops of batches compile with numba's defaults.  A ``NUMBA_OPT`` set by the user
+wins.
 """
 
 from __future__ import annotations
@@ -107,7 +110,7 @@ _SCOPE = threading.Lock()
 _DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
 
 # Two shortcuts in numba's front end, installed while a scope of compiling() is open; the
-# code numba generates with them is the same (docs/architecture.md, "Compile time").
+# machine code is the same up to stack slots (docs/architecture.md, "Compile time").
 _NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
 _NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
 _HAS_MEMINFO: dict = {}  # numba type -> whether its data model holds an NRT meminfo
@@ -151,7 +154,9 @@ class _BlockCopy:
 def _inline_ir(self, *args, **kwargs):  # type: ignore[no-untyped-def]
     """numba's ``InlineWorker.inline_ir`` (untyped inlining, ``inline="always"``) with the
     callee's blocks copied by :class:`_BlockCopy`."""
-    if self._permit_update_type_and_call_maps:  # typed inlining: numba's own
+    if getattr(self, "_permit_update_type_and_call_maps", True) or not hasattr(
+        numba_inline, "copy"
+    ):  # typed inlining (or numba's internals moved): numba's own
         return _NUMBA_INLINE_IR(self, *args, **kwargs)
     saved = numba_inline.copy
     numba_inline.copy = _BlockCopy()  # type: ignore[assignment]
@@ -169,8 +174,10 @@ def compiling() -> Iterator[None]:
     strength reduction (LLVM's ``-disable-lsr``): together about a fifth of the cold compile
     of a combination (on ``run_chunk``, loop strength reduction alone took 1.4 s of code
     generation), with the same floating-point code (docs/architecture.md).
-    Both are restored when the last open scope (of any thread) closes, so numba code compiled
-    elsewhere keeps numba's defaults.  Inside, already compiled loops run as they are.
+    Also numba's front end skips work whose output LLVM deletes (:func:`_get_meminfos`,
+    :func:`_inline_ir`).  All are restored when the last open scope (of any thread) closes,
+    so numba code compiled elsewhere keeps numba's defaults.  Inside, already compiled loops
+    run as they are.
     """
     with _SCOPE:
         if _DEPTH[0] == 0:
