@@ -297,3 +297,17 @@ def test_compile_scope_sets_and_restores_the_optimisation_level(monkeypatch) -> 
     with C.compiling():
         assert numba_config.OPT == before
     assert C._DEPTH[0] == 0
+
+
+def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
+    """numba's meminfo traversal and inliner are slaft's inside `compiling`, numba's after."""
+    from numba.core import inline_closurecall as icc
+    from numba.core.runtime import context as rtctx
+
+    from slaft.sim import compile as C
+
+    with C.compiling():
+        assert rtctx.NRTContext.get_meminfos is C._get_meminfos
+        assert icc.InlineWorker.inline_ir is C._inline_ir
+    assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS
+    assert icc.InlineWorker.inline_ir is C._NUMBA_INLINE_IR
