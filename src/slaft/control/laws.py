@@ -50,7 +50,8 @@ FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 
 # IEEE semantics inside compiled loops: x/0 gives inf/nan (the engine reports it) instead
 # of raising ZeroDivisionError.
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
 # faster cold compiles (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}
@@ -243,10 +244,10 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
             if nrm < 1e-12:
                 continue
             inv = 1.0 / nrm
-            out[i, b] += np.sqrt(
-                (ex * inv - sg * g[row, 0, b]) ** 2 + (ey * inv - sg * g[row, 1, b]) ** 2
-                + (ez * inv - sg * g[row, 2, b]) ** 2
-            )  # fmt: skip
+            qx = ex * inv - sg * g[row, 0, b]
+            qy = ey * inv - sg * g[row, 1, b]
+            qz = ez * inv - sg * g[row, 2, b]
+            out[i, b] += np.sqrt(qx * qx + qy * qy + qz * qz)  # not ** 2: a power routine
 
 
 @njit(**_JIT)

@@ -39,7 +39,8 @@ V_MIN = 3.0
 
 _PX, _PY, _PZ, _HX, _HY, _HZ, _V = (STATE.index(c) for c in STATE)
 
-_JIT = {"cache": True, "error_model": "numpy"}
+# no cfunc wrapper: never used as a first-class function (a faster cold compile)
+_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
 # own, a faster cold start (docs/architecture.md)
 _INLINE = {**_JIT, "inline": "always"}
@@ -194,7 +195,10 @@ def project(X):
     nf, _, B = X.shape
     for k in range(nf):
         for b in range(B):
-            nrm = np.sqrt(X[k, _HX, b] ** 2 + X[k, _HY, b] ** 2 + X[k, _HZ, b] ** 2)
+            hx = X[k, _HX, b]
+            hy = X[k, _HY, b]
+            hz = X[k, _HZ, b]
+            nrm = np.sqrt(hx * hx + hy * hy + hz * hz)  # not ** 2: a power routine to compile
             if nrm > 0.0:
                 X[k, _HX, b] /= nrm
                 X[k, _HY, b] /= nrm
