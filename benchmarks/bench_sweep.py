@@ -104,9 +104,10 @@ def main() -> None:
         f.write_text(SWEEP.format(seeds=seeds), encoding="utf-8")
         spec = load_sweep(f)
         # warm the numba cache (a cold compile is not part of a sweep's throughput): blocks of
-        # 16 runs compile the parallel loop the in-process sweep uses (1 run: only the serial)
-        warm = dataclasses.replace(spec, seeds=16)
-        run_sweep(warm, Path(tmp) / "warm")
+        # 16 runs compile the parallel loop the in-process sweep uses, blocks of 1 run the
+        # serial one that single-threaded Dask workers and single runs use
+        run_sweep(dataclasses.replace(spec, seeds=16), Path(tmp) / "warm")
+        run_sweep(dataclasses.replace(spec, seeds=1), Path(tmp) / "warm1")
 
         t0 = time.perf_counter()
         a = run_sweep(spec, Path(tmp) / "a")
