@@ -394,19 +394,28 @@ def clip_real_inputs(v, thrust, lift, bank, mass, g, lim):
             bank = bmax if bank > 0.0 else -bmax
             lift = vert / math.cos(bank)
             flags |= _B_BANK
-        if lift < lim.n_min * weight:
-            lift = lim.n_min * weight
-            flags |= _B_NMIN
-        elif lift > lim.n_max * weight:
-            lift = lim.n_max * weight
-            flags |= _B_NMAX
+    # without a load-factor limit (n_min = -inf, n_max = inf) the lift passes as it is
+    lift, thrust, flags = _clip_lift_thrust(lift, thrust, weight, lim, flags)
+    return thrust, lift, bank, flags
+
+
+@njit(**_INLINE)
+def _clip_lift_thrust(lift, thrust, weight, lim, flags):
+    """The load-factor and thrust limits of step 3 (:func:`clip_real_inputs`,
+    :func:`flown_virtual`): (lift, thrust, flags) clipped."""
+    if lift < lim.n_min * weight:
+        lift = lim.n_min * weight
+        flags |= _B_NMIN
+    elif lift > lim.n_max * weight:
+        lift = lim.n_max * weight
+        flags |= _B_NMAX
     if thrust < lim.thrust_min:
         thrust = lim.thrust_min
         flags |= _B_TMIN
     elif thrust > lim.thrust_max:
         thrust = lim.thrust_max
         flags |= _B_TMAX
-    return thrust, lift, bank, flags
+    return lift, thrust, flags
 
 
 @njit(**_JIT)
@@ -537,19 +546,7 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
         sr = smax if sr > 0.0 else -smax
         cr = cmax
         flags |= _B_BANK
-    weight = mass * g
-    if ell < lim.n_min * weight:
-        ell = lim.n_min * weight
-        flags |= _B_NMIN
-    elif ell > lim.n_max * weight:
-        ell = lim.n_max * weight
-        flags |= _B_NMAX
-    if thrust < lim.thrust_min:
-        thrust = lim.thrust_min
-        flags |= _B_TMIN
-    elif thrust > lim.thrust_max:
-        thrust = lim.thrust_max
-        flags |= _B_TMAX
+    ell, thrust, flags = _clip_lift_thrust(ell, thrust, mass * g, lim, flags)
     # the (τ, ω) of the clipped inputs (real_to_virtual, eq. env_inverse)
     inv_mv = inv_m * inv_v
     t_f = (thrust - drag_coeff * v * v) * inv_m - g * sa
