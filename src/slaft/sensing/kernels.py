@@ -266,14 +266,17 @@ def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
 
 
 @njit(**_INLINE)
-def message_values(t, held, present, extrapolate, val, vel):
+def message_values(t, held, present, extrapolate, val, vel, receivers=None):
     """What the receivers use at time t: the held message, or p̂_j + (t - t_msg) ṗ_j.
 
     ``held`` (m, 7, B) (value, velocity, t_msg).  Writes ``val``, ``vel`` (m, 3, B); links
-    without a message yet (``present`` False) are left as they are (their terms are absent).
+    without a message yet (``present`` False) are left as they are (their terms are absent),
+    and so are the links whose entry of ``receivers`` (m,) is False, if it is given.
     """
     m, _, B = held.shape
     for e in range(m):
+        if receivers is not None and not receivers[e]:
+            continue
         for b in range(B):
             if not present[e, b]:
                 continue

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ...sensing.config import CommunicationConfig, instants
-from ...sensing.kernels import MessageState, message_params, message_step
+from ...sensing.kernels import MessageState, message_params, message_step, message_values
 from ..randomness import purpose_index
 
 KIND = "sampled"
@@ -132,13 +132,9 @@ def neighbours(t, blk, bus, par, mem):
             continue
         i = par.recv[e]
         for b in range(B):
-            if pres[e, b] != 0.0:
-                age = t - held[e, 6, b] if par.extrapolate else 0.0
-                for c in range(3):
-                    nvel[e, c, b] = held[e, 3 + c, b]
-                    nphat[e, c, b] = held[e, c, b] + age * held[e, 3 + c, b]
-            else:
+            if pres[e, b] == 0.0:
                 for c in range(3):
                     nvel[e, c, b] = bus.VEL[i, c, b]
                     nphat[e, c, b] = bus.PHAT[i, c, b]
+    message_values(t, held, pres, par.extrapolate, nphat, nvel, par.recv_follower)
     return nphat, nvel
