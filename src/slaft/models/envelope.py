@@ -456,7 +456,7 @@ _T3P8 = 2.41421356237309504880  # tan(3π/8)
 _MOREBITS = 6.123233995736765886130e-17  # π/2 - fl(π/2)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def flight_path_angle(hz, hxy):
     """α = atan2(h_z, |h_xy|) for |h_xy| ≥ 0, within an ulp or two of ``math.atan2``.
 
@@ -479,7 +479,7 @@ def flight_path_angle(hz, hxy):
     return -a if hz < 0.0 else a
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm, sbm):
     r"""The (τ, ω) a matrix plant flies under the envelope, without trigonometry.
 

@@ -44,7 +44,9 @@ from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
 from numba.core.runtime import context as numba_nrt
 
-__all__ = ["NOTICE", "OPT_LEVEL", "cache_dir", "compiling", "is_cold", "loop_module"]
+__all__ = [
+    "NOTICE", "OPT_LEVEL", "cache_dir", "compiling", "is_cold", "loop_module", "loop_options",
+]
 
 #: LLVM's optimisation level for slaft's kernels (numba's default is 3; see :func:`compiling`).
 OPT_LEVEL = 2
@@ -166,6 +168,36 @@ def _inline_ir(self, *args, **kwargs):  # type: ignore[no-untyped-def]
         numba_inline.copy = saved
 
 
+#: LLVM options of every compile of slaft's loops (serial and parallel), set while a scope of
+#: :func:`loop_options` is open.  ``-hoist-runtime-checks=false``: the loop vectoriser's
+#: aliasing checks of an inner loop over runs stay in that loop.  Hoisted into the loop over
+#: agents (LLVM's default), they compare the rows of one array over *all* agents, which
+#: interleave, so they always failed and the kernels ran their scalar copy: with it, the
+#: envelope plant's rates of a batch of 64 ran 3x faster (docs/architecture.md, "Run time").
+_LOOP_OPTIONS = (("-hoist-runtime-checks=false", "-hoist-runtime-checks=true"),)
+_LOOP_DEPTH = [0]
+
+
+@contextmanager
+def loop_options() -> Iterator[None]:
+    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) while numba compiles
+    inside this scope; restored when the last open scope (of any thread) closes.  They do not
+    change floating-point arithmetic (vector lanes compute what the scalar loop did)."""
+    with _SCOPE:
+        if _LOOP_DEPTH[0] == 0:
+            for on, _ in _LOOP_OPTIONS:
+                llvm.set_option("slaft", on)
+        _LOOP_DEPTH[0] += 1
+    try:
+        yield
+    finally:
+        with _SCOPE:
+            _LOOP_DEPTH[0] -= 1
+            if _LOOP_DEPTH[0] == 0:
+                for _, off in _LOOP_OPTIONS:
+                    llvm.set_option("slaft", off)
+
+
 @contextmanager
 def compiling() -> Iterator[None]:
     """Compile options of slaft's kernels while numba compiles inside this scope.
@@ -177,7 +209,7 @@ def compiling() -> Iterator[None]:
     Also numba's front end skips work whose output LLVM deletes (:func:`_get_meminfos`,
     :func:`_inline_ir`).  All are restored when the last open scope (of any thread) closes,
     so numba code compiled elsewhere keeps numba's defaults.  Inside, already compiled loops
-    run as they are.
+    run as they are.  The options of :func:`loop_options` hold inside too.
     """
     with _SCOPE:
         if _DEPTH[0] == 0:
@@ -189,7 +221,8 @@ def compiling() -> Iterator[None]:
             numba_inline.InlineWorker.inline_ir = _inline_ir
         _DEPTH[0] += 1
     try:
-        yield
+        with loop_options():
+            yield
     finally:
         with _SCOPE:
             _DEPTH[0] -= 1

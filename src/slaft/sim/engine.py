@@ -14,7 +14,6 @@ import time as _time
 import weakref
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, replace
 from types import ModuleType
 from typing import Any, Literal
@@ -43,7 +42,7 @@ from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
 from ..models.plants import PLANTS, get_plant
 from .communication import COMMUNICATION
-from .compile import compiling, loop_module
+from .compile import compiling, loop_module, loop_options
 from .cost import check_memory, estimate_cost
 from .randomness import run_keys, run_streams
 from .results import MAX_EIG_SIZE, Record, build_dataset
@@ -565,8 +564,9 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     # the next chunk's inputs are computed (numpy, one thread, in order) while the compiled
     # loop runs the current chunk without the GIL; a serial loop (one run, small batches)
     # compiles with slaft's quick options, a parallel one with numba's defaults (compiled
-    # for batches, where its speed counts more than its compile; docs/architecture.md)
-    quick = nullcontext() if nblk > 1 else compiling()
+    # for batches, where its speed counts more than its compile; docs/architecture.md), both
+    # with slaft's loop options
+    quick = loop_options() if nblk > 1 else compiling()
     with ThreadPoolExecutor(max_workers=1) as pool, quick:
         nxt = pool.submit(inputs, *chunks[0])
         for k, (done, steps) in enumerate(chunks):
