@@ -111,26 +111,30 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
             # the leader tests outside the loops over runs
             if not li:
                 for b in range(B):
-                    if present[e, b]:
-                        _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b],
-                                      g[gi, 2, b], b, k_delta, out)  # fmt: skip
+                    _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b],
+                                  b, k_delta, present[e, b], out)  # fmt: skip
             if not lj:
                 for b in range(B):
-                    if present[e + 1, b]:
-                        _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
-                                      sj * g[gj, 2, b], b, k_delta, out)  # fmt: skip
+                    _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
+                                  sj * g[gj, 2, b], b, k_delta, present[e + 1, b], out)  # fmt: skip
 
 
 @njit(**_INLINE)
-def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, out):
-    """out_i -= k_δ π_g (p̂_i - nphat_r) for one directed edge with bearing g in run b."""
+def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, present, out):
+    """out_i -= k_δ π_g (p̂_i - nphat_r) for one directed edge with bearing g in run b, if
+    its measurement is ``present``.
+
+    An absent edge subtracts 0.0, which leaves every value as it is (signed zeros and NaN
+    included): the same numbers as skipping it, with loads and stores that do not depend
+    on the flag, so that the loop over runs vectorises without masked memory operations
+    (slow on some x86 processors; docs/architecture.md, "Run time")."""
     dx = phat[i, 0, b] - nphat[r, 0, b]
     dy = phat[i, 1, b] - nphat[r, 1, b]
     dz = phat[i, 2, b] - nphat[r, 2, b]
     gd = gx * dx + gy * dy + gz * dz
-    out[i, 0, b] -= k_delta * (dx - gx * gd)
-    out[i, 1, b] -= k_delta * (dy - gy * gd)
-    out[i, 2, b] -= k_delta * (dz - gz * gd)
+    out[i, 0, b] -= k_delta * (dx - gx * gd) if present else 0.0
+    out[i, 1, b] -= k_delta * (dy - gy * gd) if present else 0.0
+    out[i, 2, b] -= k_delta * (dz - gz * gd) if present else 0.0
 
 
 @njit(**_JIT)

@@ -44,6 +44,7 @@ __all__ = [
     "bearing_params",
     "message_params",
     "message_values",
+    "message_velocities",
     "noisy_bearing",
     "orthonormal_basis",
     "sample_bearings",
@@ -272,6 +273,8 @@ def message_values(t, held, present, extrapolate, val, vel, receivers=None):
     ``held`` (m, 7, B) (value, velocity, t_msg).  Writes ``val``, ``vel`` (m, 3, B); links
     without a message yet (``present`` False) are left as they are (their terms are absent),
     and so are the links whose entry of ``receivers`` (m,) is False, if it is given.
+    ``vel`` None: only the values (the velocities do not depend on t: a loop that evaluates
+    several times per step writes them when messages arrive, :func:`message_velocities`).
     """
     m, _, B = held.shape
     for e in range(m):
@@ -282,8 +285,23 @@ def message_values(t, held, present, extrapolate, val, vel, receivers=None):
                 continue
             age = t - held[e, 6, b] if extrapolate else 0.0
             for c in range(3):
-                vel[e, c, b] = held[e, 3 + c, b]
+                if vel is not None:
+                    vel[e, c, b] = held[e, 3 + c, b]
                 val[e, c, b] = held[e, c, b] + age * held[e, 3 + c, b]
+
+
+@njit(**_INLINE)
+def message_velocities(held, present, vel, receivers):
+    """The velocities of :func:`message_values` (``vel`` (m, 3, B) of the present links whose
+    entry of ``receivers`` is True), written when messages arrive."""
+    m, _, B = held.shape
+    for e in range(m):
+        if not receivers[e]:
+            continue
+        for b in range(B):
+            if present[e, b]:
+                for c in range(3):
+                    vel[e, c, b] = held[e, 3 + c, b]
 
 
 class BearingState(NamedTuple):
@@ -351,11 +369,12 @@ def message_step(s, t, value, vel, link_send, par, tim, k0, zd, st):
 
     ``value``, ``vel`` (n, 3, B): what every agent sends (p̂_j, leaders p_j; ṗ_j) at t;
     ``zd`` (K, m | 0, B): loss draws of the chunk's instants k0, k0 + 1, ...
-    Updates ``st`` (:class:`MessageState`) in place.
+    Updates ``st`` (:class:`MessageState`) in place; returns True at the steps where
+    messages became available (:func:`advance_hold`).
     """
     if s % tim.period_steps == 0:
         k = s // tim.period_steps
         slot = k % tim.depth
         sample_messages(t, value, vel, link_send, par.p_drop, zd[k - k0], st.buf[slot],
                         st.buf_ok[slot])  # fmt: skip
-    advance_hold(s, tim, st.buf, st.buf_ok, True, st.held, st.present)
+    return advance_hold(s, tim, st.buf, st.buf_ok, True, st.held, st.present)

@@ -18,7 +18,13 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ...sensing.config import CommunicationConfig, instants
-from ...sensing.kernels import MessageState, message_params, message_step, message_values
+from ...sensing.kernels import (
+    MessageState,
+    message_params,
+    message_step,
+    message_values,
+    message_velocities,
+)
 from ..randomness import purpose_index
 
 KIND = "sampled"
@@ -114,13 +120,16 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws):
     st = MessageState(mem[M_BUF][blk], mem[M_BUF_OK][blk], mem[M_HELD][blk],
                       mem[M_PRESENT][blk])  # fmt: skip
     k0 = -(-(step - s) // par.period_steps)
-    message_step(step, t, bus.PHAT, bus.VEL, par.send, par, par, k0, draws[0][blk], st)
+    if message_step(step, t, bus.PHAT, bus.VEL, par.send, par, par, k0, draws[0][blk], st):
+        # the held velocities change only here: written once, not in every evaluation
+        message_velocities(st.held, st.present, mem[M_NVEL][blk], par.recv_follower)
 
 
 @njit(**_INLINE)
 def neighbours(t, blk, bus, par, mem):
-    """Per slot: the held message (extrapolated to t if asked); before the first arrival the
-    receiver's own values (the neighbour's terms vanish).  Slots received by a leader are
+    """Per slot: the held message (extrapolated to t if asked; its velocity was written by
+    :func:`step_start` when it arrived); before the first arrival the receiver's own values
+    (the neighbour's terms vanish).  Slots received by a leader are
     left as they are: no law reads them (leaders' rows are ignored on output)."""
     held = mem[M_HELD][blk]
     pres = mem[M_PRESENT][blk]
@@ -136,5 +145,5 @@ def neighbours(t, blk, bus, par, mem):
                 for c in range(3):
                     nvel[e, c, b] = bus.VEL[i, c, b]
                     nphat[e, c, b] = bus.PHAT[i, c, b]
-    message_values(t, held, pres, par.extrapolate, nphat, nvel, par.recv_follower)
+    message_values(t, held, pres, par.extrapolate, nphat, None, par.recv_follower)
     return nphat, nvel
