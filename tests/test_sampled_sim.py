@@ -194,7 +194,7 @@ def test_batch_summary_equals_the_summary_of_each_run_selected() -> None:
     B = 3
     pos = np.repeat(ini.positions[:1], B, axis=0) + rng.normal(0.0, 1.0, (B, 5, 3))
     leader = scn.maneuver.targets(f.nominal, [0.0])[0][0, f.leaders[0]]
-    pos[2, 0] = leader + [0.0, 0.0, 0.6]  # follower 4 starts 0.6 m above leader 0
+    pos[2, 0] = leader + np.array([0.0, 0.0, 0.6])  # follower 4 starts 0.6 m above leader 0
     est = np.repeat(ini.estimates[:1], B, axis=0)
     ic = InitialConditions(pos, est, np.repeat(ini.headings[:1], B, axis=0),
                            np.repeat(ini.speeds[:1], B, axis=0))  # fmt: skip

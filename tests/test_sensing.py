@@ -20,6 +20,7 @@ from slaft.sensing.kernels import (
     message_params,
     message_step,
     message_values,
+    message_velocities,
     sample_bearings,
 )
 from slaft.sim.randomness import purpose_index, run_streams
@@ -442,16 +443,18 @@ def test_messages_latency_loss_keep_and_extrapolation():
     zd[1] = 0.1
     vel = np.zeros((2, 3, 1))
     vel[0, 0, 0] = 2.0
-    held, pres = [], []
+    held, pres, arrived = [], [], []
     for s in range(S):
         t = s * dt
         value = np.zeros((2, 3, 1))
         value[0, 0, 0] = 100.0 + s  # the sender's value changes every step
-        message_step(s, t, value, vel, sm.send, sm.par, sm.tim, k0, zd, st)
+        arrived.append(message_step(s, t, value, vel, sm.send, sm.par, sm.tim, k0, zd, st))
         held.append(st.held[0, 0, 0])
         pres.append(bool(st.present[0, 0]))
     assert pres == [False] + [True] * 7
     assert held == [0.0, 100.0, 100.0, 100.0, 100.0, 104.0, 104.0, 106.0]
+    # a message becomes available at the odd steps (sent at 2k, 1 step of latency), lost or not
+    assert arrived == [False, True, False, True, False, True, False, True]
     val = np.zeros((1, 3, 1))
     v = np.zeros((1, 3, 1))
     message_values(0.075, st.held, st.present, True, val, v)  # message of t = 0.06
@@ -459,6 +462,20 @@ def test_messages_latency_loss_keep_and_extrapolation():
     assert v[0, 0, 0] == 2.0
     message_values(0.075, st.held, st.present, False, val, v)
     assert val[0, 0, 0] == 106.0
+    # without ``vel`` only the values are written; message_velocities writes the velocities
+    # of the present links of the receivers asked for
+    v[:] = -1.0
+    message_values(0.08, st.held, st.present, True, val, None)
+    assert val[0, 0, 0] == pytest.approx(106.0 + 0.02 * 2.0, abs=1e-12)
+    assert (v == -1.0).all()
+    message_velocities(st.held, st.present, v, np.array([False]))
+    assert (v == -1.0).all()
+    message_velocities(st.held, st.present, v, np.array([True]))
+    assert v[0, :, 0].tolist() == [2.0, 0.0, 0.0]
+    absent = np.zeros_like(st.present)
+    v[:] = -1.0
+    message_velocities(st.held, absent, v, np.array([True]))
+    assert (v == -1.0).all()
 
 
 def test_instants_of_chunks_partition_the_steps():

@@ -479,7 +479,7 @@ def flight_path_angle(hz, hxy):
     return -a if hz < 0.0 else a
 
 
-@njit(**_INLINE)
+@njit(**_JIT)
 def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm, sbm):
     r"""The (τ, ω) a matrix plant flies under the envelope, without trigonometry.
 
@@ -559,3 +559,8 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     if flags == 0:
         return (tau, wx, wy, wz, *rec)
     return (t_f, uy * hdz - sa * hdy, sa * hdx - ux * hdz, ux * hdy - uy * hdx, *rec)
+
+
+#: :func:`flown_virtual` inlined into its caller (numba IR), for the plant's loop over runs:
+#: a call in that loop keeps it from vectorising (docs/architecture.md, "Run time").
+flown_virtual_inline = njit(**_INLINE)(flown_virtual.py_func)

@@ -16,7 +16,7 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..envelope import bank_limit, flown_virtual
+from ..envelope import bank_limit, flown_virtual, flown_virtual_inline
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
     FIXEDWING_INPUTS,
@@ -132,7 +132,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
                 hy = X[k, _HY, b]
                 hz = X[k, _HZ, b]
                 v = X[k, _V, b]
-                tau, wx, wy, wz = flown_virtual(
+                tau, wx, wy, wz = flown_virtual_inline(
                     hx, hy, hz, v, CMD[k, 0, b], CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
                     par.mass, par.g, par.drag, par, cbm, sbm,
                 )[:4]  # fmt: skip
