@@ -45,7 +45,13 @@ from numba.core import ir as numba_ir
 from numba.core.runtime import context as numba_nrt
 
 __all__ = [
-    "NOTICE", "OPT_LEVEL", "cache_dir", "compiling", "is_cold", "loop_module", "loop_options",
+    "NOTICE",
+    "OPT_LEVEL",
+    "cache_dir",
+    "compiling",
+    "is_cold",
+    "loop_module",
+    "loop_options",
 ]
 
 #: LLVM's optimisation level for slaft's kernels (numba's default is 3; see :func:`compiling`).

@@ -344,12 +344,13 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                         # a select, not a branch: stopped runs keep their state, and the
                         # loop vectorises without masked memory operations
                         x = Xb[k, c, bb]
-                        Xb[k, c, bb] = x + h6 * (
+                        dx = h6 * (
                             K[0, k, c, bb]
                             + 2.0 * K[1, k, c, bb]
                             + 2.0 * K[2, k, c, bb]
                             + K[3, k, c, bb]
-                        ) if active[bb] else x
+                        )
+                        Xb[k, c, bb] = x + dx if active[bb] else x
             plant.project(Xb)
             events(Xb, T, G, all_i, all_j, U, lim, W[B_P], active, ev)
             for bb in range(Bb):
