@@ -10,7 +10,8 @@ a. in-process: the whole sweep through :func:`slaft.sweep.run_sweep` (one proces
    numba's threads), runs/s;
 b. ``LocalCluster`` of 2 single-threaded workers (start-up included, and without it);
 c. single runs: a few ``slaft run``-equivalent runs (scenario, ``simulate`` of one run,
-   ``summarize``) timed and extrapolated to the sweep's count; c'. real ``slaft run``
+   ``summarize``) timed, half of them before a. and half after b. (the machine's speed
+   drifts), and extrapolated to the sweep's count; c'. real ``slaft run``
    processes (start-up, load, simulate, summarize, write the run directory);
 d. the peak resident memory of the in-process sweep and of each worker process.
 
@@ -80,6 +81,23 @@ def cli_runs(sweep_file: Path, n: int) -> float:
     return sorted(times)[len(times) // 2]
 
 
+def single_runs(spec, n: int) -> list[float]:
+    """Wall times of ``n`` ``slaft run``-equivalent runs (scenario, ``simulate`` of one run,
+    ``summarize``) of the sweep's first grid point with the sweep's perturbations."""
+    from slaft.sweep import perturbed_initial
+
+    scn = spec.scenario_at(spec.point(1))
+    ic = perturbed_initial(scn.initial, spec.run_seeds(0, n), spec)
+    times = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        one = InitialConditions(ic.positions[k], ic.estimates[k], ic.headings[k],
+                                ic.speeds[k])  # type: ignore[index]  # fmt: skip
+        summarize(dataclasses.replace(scn, initial=one).simulate())
+        times.append(time.perf_counter() - t0)
+    return times
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000, help="runs of the sweep (default 1000)")
@@ -108,6 +126,8 @@ def main() -> None:
         # serial one that single-threaded Dask workers and single runs use
         run_sweep(dataclasses.replace(spec, seeds=16), Path(tmp) / "warm")
         run_sweep(dataclasses.replace(spec, seeds=1), Path(tmp) / "warm1")
+        # c. is timed half before a. and half after b.: the host's speed drifts over minutes
+        early = single_runs(spec, args.singles - args.singles // 2)
 
         t0 = time.perf_counter()
         a = run_sweep(spec, Path(tmp) / "a")
@@ -128,20 +148,13 @@ def main() -> None:
               f"{rate_b:7.2f} runs/s incl. start-up, {rate_b_run:7.2f} runs/s after it "
               f"({rate_b / rate_a:.2f}x in-process)")  # fmt: skip
 
-        scn = spec.scenario_at(spec.point(1))
-        from slaft.sweep import perturbed_initial
-
-        ic = perturbed_initial(scn.initial, spec.run_seeds(0, args.singles), spec)
-        times = []
-        for k in range(args.singles):
-            t0 = time.perf_counter()
-            one = InitialConditions(ic.positions[k], ic.estimates[k], ic.headings[k],
-                                    ic.speeds[k])  # type: ignore[index]  # fmt: skip
-            summarize(dataclasses.replace(scn, initial=one).simulate())
-            times.append(time.perf_counter() - t0)
+        late = single_runs(spec, args.singles // 2)
+        times = early + late
         per = sorted(times)[len(times) // 2]
         rate_c = 1.0 / per
-        print(f"c. single runs:              median {per:.3f} s/run over {args.singles} = "
+        half = (sorted(early)[len(early) // 2], sorted(late)[len(late) // 2] if late else 0.0)
+        print(f"c. single runs:              median {per:.3f} s/run over {args.singles} "
+              f"(before a. {half[0]:.3f}, after b. {half[1]:.3f}) = "
               f"{rate_c:7.2f} runs/s -> {runs} runs in {runs * per:.0f} s (extrapolated); "
               f"in-process batched is {rate_a / rate_c:.1f}x, the cluster "
               f"{rate_b / rate_c:.1f}x")  # fmt: skip
