@@ -456,7 +456,7 @@ _T3P8 = 2.41421356237309504880  # tan(3π/8)
 _MOREBITS = 6.123233995736765886130e-17  # π/2 - fl(π/2)
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def flight_path_angle(hz, hxy):
     """α = atan2(h_z, |h_xy|) for |h_xy| ≥ 0, within an ulp or two of ``math.atan2``.
 
@@ -559,3 +559,8 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
     if flags == 0:
         return (tau, wx, wy, wz, *rec)
     return (t_f, uy * hdz - sa * hdy, sa * hdx - ux * hdz, ux * hdy - uy * hdx, *rec)
+
+
+#: :func:`flown_virtual` inlined into its caller (numba IR), for the plant's loop over runs:
+#: a call in that loop keeps it from vectorising (docs/architecture.md, "Run time").
+flown_virtual_inline = njit(**_INLINE)(flown_virtual.py_func)
