@@ -185,14 +185,17 @@ def cost(common: list[str]) -> None:
     steps = round(40 / 0.005)
     single: dict[str, float] = {}
     # B = 64: a sweep's default block (slaft.sweep.DEFAULT_BLOCK_SIZE), 32 runs per thread
-    for B in (1, 32, DEFAULT_BLOCK_SIZE):
-        walls = {label: np.inf for label in scns}
+    sizes = (1, 32, DEFAULT_BLOCK_SIZE)
+    walls = {(B, label): np.inf for B in sizes for label in scns}
+    for B in sizes:
         for scn in scns.values():
             run_point(scn, B)  # compile
-        for _ in range(5):  # interleaved: a busy machine slows both alike
+    for _ in range(5):  # interleaved, sizes too: the machine's speed drifts over minutes
+        for B in sizes:
             for label, scn in scns.items():
-                walls[label] = min(walls[label], run_point(scn, B)["wall"][0])
-        us = {k: 1e6 * w / steps / B for k, w in walls.items()}
+                walls[B, label] = min(walls[B, label], run_point(scn, B)["wall"][0])
+    for B in sizes:
+        us = {k: 1e6 * walls[B, k] / steps / B for k in scns}
         if B == 1:
             single = us
         gain = "" if B == 1 else (
@@ -201,8 +204,8 @@ def cost(common: list[str]) -> None:
         )  # fmt: skip
         print(
             f"  B = {B:3d}: ideal {us['ideal']:7.3f} µs/step/run; sampled sensing "
-            f"{us['sensing']:7.3f} ({walls['sensing'] / walls['ideal']:.2f}×); sampled "
-            f"sensing + messages {us['sampled']:7.3f} ({walls['sampled'] / walls['ideal']:.2f}×)"
+            f"{us['sensing']:7.3f} ({us['sensing'] / us['ideal']:.2f}×); sampled "
+            f"sensing + messages {us['sampled']:7.3f} ({us['sampled'] / us['ideal']:.2f}×)"
             f"{gain}"
         )
     print("  (paper-3d-realistic settings; sampled sensing: its [sensing] table only)")
