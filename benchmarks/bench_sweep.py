@@ -13,7 +13,7 @@ c. single runs: a few ``slaft run``-equivalent runs (scenario, ``simulate`` of o
    ``summarize``) timed, half of them before a. and half after b. (the machine's speed
    drifts), and extrapolated to the sweep's count; c'. real ``slaft run``
    processes (start-up, load, simulate, summarize, write the run directory);
-d. the peak resident memory of the in-process sweep and of each worker process.
+d. the peak resident memory of this process during a. and of each worker process.
 
 The numbers depend on the machine's load (printed at the start).
 """
@@ -59,6 +59,16 @@ def _peak_mb() -> float:
             if line.startswith("VmHWM:"):
                 return int(line.split()[1]) / 1024
     return float("nan")
+
+
+def _reset_peak() -> None:
+    """Reset this process's peak resident memory (Linux: ``5`` into ``clear_refs``), so
+    that the next :func:`_peak_mb` is the peak since (not that of the runs before)."""
+    try:
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
+            fh.write("5")
+    except OSError:  # not Linux, or not permitted: the peak since the start
+        pass
 
 
 def cli_runs(sweep_file: Path, n: int) -> float:
@@ -129,6 +139,7 @@ def main() -> None:
         # c. is timed half before a. and half after b.: the host's speed drifts over minutes
         early = single_runs(spec, args.singles - args.singles // 2)
 
+        _reset_peak()
         t0 = time.perf_counter()
         a = run_sweep(spec, Path(tmp) / "a")
         ta = time.perf_counter() - t0
@@ -163,8 +174,8 @@ def main() -> None:
               f" (a new process per run: start-up, load, simulate, summarize, write result.nc,"
               f" CSV, summary) -> in-process batched is {rate_a * per_cli:.1f}x, the cluster "
               f"{rate_b * per_cli:.1f}x")  # fmt: skip
-        print(f"d. peak memory: in-process sweep {mem_a:.0f} MB (this process, "
-              f"incl. the single runs' set-up); per worker: see below")  # fmt: skip
+        print(f"d. peak memory: in-process sweep {mem_a:.0f} MB (this process during a.); "
+              f"per worker: see below")  # fmt: skip
         from distributed import Client, LocalCluster
 
         with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
