@@ -299,6 +299,25 @@ def test_compile_scope_sets_and_restores_the_optimisation_level(monkeypatch) -> 
     assert C._DEPTH[0] == 0
 
 
+def test_loop_options_hold_in_every_compile_scope_and_are_restored() -> None:
+    """The LLVM options of slaft's loops are set in `loop_options` (the parallel loops) and
+    inside `compiling` (the serial ones), counted over nested scopes, restored after."""
+    from slaft.sim import compile as C
+
+    assert C._LOOP_DEPTH[0] == 0
+    with C.compiling():
+        assert C._LOOP_DEPTH[0] == 1
+        with C.loop_options():
+            assert C._LOOP_DEPTH[0] == 2
+        assert C._LOOP_DEPTH[0] == 1
+    with C.loop_options():
+        assert C._LOOP_DEPTH[0] == 1 and C._DEPTH[0] == 0  # not the serial loops' options
+    assert C._LOOP_DEPTH[0] == 0
+    with pytest.raises(RuntimeError), C.loop_options():
+        raise RuntimeError("a failed compile")
+    assert C._LOOP_DEPTH[0] == 0
+
+
 def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
     """numba's meminfo traversal and inliner are slaft's inside `compiling`, numba's after."""
     from numba.core import inline_closurecall as icc
