@@ -457,15 +457,15 @@ def test_messages_latency_loss_keep_and_extrapolation():
     assert arrived == [False, True, False, True, False, True, False, True]
     val = np.zeros((1, 3, 1))
     v = np.zeros((1, 3, 1))
-    message_values(0.075, st.held, st.present, True, val, v)  # message of t = 0.06
+    message_values(0.075, st.held, st.present, True, val)  # message of t = 0.06
     assert val[0, 0, 0] == pytest.approx(106.0 + 0.015 * 2.0, abs=1e-12)
+    message_velocities(st.held, st.present, v, np.array([True]))
     assert v[0, 0, 0] == 2.0
-    message_values(0.075, st.held, st.present, False, val, v)
+    message_values(0.075, st.held, st.present, False, val)
     assert val[0, 0, 0] == 106.0
-    # without ``vel`` only the values are written; message_velocities writes the velocities
-    # of the present links of the receivers asked for
+    # message_velocities writes the velocities of the present links of the receivers asked for
     v[:] = -1.0
-    message_values(0.08, st.held, st.present, True, val, None)
+    message_values(0.08, st.held, st.present, True, val)
     assert val[0, 0, 0] == pytest.approx(106.0 + 0.02 * 2.0, abs=1e-12)
     assert (v == -1.0).all()
     message_velocities(st.held, st.present, v, np.array([False]))

@@ -27,6 +27,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._jit import INLINE as _INLINE
+from .._jit import JIT as _JIT
+
 __all__ = [
     "FF_FULL",
     "FF_NONE",
@@ -47,14 +50,6 @@ __all__ = [
 ]
 
 FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
-
-# IEEE semantics inside compiled loops: x/0 gives inf/nan (the engine reports it) instead
-# of raising ZeroDivisionError.
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
-# faster cold compiles (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 @njit(**_JIT)

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
+from .._jit import INLINE as _INLINE
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, Workspace, initial_state
 from .laws import (
     estimate_rates,
@@ -34,12 +35,6 @@ __all__ = [
 
 KIND = "slaft"
 INPUTS = ("unicycle", "fixedwing")
-
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
-# faster cold compiles (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(SlaftGains):

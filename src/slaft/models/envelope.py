@@ -48,6 +48,8 @@ from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._config import error_key, error_message
+from .._jit import INLINE as _INLINE
+from .._jit import JIT as _JIT
 from ..errors import ModelError
 from .airframe import Airframe
 from .fixedwing import virtual_to_real
@@ -68,10 +70,6 @@ __all__ = [
     "shape_guidance",
 ]
 
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "no_cfunc_wrapper": True}
-# inlined into its caller (numba IR), so that the caller's loop over runs vectorises
-_INLINE = {**_JIT, "inline": "always"}
 
 #: The limits, in the order of their saturation bits (``SAT_BITS[name]``); the names are the
 #: scenario keys of ``[plant.envelope]`` and the summary's ``saturation.<name>`` keys.

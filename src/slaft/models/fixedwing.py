@@ -86,6 +86,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import JIT as _JIT
 from ..errors import ModelError
 from .airframe import Airframe
 
@@ -105,12 +106,6 @@ __all__ = [
 #: Largest |flight-path angle| [rad] (89°) at which the 6-state model and the conversion are
 #: still evaluated; the engine stops a run before |α| reaches it (1/cos α in eq. 3d_unicycle).
 ALPHA_SINGULAR: float = float(np.deg2rad(89.0))
-
-# cache: compiled once per machine; fastmath off: IEEE semantics (no reassociation, inf/nan
-# honoured); error_model "numpy": float division by zero gives inf/nan instead of raising
-# ZeroDivisionError inside the engine's compiled loop.
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "no_cfunc_wrapper": True}
 
 
 # --------------------------------------------------------------------------------------------

@@ -18,12 +18,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import JIT
 from ..errors import ModelError
 
 __all__ = ["Unicycle2D", "unicycle_rates"]
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", no_cfunc_wrapper=True)
+@njit(**JIT)
 def unicycle_rates(v: float, theta: float, omega: float) -> tuple[float, float, float]:
     """Right-hand side of the 2-D unicycle (Remark rema:2D) for one agent.
 

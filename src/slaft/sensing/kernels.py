@@ -34,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .._jit import INLINE as _INLINE
 from .config import CommunicationConfig, SampleTiming, SensingConfig
 
 __all__ = [
@@ -52,13 +53,10 @@ __all__ = [
     "sample_velocity_noise",
 ]
 
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 # every kernel here is inlined into its caller (numba IR), so that a sensor's or a
 # communication's ``step_start`` compiles as one unit: a chain of compiled units is linked and
 # optimised again at every level (3 s of the first run of paper-3d-realistic's combination,
 # docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 _TWO_PI = 2.0 * np.pi
 
 
@@ -267,14 +265,14 @@ def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
 
 
 @njit(**_INLINE)
-def message_values(t, held, present, extrapolate, val, vel, receivers=None):
+def message_values(t, held, present, extrapolate, val, receivers=None):
     """What the receivers use at time t: the held message, or p̂_j + (t - t_msg) ṗ_j.
 
-    ``held`` (m, 7, B) (value, velocity, t_msg).  Writes ``val``, ``vel`` (m, 3, B); links
-    without a message yet (``present`` False) are left as they are (their terms are absent),
-    and so are the links whose entry of ``receivers`` (m,) is False, if it is given.
-    ``vel`` None: only the values (the velocities do not depend on t: a loop that evaluates
-    several times per step writes them when messages arrive, :func:`message_velocities`).
+    ``held`` (m, 7, B) (value, velocity, t_msg).  Writes ``val`` (m, 3, B); links without a
+    message yet (``present`` False) are left as they are (their terms are absent), and so
+    are the links whose entry of ``receivers`` (m,) is False, if it is given.  The
+    velocities do not depend on t: :func:`message_velocities` writes them when messages
+    arrive, not at every evaluation.
     """
     m, _, B = held.shape
     for e in range(m):
@@ -285,15 +283,13 @@ def message_values(t, held, present, extrapolate, val, vel, receivers=None):
                 continue
             age = t - held[e, 6, b] if extrapolate else 0.0
             for c in range(3):
-                if vel is not None:
-                    vel[e, c, b] = held[e, 3 + c, b]
                 val[e, c, b] = held[e, c, b] + age * held[e, 3 + c, b]
 
 
 @njit(**_INLINE)
 def message_velocities(held, present, vel, receivers):
-    """The velocities of :func:`message_values` (``vel`` (m, 3, B) of the present links whose
-    entry of ``receivers`` is True), written when messages arrive."""
+    """ṗ_j of the held messages into ``vel`` (m, 3, B), for the present links whose entry of
+    ``receivers`` is True (the others are left as they are)."""
     m, _, B = held.shape
     for e in range(m):
         if not receivers[e]:

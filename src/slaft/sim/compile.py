@@ -8,8 +8,8 @@ the cache directory, imported, and compiled by numba with ``cache=True`` — the
 a combination compiles it (the screen says so), later processes load it from disk.
 
 The file name carries a hash of the sources of ``slaft.sim``, ``slaft.control``,
-``slaft.models`` and ``slaft.sensing`` and of numba's version, so an edited component never
-runs a stale loop.
+``slaft.models``, ``slaft.sensing`` and ``slaft._jit`` and of numba's version, so an edited
+component never runs a stale loop.
 The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 ``$XDG_CACHE_HOME/slaft`` (``~/.cache/slaft``).  See ``docs/architecture.md``.
 
@@ -20,8 +20,9 @@ those of the defaults); together they cut the first run of a combination by abou
 (docs/architecture.md, "Compile time").  Two shortcuts in numba's front end are installed in
 the same scope (refcounting code without dead field extractions, inlining without copying
 the callee's scope once per block); the machine code is the same up to stack slots.  The
-parallel loops of batches compile with numba's defaults.  A ``NUMBA_OPT`` set by the user
-wins.
+parallel loops of batches compile with numba's defaults.  Both compile with the LLVM options
+of :func:`loop_options` (aliasing checks kept in the loop over runs).  A ``NUMBA_OPT`` set by
+the user wins.
 """
 
 from __future__ import annotations
@@ -79,10 +80,11 @@ def cache_dir() -> Path:
 @cache
 def _sources_hash() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for sub in ("sim", "control", "models", "sensing"):
-        for p in sorted((_PKG / sub).rglob("*.py")):
-            h.update(p.relative_to(_PKG).as_posix().encode())
-            h.update(p.read_bytes())
+    # the components' sources and slaft/_jit.py (every kernel's numba options)
+    for p in [_PKG / "_jit.py", *(q for sub in ("sim", "control", "models", "sensing")
+                                  for q in sorted((_PKG / sub).rglob("*.py")))]:  # fmt: skip
+        h.update(p.relative_to(_PKG).as_posix().encode())
+        h.update(p.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from slaft._jit import INLINE as _INLINE
+from slaft._jit import JIT as _JIT
 from slaft.sim.signals import Bus, Measurements, Memory, Neighbours, Parameters
 from slaft.sim.status import ST_COLLISION, ST_DIVERGED, ST_OK
 
@@ -53,11 +55,6 @@ N_BUS = 5
 # targets T (3, n, 3): p_i*, ṗ_i*, p̈_i*
 T_P, T_V, T_A = range(3)
 
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# the glue between the components is inlined into its callers (numba IR): each compiled
-# function is compiled with everything it calls, so fewer levels compile faster
-_INLINE = {**_JIT, "inline": "always"}
 # kernels called only from the compiled loop: no wrappers for calls from Python (calling
 # one from Python would crash; slaft.sim.stepping calls targets and the inlined glue)
 _INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
@@ -235,7 +232,7 @@ def events(X, Tn, G, all_i, all_j, U, lim, P, active, out):
                 out[b, 2] = j
 
 
-@njit(cache=True, error_model="numpy", parallel=PARALLEL, nogil=True, no_cfunc_wrapper=True)
+@njit(**_JIT, parallel=PARALLEL, nogil=True)
 def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j,
               par_plant, par_controller, par_sensor, par_comm, mem_sensor, mem_comm,
               draws_sensor, draws_comm, rows_s, rows_e, lim, recX, recU, status, ev_t, ev_i,

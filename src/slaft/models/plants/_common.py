@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from pydantic import Field, field_validator, model_validator
 
 from ..._config import ConfigModel
+from ..._jit import INLINE
 from ..airframe import Airframe
 from ..envelope import AIRFRAME_PRESETS, LIMIT_NAMES, SAT_BITS, Envelope, EnvelopeLimits
 from ..fixedwing import virtual_to_real_array
@@ -129,14 +130,14 @@ def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
     return FixedWingParams(af.mass, af.g, af.drag_coeff, *config.limits(), config.enveloped)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(**INLINE)
 def fixedwing_start_event(U, k, b, vmin, sin_amax):
     """No event at a step start (the ``start_event`` of both fixed-wing plants: their speed
     is a state, checked after the step)."""
     return EVENT_NONE
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(**INLINE)
 def record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags):
     """Write follower k's recorded inputs of run b (:data:`FIXEDWING_INPUTS`) into ``U``."""
     U[k, 0, b] = thrust

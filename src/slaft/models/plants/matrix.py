@@ -16,6 +16,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..._jit import INLINE as _INLINE
+from ..._jit import JIT as _JIT
 from ..envelope import bank_limit, flown_virtual, flown_virtual_inline
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
@@ -38,12 +40,6 @@ INPUTS = FIXEDWING_INPUTS
 V_MIN = 3.0
 
 _PX, _PY, _PZ, _HX, _HY, _HZ, _V = (STATE.index(c) for c in STATE)
-
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
-# own, a faster cold start (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(FixedWingConfig):

@@ -15,6 +15,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..._jit import INLINE as _INLINE
+from ..._jit import JIT as _JIT
 from ..envelope import apply_envelope
 from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
 from ._common import (
@@ -37,12 +39,6 @@ INPUTS = FIXEDWING_INPUTS
 V_MIN = 3.0
 
 _PX, _PY, _PZ, _V, _AL, _BE = (STATE.index(c) for c in STATE)
-
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
-# own, a faster cold start (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(FixedWingConfig):

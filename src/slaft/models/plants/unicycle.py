@@ -15,6 +15,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..._jit import INLINE as _INLINE
+from ..._jit import JIT as _JIT
 from ._common import PlantConfigBase
 from .template import EVENT_NONE, EVENT_STALL
 
@@ -26,12 +28,6 @@ INPUTS = ("v", "omega", "", "")
 V_MIN = 0.0
 
 _PX, _PY, _HX, _HY = (STATE.index(c) for c in ("x", "y", "hx", "hy"))
-
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# tiny per-agent checks are inlined into the loop (numba IR): no compiled unit of their
-# own, a faster cold start (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(PlantConfigBase):

@@ -11,17 +11,12 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._config import ConfigModel
+from ..._jit import INLINE as _INLINE
 
 KIND = "ideal"
 RECIPROCAL = True
 STEP_START = False
 PURPOSES: tuple[str, ...] = ()
-
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
-# faster cold compiles (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 
 class Config(ConfigModel):

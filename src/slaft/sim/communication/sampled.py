@@ -17,6 +17,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..._jit import INLINE as _INLINE
+from ..._jit import JIT as _JIT
 from ...sensing.config import CommunicationConfig, instants
 from ...sensing.kernels import (
     MessageState,
@@ -32,11 +34,6 @@ RECIPROCAL = False
 STEP_START = True
 PURPOSES: tuple[str, ...] = ("messages",)
 
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
-# faster cold compiles (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 M_BUF, M_BUF_OK, M_HELD, M_PRESENT, M_NPHAT, M_NVEL = range(6)
 
@@ -145,5 +142,5 @@ def neighbours(t, blk, bus, par, mem):
                 for c in range(3):
                     nvel[e, c, b] = bus.VEL[i, c, b]
                     nphat[e, c, b] = bus.PHAT[i, c, b]
-    message_values(t, held, pres, par.extrapolate, nphat, None, par.recv_follower)
+    message_values(t, held, pres, par.extrapolate, nphat, par.recv_follower)
     return nphat, nvel

@@ -15,6 +15,8 @@ from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
+from ..._jit import INLINE as _INLINE
+from ..._jit import JIT as _JIT
 from ...sensing.config import SensingConfig, instants
 from ...sensing.kernels import BearingDraws, BearingState, bearing_params, bearing_step
 from ..randomness import purpose_index
@@ -30,11 +32,6 @@ PURPOSES: tuple[str, ...] = (
 #: (``edge_availability`` always is).
 MAX_PRESENCE_RECORD = 200_000
 
-# no cfunc wrapper: never used as a first-class function (a faster cold compile)
-_JIT = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
-# glue and small helpers are inlined into their callers (numba IR): fewer compiled levels,
-# faster cold compiles (docs/architecture.md)
-_INLINE = {**_JIT, "inline": "always"}
 
 # memory slots (arrays of shape (n_blocks, *shape, runs per block), float)
 M_BAD, M_BUF_G, M_BUF_OK, M_G, M_PRESENT, M_TAKEN, M_VNOISE, M_REC, M_NINST, M_EVEL = range(10)
