@@ -330,3 +330,42 @@ def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
         assert icc.InlineWorker.inline_ir is C._inline_ir
     assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS
     assert icc.InlineWorker.inline_ir is C._NUMBA_INLINE_IR
+
+
+def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin(tmp_path) -> None:
+    """`kernel`: compiled code calls it without numba's CPython wrapper; a call from Python
+    goes to a twin compiled with one, with the same result; it pickles by reference."""
+    import pickle
+
+    from numba import njit
+
+    from slaft._jit import JIT, Kernel, kernel
+
+    def scaled_sum(x, p):  # type: ignore[no-untyped-def]
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += x[i] * p[0]
+        return s + p[1]
+
+    k = kernel(scaled_sum)
+
+    def caller(x):  # type: ignore[no-untyped-def]
+        return k(x, (2.0, 1.0))
+
+    c = njit(**{**JIT, "cache": False})(caller)
+    x = np.arange(4.0)
+    assert c(x) == 13.0
+    (sig,) = k.signatures
+    assert k.overloads[sig].fndesc.llvm_cpython_wrapper_name not in str(
+        k.overloads[sig].library.get_llvm_str()
+    )
+    assert "_python_twin" not in k.__dict__
+    assert k(x, (2.0, 1.0)) == 13.0 == scaled_sum(x, (2.0, 1.0))
+    assert k._python_twin.signatures and k.signatures == [sig]
+    assert isinstance(k, Kernel) and k.targetoptions["no_cpython_wrapper"]
+    assert "cache" not in k._python_twin.targetoptions and k._cache.__class__.__name__ == (
+        "FunctionCache"
+    )
+    from slaft.models.plants import matrix
+
+    assert type(pickle.loads(pickle.dumps(matrix.rates))) is Kernel

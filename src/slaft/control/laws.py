@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import INLINE as _INLINE
-from .._jit import JIT as _JIT
+from .._jit import kernel
 
 __all__ = [
     "FF_FULL",
@@ -52,7 +52,7 @@ __all__ = [
 FF_FULL, FF_PAPER, FF_NONE = 0, 1, 2
 
 
-@njit(**_JIT)
+@kernel
 def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader, k_delta,
                    g_reciprocal, out):  # fmt: skip
     """eq. pos_esti: p̂̇_i = -k_δ Σ_{j∈N_i} π_{g_ij} (p̂_i - p̂_j) + ṗ_i  (p̂_j = p_j for leaders).
@@ -132,7 +132,7 @@ def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, present, out):
     out[i, 2, b] -= k_delta * (dz - gz * gd) if present else 0.0
 
 
-@njit(**_JIT)
+@kernel
 def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, k_v,
                     out):  # fmt: skip
     """f_i of eq. SLAF_ori: k_p Σ ϖ_ij (p̂_i - p̂_j) + k_v Σ ϖ_ij (h_i v_i - h_j v_j).
@@ -179,7 +179,7 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                         )
 
 
-@njit(**_JIT)
+@kernel
 def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, k_p, out):
     """eq. LAF_per estimator's extra term: out_i += Σ_{j∈N_i} k_p ϖ_ij (ṗ_i - ṗ_j).
 
@@ -210,7 +210,7 @@ def add_relative_velocity_term(vel, nvel, nrow, str_i, str_j, str_w, is_leader, 
                 out[j, 2, b] -= w * (nvel[rj, 2, b] - vel[j, 2, b])
 
 
-@njit(**_JIT)
+@kernel
 def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal, out):
     """ς_i of eq. LAF_per: Σ_{j∈N_i} ‖ĝ_ij - g_ij‖, ĝ_ij the bearing of the estimates.
 
@@ -249,7 +249,7 @@ def bearing_mismatch(phat, nphat, nrow, g, present, sens_i, sens_j, g_reciprocal
             out[i, b] += np.sqrt(qx * qx + qy * qy + qz * qz)  # not ** 2: a power routine
 
 
-@njit(**_JIT)
+@kernel
 def kappa(t, d, scale, decay, out):
     """κ_i(t) of eq. LAF_per's remark, scaled to norm ``scale`` < 1 at t = 0.
 
@@ -330,7 +330,7 @@ def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
 HFF_DESIRED, HFF_PAPER = 0, 1
 
 
-@njit(**_JIT)
+@kernel
 def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap, eps, CMD):
     """eq. 2D_LAF for every follower: CMD[k] = (v, ω) from q = -F_i + ṗ_i* (- ð_i).
 
@@ -363,7 +363,7 @@ def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap,
             CMD[k, 1, b] = om
 
 
-@njit(**_JIT)
+@kernel
 def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap, eps, CMD):
     """eq. SLAF_ori (eqs. 3D_AffineCtrl1_1-2) for every follower: CMD[k] = (τ, ω).
 

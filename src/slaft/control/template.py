@@ -23,8 +23,10 @@ params(config) -> NamedTuple
     Parameters by name for the compiled kernels.
 initial_state(estimates) -> ndarray (B, n_f, d)
 
-Compiled kernels (``@njit``; arrays with the run axis last)
------------------------------------------------------------
+Compiled kernels (``@kernel``; arrays with the run axis last)
+-------------------------------------------------------------
+(:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
+``@njit(**INLINE)``)
 Arguments shared by the kernels:
 
 - ``G``: the graph (:class:`slaft.sim.signals.Graph`: is_leader, followers, sens_i, sens_j,

@@ -50,6 +50,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .._config import error_key, error_message
 from .._jit import INLINE as _INLINE
 from .._jit import JIT as _JIT
+from .._jit import kernel
 from ..errors import ModelError
 from .airframe import Airframe
 from .fixedwing import virtual_to_real
@@ -432,7 +433,7 @@ def apply_envelope(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff, lim):
 
 
 # ------------------------------------------------ the flown inputs without trigonometry
-@njit(**_JIT)
+@kernel
 def bank_limit(lim):
     """cos and sin of ``lim.bank_max`` (cos -inf: no bank limit), for :func:`flown_virtual`.
 
@@ -477,7 +478,7 @@ def flight_path_angle(hz, hxy):
     return -a if hz < 0.0 else a
 
 
-@njit(**_JIT)
+@kernel
 def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm, sbm):
     r"""The (τ, ω) a matrix plant flies under the envelope, without trigonometry.
 

@@ -22,6 +22,7 @@ from numba import njit, prange
 
 from slaft._jit import INLINE as _INLINE
 from slaft._jit import JIT as _JIT
+from slaft._jit import kernel
 from slaft.sim.signals import Bus, Measurements, Memory, Neighbours, Parameters
 from slaft.sim.status import ST_COLLISION, ST_DIVERGED, ST_OK
 
@@ -54,10 +55,6 @@ B_P, B_VEL, B_H, B_SPD, B_PHAT = range(5)
 N_BUS = 5
 # targets T (3, n, 3): p_i*, ṗ_i*, p̈_i*
 T_P, T_V, T_A = range(3)
-
-# kernels called only from the compiled loop: no wrappers for calls from Python (calling
-# one from Python would crash; slaft.sim.stepping calls targets and the inlined glue)
-_INNER = {**_JIT, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
 @njit(**_JIT)
@@ -167,7 +164,7 @@ def step_start(t, gs, s, blk, G, par, mem, draws, W, g, present):
         comm.step_start(t, gs, s, blk, bus, G, par.comm, mem.comm, draws[1])
 
 
-@njit(**_INNER)
+@kernel
 def _axpy(out, x, h, k):
     """out = x + h k (an RK4 stage state)."""
     nf, S, B = x.shape
@@ -177,7 +174,7 @@ def _axpy(out, x, h, k):
                 out[i, c, b] = x[i, c, b] + h * k[i, c, b]
 
 
-@njit(**_INNER)
+@kernel
 def events(X, Tn, G, all_i, all_j, U, lim, P, active, out):
     """Per run: 0 or a status code, with the agents involved, into ``out`` (B, 3).
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 from ..envelope import bank_limit, flown_virtual, flown_virtual_inline
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
@@ -79,7 +79,7 @@ def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
 result_variables = fixedwing_result_variables
 
 
-@njit(**_JIT)
+@kernel
 def kinematics(X, followers, P, VEL, H, SPD):
     """Positions, headings h, speeds v and velocities v h."""
     B = X.shape[2]
@@ -106,7 +106,7 @@ def _store(dX, k, b, r):
     dX[k, _V, b] = r[6]
 
 
-@njit(**_JIT)
+@kernel
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = :data:`INPUTS` only if ``want_u``.
 
@@ -185,7 +185,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             record_inputs(U, k, b, thrust, lift, bank, out[0], t_d, l_d, b_d, flags)
 
 
-@njit(**_JIT)
+@kernel
 def project(X):
     """Keep h on the unit sphere."""
     nf, _, B = X.shape

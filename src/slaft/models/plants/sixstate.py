@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 from ..envelope import apply_envelope
 from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
 from ._common import (
@@ -79,7 +79,7 @@ def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
 result_variables = fixedwing_result_variables
 
 
-@njit(**_JIT)
+@kernel
 def kinematics(X, followers, P, VEL, H, SPD):
     """Positions, headings h(α, β), speeds and velocities v h."""
     B = X.shape[2]
@@ -100,7 +100,7 @@ def kinematics(X, followers, P, VEL, H, SPD):
             SPD[a, 0, b] = v
 
 
-@njit(**_JIT)
+@kernel
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """(τ, ω) → (T, L, ϱ) (eqs. 3D_Trans1-3), clipped to the envelope when one is set
     (docs/envelope.md), then eq. 3d_unicycle; U = :data:`INPUTS`."""

@@ -37,8 +37,10 @@ result_variables(recX, recU, star, followers, stopped, config) -> (velocity, dic
     Recorded follower velocities (B, R, n_f, d) and the plant's extra result variables
     (``docs/results.md``), vectorised over the record.
 
-Compiled kernels (``@njit``, arrays with the run axis last)
-----------------------------------------------------------
+Compiled kernels (``@kernel``, arrays with the run axis last)
+-------------------------------------------------------------
+(:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
+``@njit(**INLINE)``)
 kinematics(X, followers, P, VEL, H, SPD)
     Write true positions ``P[a]``, unit headings ``H[a]``, speeds ``SPD[a, 0]`` and, when the
     state determines it, velocities ``VEL[a]`` of the followers (rows a = followers[k]).

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 from ._common import PlantConfigBase
 from .template import EVENT_NONE, EVENT_STALL
 
@@ -90,7 +90,7 @@ def record_velocity(recX: NDArray, recU: NDArray) -> NDArray:
     return recU[..., 0:1] * recX[..., _HX : _HY + 1]
 
 
-@njit(**_JIT)
+@kernel
 def kinematics(X, followers, P, VEL, H, SPD):
     """Positions and headings; the velocity depends on the command (written by ``rates``)."""
     B = X.shape[2]
@@ -103,7 +103,7 @@ def kinematics(X, followers, P, VEL, H, SPD):
             H[a, 1, b] = X[k, _HY, b]
 
 
-@njit(**_JIT)
+@kernel
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """ṗ = v h, ḣ = ω h^⊥ under CMD = (v, ω); U = (v, ω, 0, 0)."""
     B = X.shape[2]
@@ -126,7 +126,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             U[k, 3, b] = 0.0
 
 
-@njit(**_JIT)
+@kernel
 def project(X):
     """Keep h on the unit circle."""
     nf, _, B = X.shape

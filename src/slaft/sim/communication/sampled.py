@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 from ...sensing.config import CommunicationConfig, instants
 from ...sensing.kernels import (
     MessageState,
@@ -111,7 +111,7 @@ def draws(
     return (np.stack([g[q].random((K, width)) for g in streams]),)
 
 
-@njit(**_JIT)
+@kernel
 def step_start(t, step, s, blk, bus, G, par, mem, draws):
     """Send at t_k = k T_c, deliver what has arrived (lost: keep the last one)."""
     st = MessageState(mem[M_BUF][blk], mem[M_BUF_OK][blk], mem[M_HELD][blk],

@@ -15,7 +15,7 @@ from pydantic import Field
 
 from ..._config import ConfigModel
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 
 KIND = "ideal"
 RECIPROCAL = True
@@ -55,7 +55,7 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
     """Nothing to sample."""
 
 
-@njit(**_JIT)
+@kernel
 def measure(t, blk, bus, G, par, mem, g, present):
     """Unit bearings g_ij of the true positions ``bus.P`` into row k of g (m_s, 3, B);
     ``present`` stays all True."""

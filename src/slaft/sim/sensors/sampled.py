@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._jit import INLINE as _INLINE
-from ..._jit import JIT as _JIT
+from ..._jit import kernel
 from ...sensing.config import SensingConfig, instants
 from ...sensing.kernels import BearingDraws, BearingState, bearing_params, bearing_step
 from ..randomness import purpose_index
@@ -133,7 +133,7 @@ def draws(
     )
 
 
-@njit(**_JIT)
+@kernel
 def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
     """Sample (at t_k = k T_s), deliver what has arrived, hold; write g and ``present``
     (the loop's arrays, which keep their values within a chunk: only when the held

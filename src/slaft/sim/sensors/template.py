@@ -41,8 +41,10 @@ draws(config, formation, sim, streams, step0, nsteps) -> tuple of arrays
     per sample instant keeps results independent of the chunk size.  The engine hands them
     to the kernels blocked as (n_blocks, ..., runs_per_block).
 
-Compiled kernels (``@njit``; run axis last)
--------------------------------------------
+Compiled kernels (``@kernel``; run axis last)
+---------------------------------------------
+(:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
+``@njit(**INLINE)``)
 step_start(t, step, s, blk, bus, G, par, mem, draws, g, present)
     ``step``: global step index; ``s``: index of the step in the chunk (``draws``); ``blk``:
     the block of runs (index into ``mem`` and ``draws``); ``bus = (P, VEL, H, SPD, PHAT)``.
