@@ -330,6 +330,66 @@ def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
         assert icc.InlineWorker.inline_ir is C._inline_ir
     assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS
     assert icc.InlineWorker.inline_ir is C._NUMBA_INLINE_IR
+    import copy
+
+    from numba.core import ir
+
+    loc = ir.Loc("f.py", 3, 4)
+    with C.compiling():
+        assert copy.deepcopy(loc) is loc
+    assert copy.deepcopy(loc) is not loc and copy.deepcopy(loc) == loc
+    assert "__deepcopy__" not in vars(ir.Loc) or C._NUMBA_LOC_DEEPCOPY is not None
+
+
+def test_the_flags_shortcut_gives_numba_s_values() -> None:
+    """Inside `compiling` a TargetConfig's values (compile flags) are built from the
+    defaults and the values set: the same dict, in the same order, as numba's."""
+    from numba.core import targetconfig
+    from numba.core.compiler import Flags
+
+    from slaft.sim import compile as C
+
+    flags = [Flags(), Flags(), Flags()]
+    flags[1].nrt = True
+    flags[1].error_model = "numpy"
+    flags[2].no_cpython_wrapper = True
+    flags[2].fastmath = {"nnan"}
+    numba_values = [list(C._NUMBA_CONFIG_VALUES(f).items()) for f in flags]
+    with C.compiling():
+        assert targetconfig.TargetConfig.values is C._config_values
+        assert [list(f.values().items()) for f in flags] == numba_values
+        assert flags[1] == Flags(flags[1]) and flags[1] != flags[2] and flags[0] == Flags()
+    assert targetconfig.TargetConfig.values is C._NUMBA_CONFIG_VALUES
+
+
+def test_the_operator_shortcut_types_as_numba_does() -> None:
+    """Inside `compiling` a binary operator on operands none of which is an array is refused
+    by the ufunc template without searching a ufunc loop; every answer equals numba's."""
+    import operator
+
+    from numba.core import types
+    from numba.core.registry import cpu_target
+    from numba.core.typing import npydecl
+
+    from slaft.sim import compile as C
+
+    ctx = cpu_target.typing_context
+    arr = types.Array(types.float64, 2, "C")
+    cases = [
+        (types.float64, types.float64), (types.int64, types.float64), (types.boolean,) * 2,
+        (types.complex128, types.float64), (types.UniTuple(types.float64, 2), types.float64),
+        (arr, types.float64), (types.float64, arr), (arr, arr),
+        (types.Optional(arr), types.float64), (types.Optional(types.float64), types.int64),
+    ]  # fmt: skip
+    for op in (operator.mul, operator.add, operator.truediv, operator.lt):
+        tmpl = type("T", (npydecl.NumpyRulesArrayOperator,), {"key": op})(ctx)
+        for args in cases:
+            with C.compiling():
+                assert npydecl.NumpyRulesArrayOperator.generic is C._array_operator
+                ours = tmpl.generic(args, {})
+            assert ours == C._NUMBA_ARRAY_OPERATOR(tmpl, args, {}), (op, args)
+            assert (ours is None) == (arr not in args and types.Optional(arr) not in args)
+    assert npydecl.NumpyRulesArrayOperator.generic is C._NUMBA_ARRAY_OPERATOR
 
 
 def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin(tmp_path) -> None:

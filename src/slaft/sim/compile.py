@@ -17,9 +17,11 @@ The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 while numba compiles in it, LLVM optimises at level 2 (not numba's default 3) and skips loop
 strength reduction.  Neither changes floating-point arithmetic (results are bit for bit
 those of the defaults); together they cut the first run of a combination by about a fifth
-(docs/architecture.md, "Compile time").  Two shortcuts in numba's front end are installed in
+(docs/architecture.md, "Compile time").  Shortcuts in numba's front end are installed in
 the same scope (refcounting code without dead field extractions, inlining without copying
-the callee's scope once per block); the machine code is the same up to stack slots.  The
+the callee's scope once per block nor any source location, scalar operators not typed as
+ufuncs first, compile flags compared without a property call per option); the machine code
+is the same up to stack slots.  The
 parallel loops of batches compile with numba's defaults.  Both compile with the LLVM options
 of :func:`loop_options` (aliasing checks kept in the loop over runs).  A ``NUMBA_OPT`` set by
 the user wins.
@@ -43,7 +45,10 @@ import numba
 from numba.core import config as numba_config
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
+from numba.core import targetconfig as numba_targetconfig
+from numba.core import types as numba_types
 from numba.core.runtime import context as numba_nrt
+from numba.core.typing import npydecl as numba_npydecl
 
 __all__ = [
     "NOTICE",
@@ -119,10 +124,14 @@ def _is_cached(mod: ModuleType) -> bool:
 _SCOPE = threading.Lock()
 _DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
 
-# Two shortcuts in numba's front end, installed while a scope of compiling() is open; the
+# Shortcuts in numba's front end, installed while a scope of compiling() is open; the
 # machine code is the same up to stack slots (docs/architecture.md, "Compile time").
 _NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
 _NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
+_NUMBA_ARRAY_OPERATOR = numba_npydecl.NumpyRulesArrayOperator.generic
+_NUMBA_CONFIG_VALUES = numba_targetconfig.TargetConfig.values
+_NUMBA_LOC_DEEPCOPY = getattr(numba_ir.Loc, "__deepcopy__", None)  # None: copy's generic one
+_CONFIG_DEFAULTS: dict = {}  # TargetConfig subclass -> its options' defaults
 _HAS_MEMINFO: dict = {}  # numba type -> whether its data model holds an NRT meminfo
 
 
@@ -176,6 +185,43 @@ def _inline_ir(self, *args, **kwargs):  # type: ignore[no-untyped-def]
         numba_inline.copy = saved
 
 
+def _array_operator(self, args, kws):  # type: ignore[no-untyped-def]
+    """numba's typing of a binary operator as a numpy ufunc (``a * b`` as ``np.multiply``)
+    without its work on scalars: numba finds the ufunc's loop for the operands' types, then
+    refuses the result when no operand is an array (the operator is typed as a scalar one
+    next).  Here operands that are not arrays (nor optional arrays: numba strips
+    ``Optional``) are refused first; that was one ufunc loop search per scalar ``+ - * /``
+    of every kernel, about 5200 in the first run of paper-3d-realistic."""
+    for a in args:
+        if isinstance(a.type if isinstance(a, numba_types.Optional) else a,
+                      numba_types.ArrayCompatible):  # fmt: skip
+            return _NUMBA_ARRAY_OPERATOR(self, args, kws)
+    return None
+
+
+def _config_values(self):  # type: ignore[no-untyped-def]
+    """numba's ``TargetConfig.values`` (every option's value: the ones set, else the
+    defaults) as a copy of the defaults updated by the values set, instead of one property
+    call per option.  numba compares and hashes its compile flags this way at every lookup of
+    an overloaded function's implementation (20 000 lookups, 1.4 million property calls in
+    the first run of paper-3d-realistic); the dict is the same, in the same order."""
+    cls = type(self)
+    out = _CONFIG_DEFAULTS.get(cls)
+    if out is None:
+        out = _CONFIG_DEFAULTS[cls] = {k: opt.default for k, opt in cls.options.items()}
+    out = out.copy()
+    out.update(self._values)
+    return out
+
+
+def _loc_deepcopy(self, memo):  # type: ignore[no-untyped-def]
+    """A source location (file, line, column) is not copied when numba copies IR to
+    inline it: nothing changes a location in place (``with_lineno`` makes a new one), and
+    it was 160 000 of the 430 000 objects the inliner copied (with a location's cached
+    source lines, when it has them)."""
+    return self
+
+
 #: LLVM options of every compile of slaft's loops (serial and parallel), set while a scope of
 #: :func:`loop_options` is open.  ``-hoist-runtime-checks=false``: the loop vectoriser's
 #: aliasing checks of an inner loop over runs stay in that loop.  Hoisted into the loop over
@@ -214,10 +260,12 @@ def compiling() -> Iterator[None]:
     strength reduction (LLVM's ``-disable-lsr``): together about a fifth of the cold compile
     of a combination (on ``run_chunk``, loop strength reduction alone took 1.4 s of code
     generation), with the same floating-point code (docs/architecture.md).
-    Also numba's front end skips work whose output LLVM deletes (:func:`_get_meminfos`,
-    :func:`_inline_ir`).  All are restored when the last open scope (of any thread) closes,
-    so numba code compiled elsewhere keeps numba's defaults.  Inside, already compiled loops
-    run as they are.  The options of :func:`loop_options` hold inside too.
+    Also numba's front end skips work whose output LLVM deletes or nothing reads
+    (:func:`_get_meminfos`, :func:`_inline_ir`, :func:`_loc_deepcopy`,
+    :func:`_array_operator`, :func:`_config_values`).  All are restored when the last open
+    scope (of any thread) closes, so numba code compiled elsewhere keeps numba's defaults.
+    Inside, already compiled loops run as they are.  The options of :func:`loop_options`
+    hold inside too.
     """
     with _SCOPE:
         if _DEPTH[0] == 0:
@@ -227,6 +275,9 @@ def compiling() -> Iterator[None]:
             llvm.set_option("slaft", "-disable-lsr")
             numba_nrt.NRTContext.get_meminfos = _get_meminfos
             numba_inline.InlineWorker.inline_ir = _inline_ir
+            numba_npydecl.NumpyRulesArrayOperator.generic = _array_operator
+            numba_targetconfig.TargetConfig.values = _config_values
+            numba_ir.Loc.__deepcopy__ = _loc_deepcopy
         _DEPTH[0] += 1
     try:
         with loop_options():
@@ -239,6 +290,12 @@ def compiling() -> Iterator[None]:
                 numba_config.OPT = _DEPTH[1]
                 numba_nrt.NRTContext.get_meminfos = _NUMBA_GET_MEMINFOS
                 numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
+                numba_npydecl.NumpyRulesArrayOperator.generic = _NUMBA_ARRAY_OPERATOR
+                numba_targetconfig.TargetConfig.values = _NUMBA_CONFIG_VALUES
+                if _NUMBA_LOC_DEEPCOPY is None:
+                    del numba_ir.Loc.__deepcopy__
+                else:  # pragma: no cover - a numba that defines it
+                    numba_ir.Loc.__deepcopy__ = _NUMBA_LOC_DEEPCOPY
 
 
 def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
