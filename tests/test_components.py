@@ -319,13 +319,17 @@ def test_loop_options_hold_in_every_compile_scope_and_are_restored() -> None:
 
 
 def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
-    """numba's meminfo traversal and inliner are slaft's inside `compiling`, numba's after."""
+    """numba's meminfo traversal and inliner are slaft's inside `compiling` and inside
+    `loop_options` (the parallel loops), numba's after."""
     from numba.core import inline_closurecall as icc
     from numba.core.runtime import context as rtctx
 
     from slaft.sim import compile as C
 
     with C.compiling():
+        assert rtctx.NRTContext.get_meminfos is C._get_meminfos
+        assert icc.InlineWorker.inline_ir is C._inline_ir
+    with C.loop_options():
         assert rtctx.NRTContext.get_meminfos is C._get_meminfos
         assert icc.InlineWorker.inline_ir is C._inline_ir
     assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS

@@ -17,14 +17,13 @@ The directory is ``$SLAFT_CACHE_DIR``, else ``$NUMBA_CACHE_DIR/slaft``, else
 while numba compiles in it, LLVM optimises at level 2 (not numba's default 3) and skips loop
 strength reduction.  Neither changes floating-point arithmetic (results are bit for bit
 those of the defaults); together they cut the first run of a combination by about a fifth
-(docs/architecture.md, "Compile time").  Shortcuts in numba's front end are installed in
-the same scope (refcounting code without dead field extractions, inlining without copying
-the callee's scope once per block nor any source location, scalar operators not typed as
-ufuncs first, compile flags compared without a property call per option); the machine code
-is the same up to stack slots.  The
-parallel loops of batches compile with numba's defaults.  Both compile with the LLVM options
-of :func:`loop_options` (aliasing checks kept in the loop over runs).  A ``NUMBA_OPT`` set by
-the user wins.
+(docs/architecture.md, "Compile time").  The parallel loops of batches compile with
+numba's defaults.  Both compile inside :func:`loop_options`: LLVM options (aliasing checks
+kept in the loop over runs) and shortcuts in numba's front end (refcounting code without
+dead field extractions, inlining without copying the callee's scope once per block nor any
+source location, scalar operators not typed as ufuncs first, compile flags compared without
+a property call per option), with the same machine code up to stack slots and the order of
+some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -124,7 +123,7 @@ def _is_cached(mod: ModuleType) -> bool:
 _SCOPE = threading.Lock()
 _DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
 
-# Shortcuts in numba's front end, installed while a scope of compiling() is open; the
+# Shortcuts in numba's front end, installed while a scope of loop_options() is open; the
 # machine code is the same up to stack slots (docs/architecture.md, "Compile time").
 _NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
 _NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
@@ -234,13 +233,21 @@ _LOOP_DEPTH = [0]
 
 @contextmanager
 def loop_options() -> Iterator[None]:
-    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) while numba compiles
-    inside this scope; restored when the last open scope (of any thread) closes.  They do not
-    change floating-point arithmetic (vector lanes compute what the scalar loop did)."""
+    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and the shortcuts in
+    numba's front end (:func:`_get_meminfos`, :func:`_inline_ir`, :func:`_loc_deepcopy`,
+    :func:`_array_operator`, :func:`_config_values`) while numba compiles inside this scope;
+    restored when the last open scope (of any thread) closes.  They do not change
+    floating-point arithmetic (vector lanes compute what the scalar loop did; the front end
+    produces the same IR)."""
     with _SCOPE:
         if _LOOP_DEPTH[0] == 0:
             for on, _ in _LOOP_OPTIONS:
                 llvm.set_option("slaft", on)
+            numba_nrt.NRTContext.get_meminfos = _get_meminfos
+            numba_inline.InlineWorker.inline_ir = _inline_ir
+            numba_npydecl.NumpyRulesArrayOperator.generic = _array_operator
+            numba_targetconfig.TargetConfig.values = _config_values
+            numba_ir.Loc.__deepcopy__ = _loc_deepcopy
         _LOOP_DEPTH[0] += 1
     try:
         yield
@@ -250,6 +257,14 @@ def loop_options() -> Iterator[None]:
             if _LOOP_DEPTH[0] == 0:
                 for _, off in _LOOP_OPTIONS:
                     llvm.set_option("slaft", off)
+                numba_nrt.NRTContext.get_meminfos = _NUMBA_GET_MEMINFOS
+                numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
+                numba_npydecl.NumpyRulesArrayOperator.generic = _NUMBA_ARRAY_OPERATOR
+                numba_targetconfig.TargetConfig.values = _NUMBA_CONFIG_VALUES
+                if _NUMBA_LOC_DEEPCOPY is None:
+                    del numba_ir.Loc.__deepcopy__
+                else:  # pragma: no cover - a numba that defines it
+                    numba_ir.Loc.__deepcopy__ = _NUMBA_LOC_DEEPCOPY
 
 
 @contextmanager
@@ -260,12 +275,9 @@ def compiling() -> Iterator[None]:
     strength reduction (LLVM's ``-disable-lsr``): together about a fifth of the cold compile
     of a combination (on ``run_chunk``, loop strength reduction alone took 1.4 s of code
     generation), with the same floating-point code (docs/architecture.md).
-    Also numba's front end skips work whose output LLVM deletes or nothing reads
-    (:func:`_get_meminfos`, :func:`_inline_ir`, :func:`_loc_deepcopy`,
-    :func:`_array_operator`, :func:`_config_values`).  All are restored when the last open
-    scope (of any thread) closes, so numba code compiled elsewhere keeps numba's defaults.
-    Inside, already compiled loops run as they are.  The options of :func:`loop_options`
-    hold inside too.
+    All are restored when the last open scope (of any thread) closes, so numba code compiled
+    elsewhere keeps numba's defaults.  Inside, already compiled loops run as they are.  The
+    options and front-end shortcuts of :func:`loop_options` hold inside too.
     """
     with _SCOPE:
         if _DEPTH[0] == 0:
@@ -273,11 +285,6 @@ def compiling() -> Iterator[None]:
             if "NUMBA_OPT" not in os.environ:
                 numba_config.OPT = numba_config._OptLevel(OPT_LEVEL)
             llvm.set_option("slaft", "-disable-lsr")
-            numba_nrt.NRTContext.get_meminfos = _get_meminfos
-            numba_inline.InlineWorker.inline_ir = _inline_ir
-            numba_npydecl.NumpyRulesArrayOperator.generic = _array_operator
-            numba_targetconfig.TargetConfig.values = _config_values
-            numba_ir.Loc.__deepcopy__ = _loc_deepcopy
         _DEPTH[0] += 1
     try:
         with loop_options():
@@ -288,14 +295,6 @@ def compiling() -> Iterator[None]:
             if _DEPTH[0] == 0:
                 llvm.set_option("slaft", "-disable-lsr=false")
                 numba_config.OPT = _DEPTH[1]
-                numba_nrt.NRTContext.get_meminfos = _NUMBA_GET_MEMINFOS
-                numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
-                numba_npydecl.NumpyRulesArrayOperator.generic = _NUMBA_ARRAY_OPERATOR
-                numba_targetconfig.TargetConfig.values = _NUMBA_CONFIG_VALUES
-                if _NUMBA_LOC_DEEPCOPY is None:
-                    del numba_ir.Loc.__deepcopy__
-                else:  # pragma: no cover - a numba that defines it
-                    numba_ir.Loc.__deepcopy__ = _NUMBA_LOC_DEEPCOPY
 
 
 def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
