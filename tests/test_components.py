@@ -433,3 +433,38 @@ def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin(tmp_path) 
     from slaft.models.plants import matrix
 
     assert type(pickle.loads(pickle.dumps(matrix.rates))) is Kernel
+
+
+def test_a_cache_written_before_a_class_moved_is_a_miss_not_a_crash(tmp_path) -> None:
+    """numba unpickles a kernel's cache index before checking that it is fresh: after an
+    upgrade that renamed a parameter class, its old index raised AttributeError.  Inside
+    slaft's compile scopes an unreadable index or entry is a cache miss (compiled again)."""
+    import os
+    import subprocess
+    import sys
+
+    mod = tmp_path / "stalemod.py"
+    src = (
+        "from typing import NamedTuple\nimport numba\n\n\nclass {cls}(NamedTuple):\n"
+        "    a: float\n\n\n@numba.njit(cache=True)\ndef f(p):\n    return p.a * 2.0\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb"), "PYTHONPATH":
+           os.pathsep.join([str(tmp_path), *sys.path])}  # fmt: skip
+
+    def run(code: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
+
+    mod.write_text(src.format(cls="Old"))
+    first = run("import stalemod; print(stalemod.f(stalemod.Old(1.5)))")
+    assert first.returncode == 0 and first.stdout.split() == ["3.0"], first.stderr
+    assert list((tmp_path / "nb").rglob("*.nbi"))
+    mod.write_text(src.format(cls="New"))  # the class of the cached signature is gone
+    plain = run("import stalemod; print(stalemod.f(stalemod.New(1.5)))")
+    assert plain.returncode != 0 and "AttributeError" in plain.stderr  # numba's own loader
+    ours = run(
+        "import stalemod\nfrom slaft.sim.compile import loop_options\n"
+        "with loop_options():\n    print(stalemod.f(stalemod.New(1.5)))\n"
+        "print(stalemod.f(stalemod.New(2.0)))\n"  # the new index is readable outside too
+    )
+    assert ours.returncode == 0 and ours.stdout.split() == ["3.0", "4.0"], ours.stderr

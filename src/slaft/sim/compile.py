@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import pickle
 import sys
 import threading
 from collections.abc import Iterator
@@ -41,6 +42,7 @@ from types import ModuleType
 
 import llvmlite.binding as llvm
 import numba
+from numba.core import caching as numba_caching
 from numba.core import config as numba_config
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
@@ -130,6 +132,12 @@ _NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
 _NUMBA_ARRAY_OPERATOR = numba_npydecl.NumpyRulesArrayOperator.generic
 _NUMBA_CONFIG_VALUES = numba_targetconfig.TargetConfig.values
 _NUMBA_LOC_DEEPCOPY = getattr(numba_ir.Loc, "__deepcopy__", None)  # None: copy's generic one
+_NUMBA_LOAD_INDEX = numba_caching.IndexDataCacheFile._load_index
+_NUMBA_LOAD_ENTRY = numba_caching.IndexDataCacheFile.load
+#: What unpickling a cache file written by another version of slaft can raise (a parameter
+#: class that moved or was renamed, a truncated file).
+_UNREADABLE = (AttributeError, ImportError, EOFError, IndexError, TypeError, ValueError,
+               pickle.UnpicklingError)  # fmt: skip
 _CONFIG_DEFAULTS: dict = {}  # TargetConfig subclass -> its options' defaults
 _HAS_MEMINFO: dict = {}  # numba type -> whether its data model holds an NRT meminfo
 
@@ -221,6 +229,29 @@ def _loc_deepcopy(self, memo):  # type: ignore[no-untyped-def]
     return self
 
 
+def _load_index(self):  # type: ignore[no-untyped-def]
+    """numba's on-disk cache index of a kernel, or an empty one when it cannot be read.
+
+    numba unpickles the index (its keys hold the kernels' argument types, e.g. slaft's
+    parameter classes) before it checks whether the index is fresh, so a cache written by
+    an older slaft whose classes have since moved raised an ``AttributeError`` instead of
+    recompiling.  Empty is a cache miss: numba compiles and writes a new index.
+    """
+    try:
+        return _NUMBA_LOAD_INDEX(self)
+    except _UNREADABLE:
+        return {}
+
+
+def _load_entry(self, key):  # type: ignore[no-untyped-def]
+    """numba's cache entry of ``key``, or a miss (None) when its data file cannot be read
+    (numba already treats a missing one so)."""
+    try:
+        return _NUMBA_LOAD_ENTRY(self, key)
+    except _UNREADABLE:
+        return None
+
+
 #: LLVM options of every compile of slaft's loops (serial and parallel), set while a scope of
 #: :func:`loop_options` is open.  ``-hoist-runtime-checks=false``: the loop vectoriser's
 #: aliasing checks of an inner loop over runs stay in that loop.  Hoisted into the loop over
@@ -233,9 +264,10 @@ _LOOP_DEPTH = [0]
 
 @contextmanager
 def loop_options() -> Iterator[None]:
-    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and the shortcuts in
+    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`), the shortcuts in
     numba's front end (:func:`_get_meminfos`, :func:`_inline_ir`, :func:`_loc_deepcopy`,
-    :func:`_array_operator`, :func:`_config_values`) while numba compiles inside this scope;
+    :func:`_array_operator`, :func:`_config_values`) and unreadable cache files as cache
+    misses (:func:`_load_index`, :func:`_load_entry`) while numba compiles inside this scope;
     restored when the last open scope (of any thread) closes.  They do not change
     floating-point arithmetic (vector lanes compute what the scalar loop did; the front end
     produces the same IR)."""
@@ -248,6 +280,8 @@ def loop_options() -> Iterator[None]:
             numba_npydecl.NumpyRulesArrayOperator.generic = _array_operator
             numba_targetconfig.TargetConfig.values = _config_values
             numba_ir.Loc.__deepcopy__ = _loc_deepcopy
+            numba_caching.IndexDataCacheFile._load_index = _load_index
+            numba_caching.IndexDataCacheFile.load = _load_entry
         _LOOP_DEPTH[0] += 1
     try:
         yield
@@ -261,6 +295,8 @@ def loop_options() -> Iterator[None]:
                 numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
                 numba_npydecl.NumpyRulesArrayOperator.generic = _NUMBA_ARRAY_OPERATOR
                 numba_targetconfig.TargetConfig.values = _NUMBA_CONFIG_VALUES
+                numba_caching.IndexDataCacheFile._load_index = _NUMBA_LOAD_INDEX
+                numba_caching.IndexDataCacheFile.load = _NUMBA_LOAD_ENTRY
                 if _NUMBA_LOC_DEEPCOPY is None:
                     del numba_ir.Loc.__deepcopy__
                 else:  # pragma: no cover - a numba that defines it
