@@ -18,7 +18,8 @@ d. with ``--ref PATH`` (another checkout of slaft, e.g. ``git worktree add /tmp/
    and of the two 170-s studies, min and median of ``--repeats``, and the ratio.
 e. ``--cold N``: CPU time of the first run of each combination (unicycle/slaft,
    matrix/slaft, and paper-3d-realistic's matrix/slaft/sampled/sampled) in a fresh process
-   with an empty cache, N times (min).
+   with an empty cache, N rounds (min, median); with ``--ref PATH`` alternately with that
+   checkout, and the ratio of each round.
 
 ``--only abcde`` runs a subset of the sections (default: a, b, c; d with ``--ref``, e with
 ``--cold``).
@@ -116,11 +117,15 @@ _COLD = textwrap.dedent(
 )
 
 
-def cold_compile(studies: str = "(study_2d, study_3d)") -> list[float] | None:
+def cold_compile(
+    studies: str = "(study_2d, study_3d)", src: Path | None = None
+) -> list[float] | None:
     """First 1-s run of each study in a fresh process with an empty numba cache:
-    (wall, CPU) seconds per study, in order."""
+    (wall, CPU) seconds per study, in order; with ``src``, of the slaft found there."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp, SLAFT_CACHE_DIR=tmp)
+        if src is not None:
+            env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
         res = subprocess.run(
             [sys.executable, "-c", _COLD.format(here=str(HERE), studies=studies)],
             env=env, capture_output=True, text=True, timeout=900,
@@ -360,35 +365,49 @@ def bench_reference(ref: Path, repeats: int, which: str = "10k,1k,2d,3d") -> Non
 
 
 # ------------------------------------------------------------------ e. cold compile CPU time
-def bench_cold(repeats: int) -> None:
-    """CPU time of the first run of a combination in a fresh process with an empty cache."""
-    print(f"== e. cold start: first 1-s run of a combination, empty cache, min of {repeats}")
-    runs: dict[str, list[list[float]]] = {"2-D then 3-D": [], "3-D alone": [],
-                                          "realistic alone": []}  # fmt: skip
+_COLD_CASES = (("2-D then 3-D", "(study_2d, study_3d)"), ("3-D alone", "(study_3d,)"),
+               ("realistic alone", "(study_realistic,)"))  # fmt: skip
+_COLD_LABELS = {
+    "2-D then 3-D": ("unicycle/slaft (2-D) from an empty cache",
+                     "matrix/slaft (3-D) next (law kernels cached)"),
+    "3-D alone": ("matrix/slaft (3-D) from an empty cache",),
+    "realistic alone": ("matrix/slaft/sampled/sampled (paper-3d-realistic) from an empty cache",),
+}  # fmt: skip
+
+
+def bench_cold(repeats: int, ref: Path | None = None) -> None:
+    """CPU time of the first run of a combination in a fresh process with an empty cache;
+    with ``ref``, that checkout's too, alternately (this, ref, this, ref, ...): the host's
+    speed drifts, so only the per-round ratios compare."""
+    src = None if ref is None else ref / "src"
+    if src is not None and not (src / "slaft").is_dir():
+        raise SystemExit(f"--ref {ref}: no src/slaft there")
+    print(f"== e. cold start: first 1-s run of a combination, empty cache, {repeats} rounds"
+          + ("" if ref is None else f", alternately with {ref}"))  # fmt: skip
+    runs: dict[tuple[str, str], list[list[float]]] = {}
     for _ in range(repeats):
-        for key, studies in (("2-D then 3-D", "(study_2d, study_3d)"),
-                             ("3-D alone", "(study_3d,)"),
-                             ("realistic alone", "(study_realistic,)")):  # fmt: skip
-            load = os.getloadavg()[0]
-            out = cold_compile(studies)
-            if out is not None:
-                runs[key].append([*out, load])
-    for key, rows in runs.items():
-        if not rows:
+        for key, studies in _COLD_CASES:
+            for who, where in (("this", None), ("ref", src)) if src else (("this", None),):
+                load = os.getloadavg()[0]
+                out = cold_compile(studies, where)
+                if out is not None:
+                    runs.setdefault((key, who), []).append([*out, load])
+    for key, _ in _COLD_CASES:
+        this = np.array(runs.get((key, "this"), []))
+        if not this.size:
             continue
-        arr = np.array(rows)
-        loads = ", ".join(f"{x:.2f}" for x in arr[:, -1])
-        if key == "2-D then 3-D":
-            print(f"unicycle/slaft (2-D) from an empty cache: CPU {arr[:, 1].min():.1f} s, "
-                  f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
-            print(f"matrix/slaft (3-D) next (law kernels cached): CPU {arr[:, 3].min():.1f} s, "
-                  f"wall {arr[:, 2].min():.1f} s")  # fmt: skip
-        elif key == "3-D alone":
-            print(f"matrix/slaft (3-D) from an empty cache: CPU {arr[:, 1].min():.1f} s, "
-                  f"wall {arr[:, 0].min():.1f} s")  # fmt: skip
-        else:
-            print(f"matrix/slaft/sampled/sampled (paper-3d-realistic) from an empty cache: "
-                  f"CPU {arr[:, 1].min():.1f} s, wall {arr[:, 0].min():.1f} s")  # fmt: skip
+        other = np.array(runs.get((key, "ref"), []))
+        for i, label in enumerate(_COLD_LABELS[key]):
+            cpu = this[:, 2 * i + 1]
+            line = f"{label}: CPU min {cpu.min():.1f} s, median {np.median(cpu):.1f} s"
+            if other.size:
+                rc = other[:, 2 * i + 1]
+                n = min(cpu.size, rc.size)
+                ratios = ", ".join(f"{x:.2f}" for x in cpu[:n] / rc[:n])
+                line += (f"; ref min {rc.min():.1f} s, median {np.median(rc):.1f} s; "
+                         f"this/ref per round {ratios}")  # fmt: skip
+            print(line)
+        loads = ", ".join(f"{x:.2f}" for x in this[:, -1])
         print(f"  (1-minute load average before each try: {loads})")
     print(
         "CPU = time.process_time() of the first simulate() call (compile + the 1-s run, "
@@ -400,7 +419,7 @@ def bench_cold(repeats: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (about a minute)")
-    ap.add_argument("--ref", type=Path, help="another checkout to time side by side (d)")
+    ap.add_argument("--ref", type=Path, help="another checkout to time side by side (d, e)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats of d (default 7)")
     ap.add_argument("--cases", default="10k,1k,2d,3d", help="cases of d (default: all)")
     ap.add_argument("--cold", type=int, default=0, metavar="N", help="cold starts of e")
@@ -420,7 +439,7 @@ def main() -> None:
             raise SystemExit("section d needs --ref PATH")
         bench_reference(args.ref, args.repeats, args.cases)
     if "e" in only:
-        bench_cold(max(args.cold, 1))
+        bench_cold(max(args.cold, 1), args.ref)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"total benchmark time {time.perf_counter() - t0:.0f} s; load average at the end: "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numba threading layer used: "

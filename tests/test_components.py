@@ -396,7 +396,7 @@ def test_the_operator_shortcut_types_as_numba_does() -> None:
     assert npydecl.NumpyRulesArrayOperator.generic is C._NUMBA_ARRAY_OPERATOR
 
 
-def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin(tmp_path) -> None:
+def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin() -> None:
     """`kernel`: compiled code calls it without numba's CPython wrapper; a call from Python
     goes to a twin compiled with one, with the same result; it pickles by reference."""
     import pickle

@@ -252,6 +252,19 @@ def _load_entry(self, key):  # type: ignore[no-untyped-def]
         return None
 
 
+#: What :func:`loop_options` replaces in numba while it is open: (class, attribute, slaft's,
+#: numba's; None when numba's class does not define it).
+_PATCHES = (
+    (numba_nrt.NRTContext, "get_meminfos", _get_meminfos, _NUMBA_GET_MEMINFOS),
+    (numba_inline.InlineWorker, "inline_ir", _inline_ir, _NUMBA_INLINE_IR),
+    (numba_npydecl.NumpyRulesArrayOperator, "generic", _array_operator, _NUMBA_ARRAY_OPERATOR),
+    (numba_targetconfig.TargetConfig, "values", _config_values, _NUMBA_CONFIG_VALUES),
+    (numba_ir.Loc, "__deepcopy__", _loc_deepcopy, _NUMBA_LOC_DEEPCOPY),
+    (numba_caching.IndexDataCacheFile, "_load_index", _load_index, _NUMBA_LOAD_INDEX),
+    (numba_caching.IndexDataCacheFile, "load", _load_entry, _NUMBA_LOAD_ENTRY),
+)
+
+
 #: LLVM options of every compile of slaft's loops (serial and parallel), set while a scope of
 #: :func:`loop_options` is open.  ``-hoist-runtime-checks=false``: the loop vectoriser's
 #: aliasing checks of an inner loop over runs stay in that loop.  Hoisted into the loop over
@@ -264,24 +277,20 @@ _LOOP_DEPTH = [0]
 
 @contextmanager
 def loop_options() -> Iterator[None]:
-    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`), the shortcuts in
-    numba's front end (:func:`_get_meminfos`, :func:`_inline_ir`, :func:`_loc_deepcopy`,
-    :func:`_array_operator`, :func:`_config_values`) and unreadable cache files as cache
-    misses (:func:`_load_index`, :func:`_load_entry`) while numba compiles inside this scope;
-    restored when the last open scope (of any thread) closes.  They do not change
+    """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and numba's methods
+    replaced by :data:`_PATCHES` (the shortcuts in numba's front end :func:`_get_meminfos`,
+    :func:`_inline_ir`, :func:`_loc_deepcopy`, :func:`_array_operator`, :func:`_config_values`;
+    unreadable cache files as cache misses, :func:`_load_index`, :func:`_load_entry`) while
+    numba compiles inside this scope; restored when the last open scope (of any thread)
+    closes.  They do not change
     floating-point arithmetic (vector lanes compute what the scalar loop did; the front end
     produces the same IR)."""
     with _SCOPE:
         if _LOOP_DEPTH[0] == 0:
             for on, _ in _LOOP_OPTIONS:
                 llvm.set_option("slaft", on)
-            numba_nrt.NRTContext.get_meminfos = _get_meminfos
-            numba_inline.InlineWorker.inline_ir = _inline_ir
-            numba_npydecl.NumpyRulesArrayOperator.generic = _array_operator
-            numba_targetconfig.TargetConfig.values = _config_values
-            numba_ir.Loc.__deepcopy__ = _loc_deepcopy
-            numba_caching.IndexDataCacheFile._load_index = _load_index
-            numba_caching.IndexDataCacheFile.load = _load_entry
+            for owner, name, ours, _ in _PATCHES:
+                setattr(owner, name, ours)
         _LOOP_DEPTH[0] += 1
     try:
         yield
@@ -291,16 +300,11 @@ def loop_options() -> Iterator[None]:
             if _LOOP_DEPTH[0] == 0:
                 for _, off in _LOOP_OPTIONS:
                     llvm.set_option("slaft", off)
-                numba_nrt.NRTContext.get_meminfos = _NUMBA_GET_MEMINFOS
-                numba_inline.InlineWorker.inline_ir = _NUMBA_INLINE_IR
-                numba_npydecl.NumpyRulesArrayOperator.generic = _NUMBA_ARRAY_OPERATOR
-                numba_targetconfig.TargetConfig.values = _NUMBA_CONFIG_VALUES
-                numba_caching.IndexDataCacheFile._load_index = _NUMBA_LOAD_INDEX
-                numba_caching.IndexDataCacheFile.load = _NUMBA_LOAD_ENTRY
-                if _NUMBA_LOC_DEEPCOPY is None:
-                    del numba_ir.Loc.__deepcopy__
-                else:  # pragma: no cover - a numba that defines it
-                    numba_ir.Loc.__deepcopy__ = _NUMBA_LOC_DEEPCOPY
+                for owner, name, _, numba_s in _PATCHES:
+                    if numba_s is None:  # numba's class does not define it
+                        delattr(owner, name)
+                    else:
+                        setattr(owner, name, numba_s)
 
 
 @contextmanager
