@@ -176,20 +176,19 @@ def main() -> None:
               f"{rate_b * per_cli:.1f}x")  # fmt: skip
         print(f"d. peak memory: in-process sweep {mem_a:.0f} MB (this process during a.); "
               f"per worker: see below")  # fmt: skip
-        from distributed import Client, LocalCluster
+        from slaft.sweep.run import DEFAULT_BLOCK_SIZE, _client, run_block
+        from slaft.sweep.store import blocks
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                          dashboard_address=None) as cl, Client(cl) as cli:  # fmt: skip
-            # a fresh cluster measures one block of 32 runs per worker
-            blk = dataclasses.replace(spec, seeds=32)
-            from slaft.sweep.run import run_block
-            from slaft.sweep.store import blocks
-
-            futs = [cli.submit(run_block, blk, b, pure=False) for b in list(blocks(blk, 32))[:2]]
+        # a fresh cluster, set up as run_sweep's (docs/sweeps.md, "Start-up"), measures one
+        # block of the default size per worker
+        bs = DEFAULT_BLOCK_SIZE
+        with _client(2, None, None) as cli:
+            blk = dataclasses.replace(spec, seeds=bs)
+            futs = [cli.submit(run_block, blk, b, pure=False) for b in list(blocks(blk, bs))[:2]]
             cli.gather(futs)
             peaks = cli.run(_peak_mb)
         for w, mb in sorted(peaks.items()):
-            print(f"   worker {w}: peak RSS {mb:.0f} MB after a block of 32 runs")
+            print(f"   worker {w}: peak RSS {mb:.0f} MB after a block of {bs} runs")
 
 
 if __name__ == "__main__":

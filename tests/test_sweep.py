@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import os
 import re
 import signal
@@ -426,14 +427,20 @@ def test_cli_sweep_and_report(tmp_path: Path) -> None:
 
 
 _WORKER_PROBE = """
+import os
+import sys
+
 import numba  # the main module imports numba, as slaft's CLI does
 
 from slaft.sweep import run as sweep_run
 
 
 def probe():
+    # before anything of slaft is unpickled here: what the worker started with
+    preloaded = "slaft.sweep.run" in sys.modules
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     numba.set_num_threads(1)  # what run_block does in a worker: launches the pool
-    return numba.get_num_threads(), numba.njit(lambda x: x + 1)(1)
+    return numba.get_num_threads(), numba.njit(lambda x: x + 1)(1), preloaded, trim
 
 
 if __name__ == "__main__":
@@ -445,9 +452,14 @@ if __name__ == "__main__":
 def test_a_local_cluster_worker_compiles(tmp_path: Path) -> None:
     """A worker of slaft's LocalCluster launches numba's threads and then compiles.  A worker
     whose NUMBA_NUM_THREADS Dask set after its main module imported numba failed that
-    compile (a sweep on a cold cache did: "Cannot set NUMBA_NUM_THREADS ...")."""
+    compile (a sweep on a cold cache did: "Cannot set NUMBA_NUM_THREADS ...").  The worker
+    started with slaft imported (forked from a fork server that preloaded it, where the
+    platform has one) and without Dask's MALLOC_TRIM_THRESHOLD_ (docs/sweeps.md, "Start-up")."""
     script = write(tmp_path, _WORKER_PROBE, name="probe.py")
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")}  # fmt: skip
     res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                          env=env, cwd=tmp_path, timeout=300)  # fmt: skip
-    assert res.returncode == 0 and res.stdout.strip() == "(1, 2)", res.stderr[-800:]
+    forkserver = "forkserver" in multiprocessing.get_all_start_methods()
+    assert res.returncode == 0, res.stderr[-800:]
+    assert res.stdout.strip() == f"(1, 2, {forkserver}, None)", res.stderr[-800:]

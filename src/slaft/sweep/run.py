@@ -18,6 +18,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -198,6 +199,40 @@ def _failures(path: Path) -> int:
     return int(np.count_nonzero((st != "") & (st != "ok")))
 
 
+#: What a LocalCluster's worker processes have imported when they start: they are forked
+#: from a server process that imported these once (docs/sweeps.md, "Start-up").
+WORKER_PRELOAD = ("distributed", "slaft.sweep.run")
+
+
+@contextlib.contextmanager
+def _local_cluster_config() -> Iterator[None]:
+    """Dask's settings for the worker processes of a LocalCluster (docs/sweeps.md, "Start-up").
+
+    - Workers start from a fork server that has imported :data:`WORKER_PRELOAD`, instead of
+      each spawned interpreter importing Dask and then slaft with its first task (where the
+      platform has fork servers and the Dask configuration keeps its default, ``spawn``).
+    - No ``MALLOC_TRIM_THRESHOLD_`` (Dask's default 65536): a fixed trim threshold turns off
+      glibc's dynamic mmap threshold, so that every array above 128 kB of every block was
+      mapped afresh and page-faulted in (a worker's system time 2.7× as long).
+    """
+    import multiprocessing
+
+    import dask
+
+    cfg: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+    fork = (dask.config.get("distributed.worker.multiprocessing-method") == "spawn"
+            and "forkserver" in multiprocessing.get_all_start_methods())  # fmt: skip
+    if fork:
+        cfg["distributed.worker.multiprocessing-method"] = "forkserver"
+    with dask.config.set(cfg):
+        if fork:
+            from distributed.utils import get_mp_context
+
+            # after Dask's own first call, which sets its preload list once per process
+            get_mp_context().set_forkserver_preload(list(WORKER_PRELOAD))
+        yield
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None,
             on_start: Callable[[str, str | None], None] | None) -> Iterator[Any]:  # fmt: skip
@@ -220,10 +255,11 @@ def _client(workers: int | None, scheduler: str | None,
     # imported its main module (numba, when that is slaft's CLI), and numba's first compile
     # then fails ("Cannot set NUMBA_NUM_THREADS ..."); run_block limits each task to one
     # numba thread instead
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-    )  # fmt: skip
+    with _local_cluster_config():
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+        )  # fmt: skip
     client = Client(cluster)
     try:
         if on_start is not None:
@@ -296,17 +332,27 @@ def run_sweep(
         bs = stored
     else:
         bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
-    local = workers is None and scheduler is None
     with contextlib.ExitStack() as stack:
         fd = lock_directory(out)  # a second sweep into this folder fails at once
         stack.callback(os.close, fd)
-        # the cluster first: a scheduler that cannot be reached leaves nothing behind
-        client = None if local else stack.enter_context(_client(workers, scheduler, on_cluster))
-        if not path.exists():
-            scn = spec.scenario_at(spec.point(0))
-            out.mkdir(parents=True, exist_ok=True)
-            create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
-            write_new_file(out / SWEEP_COPY, spec.text, force=True)
+        # a scheduler first: one that cannot be reached leaves nothing behind; a LocalCluster
+        # starts while this thread creates the store (docs/sweeps.md, "Start-up")
+        client = None
+        starting = None
+        if scheduler is not None:
+            client = stack.enter_context(_client(workers, scheduler, on_cluster))
+        elif workers is not None:
+            pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
+            starting = pool.submit(stack.enter_context, _client(workers, None, on_cluster))
+        try:
+            if not path.exists():
+                scn = spec.scenario_at(spec.point(0))
+                out.mkdir(parents=True, exist_ok=True)
+                create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
+                write_new_file(out / SWEEP_COPY, spec.text, force=True)
+        finally:
+            if starting is not None:
+                client = starting.result()  # and a cluster that failed to start raises here
         done = done_blocks(path)
         todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
         total = spec.n_runs
