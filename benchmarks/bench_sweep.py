@@ -10,10 +10,12 @@ a. in-process: the whole sweep through :func:`slaft.sweep.run_sweep` (one proces
    numba's threads), runs/s;
 b. ``LocalCluster`` of 2 single-threaded workers (start-up included, and without it);
 c. single runs: a few ``slaft run``-equivalent runs (scenario, ``simulate`` of one run,
-   ``summarize``) timed, half of them before a. and half after b. (the machine's speed
-   drifts), and extrapolated to the sweep's count; c'. real ``slaft run``
+   ``summarize``) timed in three groups, before a., between a. and b., after b. (the
+   machine's speed drifts over minutes: a. is compared with the first two groups, b. with
+   the last two), and extrapolated to the sweep's count; c'. real ``slaft run``
    processes (start-up, load, simulate, summarize, write the run directory);
-d. the peak resident memory of this process during a. and of each worker process.
+d. the peak resident memory of this process during a. and of each worker process after
+   a block of the default size.
 
 The numbers depend on the machine's load (printed at the start).
 """
@@ -111,7 +113,8 @@ def single_runs(spec, n: int) -> list[float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000, help="runs of the sweep (default 1000)")
-    ap.add_argument("--singles", type=int, default=8, help="single runs to time (default 8)")
+    ap.add_argument("--singles", type=int, default=12,
+                    help="single runs to time, in three groups (default 12)")  # fmt: skip
     ap.add_argument("--cli-only", action="store_true", help="only c'. (slaft run processes)")
     args = ap.parse_args()
     seeds = max(1, args.runs // 4)
@@ -136,8 +139,11 @@ def main() -> None:
         # serial one that single-threaded Dask workers and single runs use
         run_sweep(dataclasses.replace(spec, seeds=16), Path(tmp) / "warm")
         run_sweep(dataclasses.replace(spec, seeds=1), Path(tmp) / "warm1")
-        # c. is timed half before a. and half after b.: the host's speed drifts over minutes
-        early = single_runs(spec, args.singles - args.singles // 2)
+        # c. is timed in three groups, before a., between a. and b., after b.: the host's
+        # speed drifts over minutes, so each sweep is compared with the single runs timed
+        # next to it (its two neighbouring groups)
+        group = max(1, args.singles // 3)
+        early = single_runs(spec, group)
 
         _reset_peak()
         t0 = time.perf_counter()
@@ -147,6 +153,7 @@ def main() -> None:
         print(f"a. in-process, batched:      {a.runs_now} runs in {ta:7.1f} s = "
               f"{rate_a:7.2f} runs/s ({a.failures} not ok)")  # fmt: skip
         mem_a = _peak_mb()
+        middle = single_runs(spec, group)
 
         up: list[float] = []
         t0 = time.perf_counter()
@@ -159,16 +166,19 @@ def main() -> None:
               f"{rate_b:7.2f} runs/s incl. start-up, {rate_b_run:7.2f} runs/s after it "
               f"({rate_b / rate_a:.2f}x in-process)")  # fmt: skip
 
-        late = single_runs(spec, args.singles // 2)
-        times = early + late
-        per = sorted(times)[len(times) // 2]
-        rate_c = 1.0 / per
-        half = (sorted(early)[len(early) // 2], sorted(late)[len(late) // 2] if late else 0.0)
-        print(f"c. single runs:              median {per:.3f} s/run over {args.singles} "
-              f"(before a. {half[0]:.3f}, after b. {half[1]:.3f}) = "
-              f"{rate_c:7.2f} runs/s -> {runs} runs in {runs * per:.0f} s (extrapolated); "
-              f"in-process batched is {rate_a / rate_c:.1f}x, the cluster "
-              f"{rate_b / rate_c:.1f}x")  # fmt: skip
+        late = single_runs(spec, group)
+
+        def med(t: list[float]) -> float:
+            return sorted(t)[len(t) // 2]
+
+        per = med(early + middle + late)
+        per_a, per_b = med(early + middle), med(middle + late)
+        print(f"c. single runs:              median {per:.3f} s/run over {3 * group} "
+              f"(before a. {med(early):.3f}, between a. and b. {med(middle):.3f}, after b. "
+              f"{med(late):.3f}) = {1.0 / per:7.2f} runs/s -> {runs} runs in {runs * per:.0f} s "
+              f"(extrapolated); in-process batched is {rate_a * per_a:.1f}x the single runs "
+              f"next to it (median {per_a:.3f} s), the cluster {rate_b * per_b:.1f}x "
+              f"(median {per_b:.3f} s)")  # fmt: skip
         per_cli = cli_runs(f, args.singles // 2)
         print(f"c'. `slaft run` processes:    median {per_cli:.2f} s/run over {args.singles // 2}"
               f" (a new process per run: start-up, load, simulate, summarize, write result.nc,"
