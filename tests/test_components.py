@@ -396,6 +396,93 @@ def test_the_operator_shortcut_types_as_numba_does() -> None:
     assert npydecl.NumpyRulesArrayOperator.generic is C._NUMBA_ARRAY_OPERATOR
 
 
+def _ir_sample(x, n, *rest, scale=2.0):  # type: ignore[no-untyped-def]
+    """A function whose numba IR holds calls with keywords, tuples, star arguments,
+    slices, attribute and item accesses, a loop and branches (for the shortcuts below)."""
+    out = np.zeros((n, 3))
+    acc = 0.0
+    for i in range(n):
+        if x[i] > 0.0 and i % 2 == 0:
+            out[i, :] = np.minimum(x[i : i + 3], scale) * (i, 1.0, 2.0)[i % 3]
+        else:
+            acc += max(x[i], *rest) if rest else x[i] ** 2
+    t = (acc, out.shape[0], {"k": acc}["k"])
+    return out.sum(axis=None) + t[0] + len(t)
+
+
+def _ir_of(fn):  # type: ignore[no-untyped-def]
+    from numba.core.compiler import run_frontend
+
+    return run_frontend(fn, inline_closures=True)
+
+
+def test_the_use_list_shortcut_lists_numba_s_variables() -> None:
+    """Inside `compiling` an instruction's variables (numba's use-def analyses) are the same
+    objects in the same order as numba's `_rec_list_vars` gives, for every statement and
+    every expression of a function's IR."""
+    from numba.core import ir
+
+    from slaft.sim import compile as C
+
+    func_ir = _ir_of(_ir_sample)
+    insts = []
+    for block in func_ir.blocks.values():
+        for stmt in block.body:
+            insts.append(stmt)
+            if isinstance(stmt, ir.Assign) and isinstance(stmt.value, ir.Inst):
+                insts.append(stmt.value)
+    numba_s = [inst.list_vars() for inst in insts]
+    assert sum(map(len, numba_s)) > 50 and ir.Inst._rec_list_vars is C._NUMBA_REC_LIST_VARS
+    with C.compiling():
+        assert ir.Inst._rec_list_vars is C._rec_list_vars
+        ours = [inst.list_vars() for inst in insts]
+        mixed = C._rec_list_vars(insts[0], [func_ir.arg_names, (insts[:3], {"a": insts[3]})])
+    assert [[id(v) for v in vs] for vs in ours] == [[id(v) for v in vs] for vs in numba_s]
+    numba_mixed = C._NUMBA_REC_LIST_VARS(
+        insts[0], [func_ir.arg_names, (insts[:3], {"a": insts[3]})]
+    )
+    assert [id(v) for v in mixed] == [id(v) for v in numba_mixed] and len(mixed) > 3
+    assert ir.Inst._rec_list_vars is C._NUMBA_REC_LIST_VARS
+
+
+def test_the_postprocessor_shortcut_leaves_numba_s_ir_and_lifetimes() -> None:
+    """Inside `compiling` numba's post-processor leaves the same IR and, when asked, the same
+    variable lifetimes as numba's; it computes the live variables at block entries when it
+    emits dels (the run before lowering) and for generators, as numba does."""
+    from numba.core import postproc
+
+    from slaft.sim import compile as C
+
+    def gen(n):  # type: ignore[no-untyped-def]
+        for i in range(n):
+            yield i * 2
+
+    def lifetimes(vlt):  # type: ignore[no-untyped-def]
+        d = vlt.deadmaps
+        return (sorted(vlt.cfg.topo_order()), vlt.usedefs, vlt.livemap,
+                (d.internal, d.escaping, d.combined))  # fmt: skip
+
+    for fn, emit_dels in ((_ir_sample, False), (_ir_sample, True), (gen, False)):
+        theirs, ours = _ir_of(fn), _ir_of(fn)
+        for f in (theirs, ours):
+            f.block_entry_vars = {}  # run_frontend ran numba's post-processor
+        postproc.PostProcessor(theirs).run(emit_dels)
+        with C.compiling():
+            assert postproc.PostProcessor.run is C._postprocess
+            postproc.PostProcessor(ours).run(emit_dels)
+        assert ours.dump_to_string() == theirs.dump_to_string()
+        assert lifetimes(ours.variable_lifetime) == lifetimes(theirs.variable_lifetime)
+        assert (ours.generator_info is None) == (fn is _ir_sample)
+        entry = [sorted(f.block_entry_vars.get(b, ())) for f in (ours, theirs)
+                 for b in f.blocks.values()]  # fmt: skip
+        n = len(theirs.blocks)
+        if emit_dels or fn is gen:  # numba's own run
+            assert entry[:n] == entry[n:] and len(ours.block_entry_vars) == n
+        else:
+            assert not ours.block_entry_vars and len(theirs.block_entry_vars) == n
+    assert postproc.PostProcessor.run is C._NUMBA_POSTPROCESS
+
+
 def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin() -> None:
     """`kernel`: compiled code calls it without numba's CPython wrapper; a call from Python
     goes to a twin compiled with one, with the same result; it pickles by reference."""

@@ -22,8 +22,9 @@ numba's defaults.  Both compile inside :func:`loop_options`: LLVM options (alias
 kept in the loop over runs) and shortcuts in numba's front end (refcounting code without
 dead field extractions, inlining without copying the callee's scope once per block nor any
 source location, scalar operators not typed as ufuncs first, compile flags compared without
-a property call per option), with the same machine code up to stack slots and the order of
-some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
+a property call per option, variable lifetimes computed only where read, an instruction's
+variables listed without a list per level), with the same machine code up to stack slots
+and the order of some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -46,7 +47,9 @@ from numba.core import caching as numba_caching
 from numba.core import config as numba_config
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
+from numba.core import postproc as numba_postproc
 from numba.core import targetconfig as numba_targetconfig
+from numba.core import transforms as numba_transforms
 from numba.core import types as numba_types
 from numba.core.runtime import context as numba_nrt
 from numba.core.typing import npydecl as numba_npydecl
@@ -134,6 +137,8 @@ _NUMBA_CONFIG_VALUES = numba_targetconfig.TargetConfig.values
 _NUMBA_LOC_DEEPCOPY = getattr(numba_ir.Loc, "__deepcopy__", None)  # None: copy's generic one
 _NUMBA_LOAD_INDEX = numba_caching.IndexDataCacheFile._load_index
 _NUMBA_LOAD_ENTRY = numba_caching.IndexDataCacheFile.load
+_NUMBA_POSTPROCESS = numba_postproc.PostProcessor.run
+_NUMBA_REC_LIST_VARS = numba_ir.Inst._rec_list_vars
 #: What unpickling a cache file written by another version of slaft can raise (a parameter
 #: class that moved or was renamed, a truncated file).
 _UNREADABLE = (AttributeError, ImportError, EOFError, IndexError, TypeError, ValueError,
@@ -252,6 +257,62 @@ def _load_entry(self, key):  # type: ignore[no-untyped-def]
         return None
 
 
+def _postprocess(self, emit_dels=False, extend_lifetimes=False):  # type: ignore[no-untyped-def]
+    """numba's ``PostProcessor.run`` without the variables live at each block's entry when
+    nothing reads them.  numba runs it after most passes that change the IR and computes,
+    each time, the use-def, liveness and dead-variable maps of the whole function to fill
+    ``block_entry_vars``, which only object-mode lowering and generators read; the run
+    with ``emit_dels`` (``IRLegalization``, the last pass before lowering, in nopython and
+    object mode alike) computes them again for lowering.  Here the other runs leave the
+    variable lifetimes lazy, as numba's own ``CanonicalizeLoopEntry``/``Exit`` do."""
+    func_ir = self.func_ir
+    if emit_dels or func_ir.is_generator:
+        return _NUMBA_POSTPROCESS(self, emit_dels, extend_lifetimes)
+    func_ir.blocks = numba_transforms.canonicalize_cfg(func_ir.blocks)
+    func_ir.variable_lifetime = numba_postproc.VariableLifetime(func_ir.blocks)
+    func_ir.generator_info = None
+    return None
+
+
+_VAR, _INST, _SEQ, _MAP = 1, 2, 3, 4
+_LIST_KIND: dict[type, int] = {}  # class -> how numba's _rec_list_vars treats its instances
+
+
+def _list_kind(cls: type) -> int:
+    kind = _LIST_KIND.get(cls)
+    if kind is None:
+        kind = _LIST_KIND[cls] = (
+            _VAR if issubclass(cls, numba_ir.Var) else _INST if issubclass(cls, numba_ir.Inst)
+            else _SEQ if issubclass(cls, (list, tuple)) else _MAP if issubclass(cls, dict)
+            else 0
+        )  # fmt: skip
+    return kind
+
+
+def _collect_vars(val, out: list) -> None:  # type: ignore[no-untyped-def]
+    kind = _LIST_KIND.get(type(val))
+    if kind is None:
+        kind = _list_kind(type(val))
+    if kind == 0:
+        return
+    if kind == _VAR:
+        out.append(val)
+    elif kind == _INST:
+        out.extend(val.list_vars())
+    else:
+        for v in val if kind == _SEQ else val.values():
+            _collect_vars(v, out)
+
+
+def _rec_list_vars(self, val):  # type: ignore[no-untyped-def]
+    """numba's ``Inst._rec_list_vars`` (the variables an instruction uses, in order), with
+    one list per call instead of one per level and a class's kind looked up once: numba's
+    use-def analyses call it about a million times in the first run of a combination."""
+    out: list = []
+    _collect_vars(val, out)
+    return out
+
+
 #: What :func:`loop_options` replaces in numba while it is open: (class, attribute, slaft's,
 #: numba's; None when numba's class does not define it).
 _PATCHES = (
@@ -262,6 +323,8 @@ _PATCHES = (
     (numba_ir.Loc, "__deepcopy__", _loc_deepcopy, _NUMBA_LOC_DEEPCOPY),
     (numba_caching.IndexDataCacheFile, "_load_index", _load_index, _NUMBA_LOAD_INDEX),
     (numba_caching.IndexDataCacheFile, "load", _load_entry, _NUMBA_LOAD_ENTRY),
+    (numba_postproc.PostProcessor, "run", _postprocess, _NUMBA_POSTPROCESS),
+    (numba_ir.Inst, "_rec_list_vars", _rec_list_vars, _NUMBA_REC_LIST_VARS),
 )
 
 
@@ -279,7 +342,8 @@ _LOOP_DEPTH = [0]
 def loop_options() -> Iterator[None]:
     """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and numba's methods
     replaced by :data:`_PATCHES` (the shortcuts in numba's front end :func:`_get_meminfos`,
-    :func:`_inline_ir`, :func:`_loc_deepcopy`, :func:`_array_operator`, :func:`_config_values`;
+    :func:`_inline_ir`, :func:`_loc_deepcopy`, :func:`_array_operator`, :func:`_config_values`,
+    :func:`_postprocess`, :func:`_rec_list_vars`;
     unreadable cache files as cache misses, :func:`_load_index`, :func:`_load_entry`) while
     numba compiles inside this scope; restored when the last open scope (of any thread)
     closes.  They do not change
