@@ -328,12 +328,12 @@ def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
 
     with C.compiling():
         assert rtctx.NRTContext.get_meminfos is C._get_meminfos
-        assert icc.InlineWorker.inline_ir is C._inline_ir
+        assert icc.InlineWorker.inline_function is C._inline_function
     with C.loop_options():
         assert rtctx.NRTContext.get_meminfos is C._get_meminfos
-        assert icc.InlineWorker.inline_ir is C._inline_ir
+        assert icc.InlineWorker.inline_function is C._inline_function
     assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS
-    assert icc.InlineWorker.inline_ir is C._NUMBA_INLINE_IR
+    assert icc.InlineWorker.inline_function is C._NUMBA_INLINE_FUNCTION
     import copy
 
     from numba.core import ir
@@ -481,6 +481,71 @@ def test_the_postprocessor_shortcut_leaves_numba_s_ir_and_lifetimes() -> None:
         else:
             assert not ours.block_entry_vars and len(theirs.block_entry_vars) == n
     assert postproc.PostProcessor.run is C._NUMBA_POSTPROCESS
+
+
+def _canonical_ir(text: str) -> str:
+    """numba IR as text without what differs between two compiles of one function: the
+    unique numbers in names (of inlined callees too), block labels (from a global counter)
+    and the padding that follows them."""
+    import re
+
+    text = re.sub(r"\$\d+|_v\d+", "#", text)
+    labels: dict[str, str] = {}
+    for m in re.finditer(r"^label (\d+):", text, re.M):
+        labels.setdefault(m.group(1), f"L{len(labels)}")
+
+    def line(s: str) -> str:
+        if s.lstrip().startswith(("label ", "jump ", "branch ")):
+            s = re.sub(r"\b\d+\b", lambda m: labels.get(m.group(0), m.group(0)), s)
+        return re.sub(" +", " ", s)
+
+    return "\n".join(map(line, text.splitlines()))
+
+
+def _callee(x, k):  # type: ignore[no-untyped-def]
+    s = 0.0
+    for i in range(x.shape[0]):
+        if x[i] > k:
+            s += x[i] * k
+    return s
+
+
+def test_inlining_without_copies_gives_numba_s_ir() -> None:
+    """Inside `compiling` a callee with ``inline="always"`` is inlined without copying its
+    IR: a function inlining it twice has the same IR before lowering as with numba's
+    inliner, and the same result."""
+    from numba import njit, types
+    from numba.core.compiler import CompilerBase, DefaultPassBuilder
+    from numba.core.typed_passes import NativeLowering
+    from numba.core.untyped_passes import PreserveIR
+
+    from slaft.sim import compile as C
+
+    class Keep(CompilerBase):  # numba's pipeline, keeping the IR that is lowered
+        def define_pipelines(self):  # type: ignore[no-untyped-def]
+            pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.add_pass_after(PreserveIR, NativeLowering)
+            pm.finalize()
+            return [pm]
+
+    callee = njit(inline="always")(_callee)
+
+    def caller(x):  # type: ignore[no-untyped-def]
+        return callee(x, 1.0) + callee(x, 2.0)
+
+    sig = (types.float64[::1],)
+    out = []
+    for scoped in (False, True):
+        d = njit(cache=False, pipeline_class=Keep)(caller)
+        if scoped:
+            with C.compiling():
+                d.compile(sig)
+        else:
+            d.compile(sig)
+        ir_text = d.overloads[sig].metadata["preserved_ir"].dump_to_string()
+        assert ir_text.count("callee") > 40  # inlined, twice
+        out.append((_canonical_ir(ir_text), d(np.arange(5.0))))
+    assert out[0] == out[1] and out[0][1] == 23.0
 
 
 def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin() -> None:

@@ -20,11 +20,11 @@ those of the defaults); together they cut the first run of a combination by abou
 (docs/architecture.md, "Compile time").  The parallel loops of batches compile with
 numba's defaults.  Both compile inside :func:`loop_options`: LLVM options (aliasing checks
 kept in the loop over runs) and shortcuts in numba's front end (refcounting code without
-dead field extractions, inlining without copying the callee's scope once per block nor any
-source location, scalar operators not typed as ufuncs first, compile flags compared without
-a property call per option, variable lifetimes computed only where read, an instruction's
-variables listed without a list per level), with the same machine code up to stack slots
-and the order of some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
+dead field extractions, inlining without copying the callee's IR nor any source location,
+scalar operators not typed as ufuncs first, compile flags compared without a property call
+per option, variable lifetimes computed only where read, an instruction's variables listed
+without a list per level), with the same machine code up to stack slots and the order of
+some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -131,7 +131,7 @@ _DEPTH = [0, None]  # scopes open (any thread), numba's level before the first
 # Shortcuts in numba's front end, installed while a scope of loop_options() is open; the
 # machine code is the same up to stack slots (docs/architecture.md, "Compile time").
 _NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
-_NUMBA_INLINE_IR = numba_inline.InlineWorker.inline_ir
+_NUMBA_INLINE_FUNCTION = numba_inline.InlineWorker.inline_function
 _NUMBA_ARRAY_OPERATOR = numba_npydecl.NumpyRulesArrayOperator.generic
 _NUMBA_CONFIG_VALUES = numba_targetconfig.TargetConfig.values
 _NUMBA_LOC_DEEPCOPY = getattr(numba_ir.Loc, "__deepcopy__", None)  # None: copy's generic one
@@ -166,33 +166,30 @@ def _get_meminfos(self, builder, ty, val):  # type: ignore[no-untyped-def]
     return out
 
 
-class _BlockCopy:
-    """Stands for the ``copy`` module in numba's ``inline_ir``: its blocks are copied with
-    one memo per scope, so that the scope and its variables are copied once, not once per
-    block (numba copies the callee's whole scope for every block: quadratic in its size)."""
+class _NoCopy:
+    """Stands for the ``copy`` module in numba's ``inline_ir`` when the callee's IR was made
+    for this one call site (:func:`_inline_function`): nothing else holds it, so it is
+    inlined as it is instead of deep-copied."""
 
-    def __init__(self) -> None:
-        self.memos: dict[int, dict] = {}
-
-    def deepcopy(self, x, memo=None):  # type: ignore[no-untyped-def]
-        import copy
-
-        if memo is None and isinstance(x, numba_ir.Block):
-            memo = self.memos.setdefault(id(x.scope), {})
-        return copy.deepcopy(x, memo)
+    @staticmethod
+    def deepcopy(x, memo=None):  # type: ignore[no-untyped-def]
+        return x
 
 
-def _inline_ir(self, *args, **kwargs):  # type: ignore[no-untyped-def]
-    """numba's ``InlineWorker.inline_ir`` (untyped inlining, ``inline="always"``) with the
-    callee's blocks copied by :class:`_BlockCopy`."""
-    if getattr(self, "_permit_update_type_and_call_maps", True) or not hasattr(
-        numba_inline, "copy"
-    ):  # typed inlining (or numba's internals moved): numba's own
-        return _NUMBA_INLINE_IR(self, *args, **kwargs)
+def _inline_function(self, caller_ir, block, i, function, arg_typs=None):  # type: ignore[no-untyped-def]
+    """numba's ``InlineWorker.inline_function`` (``inline="always"``) without copying the
+    callee's IR.  numba builds that IR afresh for each call site (its untyped passes), then
+    ``inline_ir`` deep-copies it twice: once to mutate, once more to return an unmutated copy
+    that its callers (the inlining passes) discard.  The copies were most of the inliner's
+    time; numba's copy of a block also copied the callee's whole scope, once per block."""
+    if not hasattr(numba_inline, "copy"):  # numba's internals moved: numba's own
+        return _NUMBA_INLINE_FUNCTION(self, caller_ir, block, i, function, arg_typs)
+    callee_ir = self.run_untyped_passes(function)
     saved = numba_inline.copy
-    numba_inline.copy = _BlockCopy()  # type: ignore[assignment]
+    numba_inline.copy = _NoCopy  # type: ignore[assignment]
     try:
-        return _NUMBA_INLINE_IR(self, *args, **kwargs)
+        return self.inline_ir(caller_ir, block, i, callee_ir, function.__code__.co_freevars,
+                              arg_typs=arg_typs)  # fmt: skip
     finally:
         numba_inline.copy = saved
 
@@ -317,7 +314,7 @@ def _rec_list_vars(self, val):  # type: ignore[no-untyped-def]
 #: numba's; None when numba's class does not define it).
 _PATCHES = (
     (numba_nrt.NRTContext, "get_meminfos", _get_meminfos, _NUMBA_GET_MEMINFOS),
-    (numba_inline.InlineWorker, "inline_ir", _inline_ir, _NUMBA_INLINE_IR),
+    (numba_inline.InlineWorker, "inline_function", _inline_function, _NUMBA_INLINE_FUNCTION),
     (numba_npydecl.NumpyRulesArrayOperator, "generic", _array_operator, _NUMBA_ARRAY_OPERATOR),
     (numba_targetconfig.TargetConfig, "values", _config_values, _NUMBA_CONFIG_VALUES),
     (numba_ir.Loc, "__deepcopy__", _loc_deepcopy, _NUMBA_LOC_DEEPCOPY),
@@ -342,8 +339,8 @@ _LOOP_DEPTH = [0]
 def loop_options() -> Iterator[None]:
     """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and numba's methods
     replaced by :data:`_PATCHES` (the shortcuts in numba's front end :func:`_get_meminfos`,
-    :func:`_inline_ir`, :func:`_loc_deepcopy`, :func:`_array_operator`, :func:`_config_values`,
-    :func:`_postprocess`, :func:`_rec_list_vars`;
+    :func:`_inline_function`, :func:`_loc_deepcopy`, :func:`_array_operator`,
+    :func:`_config_values`, :func:`_postprocess`, :func:`_rec_list_vars`;
     unreadable cache files as cache misses, :func:`_load_index`, :func:`_load_entry`) while
     numba compiles inside this scope; restored when the last open scope (of any thread)
     closes.  They do not change
