@@ -125,7 +125,7 @@ def cold_compile(
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp, SLAFT_CACHE_DIR=tmp)
         if src is not None:
-            env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
+            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(src), env.get("PYTHONPATH")]))
         res = subprocess.run(
             [sys.executable, "-c", _COLD.format(here=str(HERE), studies=studies)],
             env=env, capture_output=True, text=True, timeout=900,

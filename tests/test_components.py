@@ -334,15 +334,6 @@ def test_compile_scope_installs_and_restores_the_front_end_shortcuts() -> None:
         assert icc.InlineWorker.inline_function is C._inline_function
     assert rtctx.NRTContext.get_meminfos is C._NUMBA_GET_MEMINFOS
     assert icc.InlineWorker.inline_function is C._NUMBA_INLINE_FUNCTION
-    import copy
-
-    from numba.core import ir
-
-    loc = ir.Loc("f.py", 3, 4)
-    with C.compiling():
-        assert copy.deepcopy(loc) is loc
-    assert copy.deepcopy(loc) is not loc and copy.deepcopy(loc) == loc
-    assert "__deepcopy__" not in vars(ir.Loc) or C._NUMBA_LOC_DEEPCOPY is not None
 
 
 def test_the_flags_shortcut_gives_numba_s_values() -> None:

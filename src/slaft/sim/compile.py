@@ -20,11 +20,11 @@ those of the defaults); together they cut the first run of a combination by abou
 (docs/architecture.md, "Compile time").  The parallel loops of batches compile with
 numba's defaults.  Both compile inside :func:`loop_options`: LLVM options (aliasing checks
 kept in the loop over runs) and shortcuts in numba's front end (refcounting code without
-dead field extractions, inlining without copying the callee's IR nor any source location,
-scalar operators not typed as ufuncs first, compile flags compared without a property call
-per option, variable lifetimes computed only where read, an instruction's variables listed
-without a list per level), with the same machine code up to stack slots and the order of
-some reference-count calls.  A ``NUMBA_OPT`` set by the user wins.
+dead field extractions, inlining without copying the callee's IR, scalar operators not typed
+as ufuncs first, compile flags compared without a property call per option, variable
+lifetimes computed only where read, an instruction's variables listed without a list per
+level), with the same machine code up to stack slots and the order of some reference-count
+calls.  A ``NUMBA_OPT`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -134,7 +134,6 @@ _NUMBA_GET_MEMINFOS = numba_nrt.NRTContext.get_meminfos
 _NUMBA_INLINE_FUNCTION = numba_inline.InlineWorker.inline_function
 _NUMBA_ARRAY_OPERATOR = numba_npydecl.NumpyRulesArrayOperator.generic
 _NUMBA_CONFIG_VALUES = numba_targetconfig.TargetConfig.values
-_NUMBA_LOC_DEEPCOPY = getattr(numba_ir.Loc, "__deepcopy__", None)  # None: copy's generic one
 _NUMBA_LOAD_INDEX = numba_caching.IndexDataCacheFile._load_index
 _NUMBA_LOAD_ENTRY = numba_caching.IndexDataCacheFile.load
 _NUMBA_POSTPROCESS = numba_postproc.PostProcessor.run
@@ -221,14 +220,6 @@ def _config_values(self):  # type: ignore[no-untyped-def]
     out = out.copy()
     out.update(self._values)
     return out
-
-
-def _loc_deepcopy(self, memo):  # type: ignore[no-untyped-def]
-    """A source location (file, line, column) is not copied when numba copies IR to
-    inline it: nothing changes a location in place (``with_lineno`` makes a new one), and
-    it was 160 000 of the 430 000 objects the inliner copied (with a location's cached
-    source lines, when it has them)."""
-    return self
 
 
 def _load_index(self):  # type: ignore[no-untyped-def]
@@ -318,7 +309,6 @@ _PATCHES = (
     (numba_inline.InlineWorker, "inline_function", _inline_function, _NUMBA_INLINE_FUNCTION),
     (numba_npydecl.NumpyRulesArrayOperator, "generic", _array_operator, _NUMBA_ARRAY_OPERATOR),
     (numba_targetconfig.TargetConfig, "values", _config_values, _NUMBA_CONFIG_VALUES),
-    (numba_ir.Loc, "__deepcopy__", _loc_deepcopy, _NUMBA_LOC_DEEPCOPY),
     (numba_caching.IndexDataCacheFile, "_load_index", _load_index, _NUMBA_LOAD_INDEX),
     (numba_caching.IndexDataCacheFile, "load", _load_entry, _NUMBA_LOAD_ENTRY),
     (numba_postproc.PostProcessor, "run", _postprocess, _NUMBA_POSTPROCESS),
@@ -340,7 +330,7 @@ _LOOP_DEPTH = [0]
 def loop_options() -> Iterator[None]:
     """LLVM options of slaft's compiled loops (:data:`_LOOP_OPTIONS`) and numba's methods
     replaced by :data:`_PATCHES` (the shortcuts in numba's front end :func:`_get_meminfos`,
-    :func:`_inline_function`, :func:`_loc_deepcopy`, :func:`_array_operator`,
+    :func:`_inline_function`, :func:`_array_operator`,
     :func:`_config_values`, :func:`_postprocess`, :func:`_rec_list_vars`;
     unreadable cache files as cache misses, :func:`_load_index`, :func:`_load_entry`) while
     numba compiles inside this scope; restored when the last open scope (of any thread)
