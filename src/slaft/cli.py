@@ -361,28 +361,6 @@ def _load(scenario: str, sets: list[str] | None, **kw: Any) -> Any:
 PROGRESS_EVERY_S = 5.0
 
 
-def _kernels_cold() -> bool:
-    """True if the compiled loop of the running scenario's components (``_STATE["scenario"]``;
-    default: the 2-D unicycle with the slaft controller) is neither loaded nor cached."""
-    scn = _STATE.get("scenario")
-    try:
-        from .control import CONTROLLERS
-        from .models.plants import PLANTS
-        from .sim.communication import COMMUNICATION
-        from .sim.compile import is_cold
-        from .sim.sensors import SENSORS
-
-        if scn is None:
-            return is_cold(PLANTS["unicycle"], CONTROLLERS["slaft"], SENSORS["ideal"],
-                           COMMUNICATION["ideal"], False)  # fmt: skip
-        sensor = scn.sensing.kind if scn.sensing is not None else "ideal"
-        comm = scn.communication.kind if scn.communication is not None else "ideal"
-        return is_cold(PLANTS[scn.plant], CONTROLLERS[scn.controller.scheme], SENSORS[sensor],
-                       COMMUNICATION[comm], False)  # fmt: skip
-    except Exception:  # pragma: no cover - a numba without these internals: say nothing
-        return False
-
-
 def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
     """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal)."""
     start = time.monotonic()
@@ -405,12 +383,11 @@ def _simulate(scn: Any, quiet: bool) -> Any:
     console = Console(stderr=True)
     from .sim import compile as _compile
 
-    _compile.NOTICE[0] = None  # the CLI says it in its own words (or not at all: --quiet)
+    # the compile notice and the compile's measured time, on stderr (none with --quiet)
+    _compile.NOTICE[0] = None if quiet else (lambda text: console.print(text, soft_wrap=True,
+                                                                        markup=False))  # fmt: skip
     if quiet:
         return scn.simulate()
-    _STATE["scenario"] = scn
-    if scn.sim.method == "rk4" and _kernels_cold():
-        print("compiling kernels (first run only, ~20 s)", file=sys.stderr, flush=True)
     if not console.is_terminal:
         return scn.simulate(progress=_plain_progress(scn.name, scn.sim.t_end))
     from rich.progress import (
@@ -1325,6 +1302,54 @@ def schema(
         sys.stdout.write(text)
     else:
         write_new_file(out, text, force=force)
+
+
+# ------------------------------------------------------------------------------------- cache
+cache_app = typer.Typer(
+    no_args_is_help=True,
+    help="slaft's compile cache: the compiled loop of each combination of components and "
+    "the components' kernels (docs/performance.md).",
+)
+app.add_typer(cache_app, name="cache")
+
+
+@cache_app.command("info")
+@_guard
+def cache_info(
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Where the cache is, how big, and which combinations are compiled."""
+    from .sim.compile import cache_dir
+    from .sim.compile import cache_info as info
+
+    entries = info()
+    total = sum(e.size for e in entries)
+    if as_json:
+        out = {"directory": str(cache_dir()), "size_bytes": total,
+               "entries": [e.as_dict() for e in entries]}  # fmt: skip
+        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+        return
+    con = _out()
+    con.print(f"{escape(str(cache_dir()))}: {total / 1e6:.1f} MB in {len(entries)} folders",
+              soft_wrap=True)  # fmt: skip
+    for e in entries:
+        if e.group == "loops":
+            con.print(f"  loop {escape(e.name)} ({e.stamp}): {e.size / 1e6:.1f} MB",
+                      soft_wrap=True)  # fmt: skip
+    n_k = sum(e.group == "kernels" for e in entries)
+    k_size = sum(e.size for e in entries if e.group == "kernels")
+    con.print(f"  kernels of {n_k} module versions: {k_size / 1e6:.1f} MB", soft_wrap=True)
+
+
+@cache_app.command("clear")
+@_guard
+def cache_clear() -> None:
+    """Empty the cache (the next run of each combination compiles again)."""
+    from .sim.compile import cache_clear as clear
+    from .sim.compile import cache_dir
+
+    freed = clear()
+    _out().print(f"cleared {escape(str(cache_dir()))} ({freed / 1e6:.1f} MB)", soft_wrap=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

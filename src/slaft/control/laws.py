@@ -25,10 +25,8 @@ Equations
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from .._jit import INLINE as _INLINE
-from .._jit import kernel
+from .._jit import inline, kernel
 
 __all__ = [
     "FF_FULL",
@@ -114,7 +112,7 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
                                   sj * g[gj, 2, b], b, k_delta, present[e + 1, b], out)  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, present, out):
     """out_i -= k_δ π_g (p̂_i - nphat_r) for one directed edge with bearing g in run b, if
     its measurement is ``present``.
@@ -267,7 +265,7 @@ def kappa(t, d, scale, decay, out):
         out[1] = amp * np.sin(t)
 
 
-@njit(**_INLINE)
+@inline
 def perturbation(vel_err, sigma, kap, eps):
     """One component of ð_i = ς_i (sgn(ṗ_i - ṗ_i*) - κ_i(t)) of eq. LAF_per.
 
@@ -281,7 +279,7 @@ def perturbation(vel_err, sigma, kap, eps):
     return sigma * (s - kap)
 
 
-@njit(**_INLINE)
+@inline
 def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
     """Virtual inputs (τ_i, ω_i) of eq. SLAF_ori for one follower in one run.
 
@@ -317,7 +315,7 @@ def slaft3d_inputs(hx, hy, hz, v, ux, uy, uz, ax, ay, az, ff_mode):
     )
 
 
-@njit(**_INLINE)
+@inline
 def slaft2d_inputs(hx, hy, qx, qy, omega_ff):
     """eq. 2D_LAF for one follower: v = h·q, ω = h^⊥·q + ω_ff.
 
@@ -393,7 +391,7 @@ def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap
             CMD[k, 3, b] = wz
 
 
-@njit(**_INLINE)
+@inline
 def estimate_rates(EST, followers, c0, d, dX):
     """Copy the estimator rates of the followers into their state columns c0 .. c0+d-1."""
     B = dX.shape[2]

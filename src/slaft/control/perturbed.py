@@ -5,10 +5,9 @@ from __future__ import annotations
 
 from typing import Literal, NamedTuple
 
-from numba import njit
 from pydantic import Field
 
-from .._jit import INLINE as _INLINE
+from .._jit import inline
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, initial_state
 from .laws import (
     add_relative_velocity_term,
@@ -83,6 +82,9 @@ class PerturbedParams(NamedTuple):
     extra: bool
 
 
+Params = PerturbedParams
+
+
 def params(config: Config) -> PerturbedParams:
     """Compiled parameters of a config (``eps`` = 0: sgn)."""
     c = config
@@ -93,14 +95,14 @@ def params(config: Config) -> PerturbedParams:
     )  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def _mismatch(t, d, G, par, bus, meas, nb, ws):
     bearing_mismatch(bus.PHAT, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i, G.sens_j,
                      meas.reciprocal, ws.sig)  # fmt: skip
     kappa(t, d, par.kappa_scale, par.kappa_decay, ws.kap)
 
 
-@njit(**_INLINE)
+@inline
 def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """The 2-D analogue of eq. LAF_per: CMD = (v, ω)."""
     _mismatch(t, 2, G, par, bus, meas, nb, ws)
@@ -110,7 +112,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
                      ws.kap, par.eps, CMD)  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. LAF_per: CMD = (τ, ω)."""
     _mismatch(t, 3, G, par, bus, meas, nb, ws)
@@ -120,7 +122,7 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
                       ws.sig, ws.kap, par.eps, CMD)  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti plus (``par.extra``) Σ k_p ϖ_ij (ṗ_i - ṗ_j), into columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,

@@ -6,10 +6,9 @@ from __future__ import annotations
 from typing import Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from pydantic import Field
 
-from .._jit import INLINE as _INLINE
+from .._jit import inline
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, Workspace, initial_state
 from .laws import (
     estimate_rates,
@@ -58,6 +57,9 @@ class SlaftParams(NamedTuple):
     omega_r: float
 
 
+Params = SlaftParams
+
+
 def params(config: Config) -> SlaftParams:
     """Compiled parameters of a config."""
     c = config
@@ -67,7 +69,7 @@ def params(config: Config) -> SlaftParams:
     )  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def workspace(n, B):
     """Scratch arrays of a block of B runs (ς_i and κ unused by this scheme)."""
     # 1-D allocations reshaped: fewer compiled np.zeros overloads (docs/architecture.md)
@@ -76,7 +78,7 @@ def workspace(n, B):
                      np.zeros(n * B).reshape((n, B)), np.zeros(3))  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. 2D_LAF: CMD = (v, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
@@ -85,7 +87,7 @@ def command_unicycle(t, T, G, par, bus, meas, nb, ws, CMD):
                      ws.kap, 0.0, CMD)  # fmt: skip
 
 
-@njit(**_INLINE)
+@inline
 def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     """eq. SLAF_ori with the feedforward ``par.ff``: CMD = (τ, ω)."""
     stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
@@ -107,7 +109,7 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
     )
 
 
-@njit(**_INLINE)
+@inline
 def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     """eq. pos_esti into the state columns c0 .. c0+d-1."""
     estimator_rate(bus.PHAT, bus.VEL, nb.phat, nb.rows_s, meas.g, meas.present, G.sens_i,
@@ -115,7 +117,7 @@ def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
     estimate_rates(ws.EST, G.followers, c0, d, dX)
 
 
-@njit(**_INLINE)
+@inline
 def estimates(X, c0, followers, d, PHAT):
     """The followers' estimates p̂_i (state columns c0 .. c0+d-1) into their rows of PHAT."""
     B = X.shape[2]

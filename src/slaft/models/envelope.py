@@ -44,13 +44,10 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .._config import error_key, error_message
-from .._jit import INLINE as _INLINE
-from .._jit import JIT as _JIT
-from .._jit import kernel
+from .._jit import inline, jit, kernel
 from ..errors import ModelError
 from .airframe import Airframe
 from .fixedwing import virtual_to_real
@@ -273,7 +270,7 @@ def airframe_preset(name: str) -> tuple[Airframe, Envelope]:
 
 
 # ------------------------------------------------------------------------ compiled kernels
-@njit(**_JIT)
+@jit
 def real_to_virtual(v, alpha, beta, thrust, lift, bank, mass, g, drag_coeff):
     r"""Virtual inputs (τ, ω) that the real inputs (T, L, ϱ) produce (eq. 3d_unicycle).
 
@@ -303,7 +300,7 @@ def real_to_virtual(v, alpha, beta, thrust, lift, bank, mass, g, drag_coeff):
     return hy * hdz - hz * hdy, hz * hdx - hx * hdz, hx * hdy - hy * hdx, tau
 
 
-@njit(**_JIT)
+@jit
 def shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim):
     r"""Speed and flight-path limits on the command (τ, ω), eq. env_cbf of docs/envelope.md.
 
@@ -319,7 +316,7 @@ def shape_guidance(v, alpha, beta, tau, wx, wy, wz, lim):
     return _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim)
 
 
-@njit(**_INLINE)
+@inline
 def _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim):
     """:func:`shape_guidance` with the cos and sin of α and β given (read only with a
     flight-path limit): the one body of eq. env_cbf, also that of :func:`flown_virtual`."""
@@ -362,7 +359,7 @@ def _shape(v, alpha, ca, sa, cb, sb, tau, wx, wy, wz, lim):
     return tau, wx, wy, wz, flags
 
 
-@njit(**_JIT)
+@jit
 def clip_real_inputs(v, thrust, lift, bank, mass, g, lim):
     r"""Clip (T, L, ϱ) to the envelope (step 3 of the module docstring).
 
@@ -398,7 +395,7 @@ def clip_real_inputs(v, thrust, lift, bank, mass, g, lim):
     return thrust, lift, bank, flags
 
 
-@njit(**_INLINE)
+@inline
 def _clip_lift_thrust(lift, thrust, weight, lim, flags):
     """The load-factor and thrust limits of step 3 (:func:`clip_real_inputs`,
     :func:`flown_virtual`): (lift, thrust, flags) clipped."""
@@ -417,7 +414,7 @@ def _clip_lift_thrust(lift, thrust, weight, lim, flags):
     return lift, thrust, flags
 
 
-@njit(**_JIT)
+@jit
 def apply_envelope(v, alpha, beta, tau, wx, wy, wz, mass, g, drag_coeff, lim):
     """Shape, convert and clip one agent's command (the three steps of the module docstring).
 
@@ -455,7 +452,7 @@ _T3P8 = 2.41421356237309504880  # tan(3π/8)
 _MOREBITS = 6.123233995736765886130e-17  # π/2 - fl(π/2)
 
 
-@njit(**_INLINE)
+@inline
 def flight_path_angle(hz, hxy):
     """α = atan2(h_z, |h_xy|) for |h_xy| ≥ 0, within an ulp or two of ``math.atan2``.
 
@@ -562,4 +559,4 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
 
 #: :func:`flown_virtual` inlined into its caller (numba IR), for the plant's loop over runs:
 #: a call in that loop keeps it from vectorising (docs/architecture.md, "Run time").
-flown_virtual_inline = njit(**_INLINE)(flown_virtual.py_func)
+flown_virtual_inline = inline(flown_virtual.py_func)

@@ -83,10 +83,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from .._jit import JIT as _JIT
+from .._jit import jit
 from ..errors import ModelError
 from .airframe import Airframe
 
@@ -113,7 +112,7 @@ ALPHA_SINGULAR: float = float(np.deg2rad(89.0))
 # --------------------------------------------------------------------------------------------
 
 
-@njit(**_JIT)
+@jit
 def heading_from_angles(alpha: float, beta: float) -> tuple[float, float, float]:
     r"""Unit heading :math:`\mathbf h = [\cos\alpha\cos\beta, \cos\alpha\sin\beta,
     \sin\alpha]` — the first column of :math:`R` (eq. Dot_Rotation with χ = -α).
@@ -131,7 +130,7 @@ def heading_from_angles(alpha: float, beta: float) -> tuple[float, float, float]
     return ca * math.cos(beta), ca * math.sin(beta), math.sin(alpha)
 
 
-@njit(**_JIT)
+@jit
 def angles_from_heading(hx: float, hy: float, hz: float) -> tuple[float, float]:
     r"""Flight-path angle and heading [rad] of a heading vector.
 
@@ -144,7 +143,7 @@ def angles_from_heading(hx: float, hy: float, hz: float) -> tuple[float, float]:
     return math.atan2(hz, math.hypot(hx, hy)), math.atan2(hy, hx)
 
 
-@njit(**_JIT)
+@jit
 def fixedwing_rates(
     v: float,
     alpha: float,
@@ -197,7 +196,7 @@ def fixedwing_rates(
     return xd, yd, zd, vd, alphad, betad
 
 
-@njit(**_JIT)
+@jit
 def virtual_to_real(
     v: float,
     alpha: float,
@@ -271,7 +270,7 @@ def virtual_to_real(
     return thrust, lift, bank, alphad, betad
 
 
-@njit(**_JIT)
+@jit
 def matrix_rates(
     hx: float,
     hy: float,
@@ -309,7 +308,7 @@ def matrix_rates(
     return v * hx, v * hy, v * hz, hdx, hdy, hdz, tau
 
 
-@njit(**_JIT)
+@jit
 def load_factor(L: float, mass: float, g: float) -> float:
     """Load factor :math:`n = L/(m g)` [-]."""
     return L / (mass * g)

@@ -15,16 +15,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from .._jit import JIT
+from .._jit import jit
 from ..errors import ModelError
 
 __all__ = ["Unicycle2D", "unicycle_rates"]
 
 
-@njit(**JIT)
+@jit
 def unicycle_rates(v: float, theta: float, omega: float) -> tuple[float, float, float]:
     """Right-hand side of the 2-D unicycle (Remark rema:2D) for one agent.
 

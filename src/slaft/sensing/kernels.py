@@ -32,9 +32,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from .._jit import INLINE as _INLINE
+from .._jit import inline
 from .config import CommunicationConfig, SampleTiming, SensingConfig
 
 __all__ = [
@@ -112,7 +111,7 @@ def message_params(cfg: CommunicationConfig) -> MessageParams:
     return MessageParams(p_drop=float(cfg.dropout), extrapolate=cfg.compensation == "extrapolate")
 
 
-@njit(**_INLINE)
+@inline
 def orthonormal_basis(gx, gy, gz):
     """Two unit vectors e1, e2 with (e1, e2, g) orthonormal, for a unit vector g.
 
@@ -126,7 +125,7 @@ def orthonormal_basis(gx, gy, gz):
     return 1.0 + s * gx * gx * a, s * b, -s * gx, b, s + gy * gy * a, -gy
 
 
-@njit(**_INLINE)
+@inline
 def noisy_bearing(gx, gy, gz, eps, zu, d):
     """g̃ = cos ε g + sin ε u with u ⊥ g a unit vector (tangent-plane noise).
 
@@ -148,7 +147,7 @@ def noisy_bearing(gx, gy, gz, eps, zu, d):
     return ce * gx + se * ux, ce * gy + se * uy, ce * gz + se * uz
 
 
-@njit(**_INLINE)
+@inline
 def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, bad, g, ok):
     """Take the bearing samples of one instant t_k of every directed edge, in every run.
 
@@ -201,7 +200,7 @@ def sample_bearings(P, H, dir_i, dir_j, measures, par, first, zn, zu, zo, zd, ba
             ok[e, b] = taken
 
 
-@njit(**_INLINE)
+@inline
 def sample_velocity_noise(followers, d, sigma, z, out):
     """Own-velocity noise of one instant: ``out[a, c, b] = σ z[k, c, b]``, a = followers[k].
 
@@ -215,7 +214,7 @@ def sample_velocity_noise(followers, d, sigma, z, out):
                 out[a, c, b] = sigma * z[k, c, b]
 
 
-@njit(**_INLINE)
+@inline
 def sample_messages(t, value, vel, link_send, p_drop, zd, buf, ok):
     """Messages of one instant t_k on every directed link, in every run.
 
@@ -235,7 +234,7 @@ def sample_messages(t, value, vel, link_send, p_drop, zd, buf, ok):
             ok[e, b] = not (p_drop > 0.0 and zd[e, b] < p_drop)
 
 
-@njit(**_INLINE)
+@inline
 def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
     """At step ``s``, make the sample taken ``tim.latency_steps`` steps ago available.
 
@@ -264,7 +263,7 @@ def advance_hold(s, tim, buf, buf_ok, keep_on_loss, held, present):
     return True
 
 
-@njit(**_INLINE)
+@inline
 def message_values(t, held, present, extrapolate, val, receivers=None):
     """What the receivers use at time t: the held message, or p̂_j + (t - t_msg) ṗ_j.
 
@@ -286,7 +285,7 @@ def message_values(t, held, present, extrapolate, val, receivers=None):
                 val[e, c, b] = held[e, c, b] + age * held[e, 3 + c, b]
 
 
-@njit(**_INLINE)
+@inline
 def message_velocities(held, present, vel, receivers):
     """ṗ_j of the held messages into ``vel`` (m, 3, B), for the present links whose entry of
     ``receivers`` is True (the others are left as they are)."""
@@ -331,7 +330,7 @@ class MessageState(NamedTuple):
     present: np.ndarray  # (m, B) bool: a message has arrived
 
 
-@njit(**_INLINE)
+@inline
 def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws, st):
     """The sampled sensor at the start of step ``s``: sample (at t_k = k T_s), then hold.
 
@@ -359,7 +358,7 @@ def bearing_step(s, P, H, dir_i, dir_j, measures, followers, par, tim, k0, draws
     return advance_hold(s, tim, st.buf_g, st.buf_ok, False, st.g, st.present)
 
 
-@njit(**_INLINE)
+@inline
 def message_step(s, t, value, vel, link_send, par, tim, k0, zd, st):
     """Sampled communication at the start of step ``s`` (time ``t``): send, then deliver.
 

@@ -42,7 +42,7 @@ from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
 from ..models.plants import PLANTS, get_plant
 from .communication import COMMUNICATION
-from .compile import compiling, loop_module, loop_options
+from .compile import compiled, loop_for, loop_options, notice_if_cold
 from .cost import check_memory, estimate_cost
 from .randomness import run_keys, run_streams
 from .results import MAX_EIG_SIZE, Record, build_dataset
@@ -532,7 +532,8 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     R = t_rec.size
     B, nf, S = s.X0.shape
     nblk, Bb = _blocks(B)
-    loop = loop_module(s.plant, s.controller, s.sensor, s.comm, nblk > 1)
+    parallel = nblk > 1
+    loop = loop_for(s.plant, s.controller, s.sensor, s.comm)
     # runs innermost: (blocks, followers, state, runs of the block)
     X = _to_blocks(s.X0, nblk, Bb)
     recX = np.full((nblk, R, nf, S, Bb), np.nan)
@@ -562,22 +563,23 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
         return grid, draws  # type: ignore[return-value]
 
     # the next chunk's inputs are computed (numpy, one thread, in order) while the compiled
-    # loop runs the current chunk without the GIL; a serial loop (one run, small batches)
-    # compiles with slaft's quick options, a parallel one with numba's defaults (compiled
-    # for batches, where its speed counts more than its compile; docs/architecture.md), both
-    # with slaft's loop options
-    quick = loop_options() if nblk > 1 else compiling()
-    with ThreadPoolExecutor(max_workers=1) as pool, quick:
+    # loop runs the current chunk without the GIL; the loops compile with slaft's LLVM
+    # options (docs/performance.md)
+    rows = s.rows
+    with ThreadPoolExecutor(max_workers=1) as pool, loop_options(serial=not parallel):
         nxt = pool.submit(inputs, *chunks[0])
         for k, (done, steps) in enumerate(chunks):
             grid, draws = nxt.result()
             if k + 1 < len(chunks):
                 nxt = pool.submit(inputs, *chunks[k + 1])
-            loop.run_chunk(
+            # numba's parallel loop takes no tuple nested in a tuple: its signals flat
+            signals = (*s.par, *mem, *draws, *rows) if parallel else (s.par, Memory(*mem),
+                                                                     draws, rows)  # fmt: skip
+            args = (
                 X, done * sim.dt, sim.dt, steps, done, re, done + steps == N, grid, s.r, s.G,
-                s.all_i, s.all_j, *s.par, *mem, *draws, *s.rows, s.lim, recX, recU, status,
-                ev_t, ev_i, ev_j,
+                s.all_i, s.all_j, *signals, s.lim, recX, recU, status, ev_t, ev_i, ev_j,
             )  # fmt: skip
+            compiled(loop, "run_chunk_parallel" if parallel else "run_chunk", args)(*args)
             if progress is not None:
                 progress(done + steps, N)
             if (status != ST_OK).all():
@@ -600,7 +602,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     )  # fmt: skip
 
 
-@compiling()  # slaft's quick compile options (docs/architecture.md)
+@loop_options(serial=True)  # slaft's LLVM options, should the loop compile
 def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     from scipy.integrate import solve_ivp
 
@@ -608,7 +610,7 @@ def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Re
     t_rec = record_times(sim)
     X0 = s.X0[0]
     shape = X0.shape
-    loop = loop_module(s.plant, s.controller, s.sensor, s.comm, False)
+    loop = notice_if_cold(s.plant, s.controller, s.sensor, s.comm, False)
     if s.sensor.STEP_START or s.comm.STEP_START:
         raise SimulationError("sim.method = 'solve_ivp' needs continuous (ideal) sensing")
     mem = Memory((), ())
@@ -639,7 +641,7 @@ def _run_solve_ivp(s: _Setup, progress: Callable[[int, int], None] | None) -> Re
         _, U = loop.rhs_single(t_rec[k], recX[0, k], grid, s.r, s.G, s.par, mem, s.rows)
         recU[0, k] = U
         code, ei, ej = loop.events_single(
-            recX[0, k], grid[0], grid[3], s.r, s.G, s.all_i, s.all_j, U, s.lim
+            recX[0, k], grid[0], grid[3], s.r, s.G, s.all_i, s.all_j, U, s.lim, s.par.plant
         )
         if code != ST_OK:
             status[0], ev_t[0], ev[0] = code, t_rec[k], (ei, ej)

@@ -33,7 +33,7 @@ from ..errors import SimulationError
 from ..formation.graph import Formation
 from ..maneuver.plan import AffineManeuver
 from ..models.plants import PLANTS
-from .compile import compiling, loop_module
+from .compile import loop_options, notice_if_cold
 from .engine import InitialConditions, SimConfig, _grid, _prepare, record_times
 from .randomness import run_streams
 from .results import Record, build_dataset
@@ -83,7 +83,7 @@ def _interface(plant: SteppingPlant) -> Any:
     raise SimulationError(f"no controller interface for a {plant.DIM}-D {plant.INPUT!r} plant")
 
 
-@compiling()  # slaft's compile options, should the loop compile (docs/architecture.md)
+@loop_options(serial=True)  # slaft's LLVM options, should the loop compile
 def simulate_stepping(
     formation: Formation,
     maneuver: AffineManeuver,
@@ -109,7 +109,7 @@ def simulate_stepping(
         formation, maneuver, iface.KIND, None, controller, sensor, communication, initial,
         sim, None, None,
     )  # fmt: skip
-    loop = loop_module(iface, s.controller, s.sensor, s.comm, False)
+    loop = notice_if_cold(iface, s.controller, s.sensor, s.comm, False)
     f = s.formation
     n, nf, d = f.n, f.n_f, f.d
     S_p = len(plant.STATE)
@@ -121,7 +121,7 @@ def simulate_stepping(
     ms = f.sensing_edges.shape[0]
     g = np.zeros((ms if s.sensor.RECIPROCAL else 2 * ms, 3, 1))  # docs/architecture.md
     present = np.ones((2 * ms, 1), dtype=np.bool_)
-    ws = s.controller.workspace(n, 1)
+    ws = loop.workspace(s.par, n, 1)
     CMD = np.zeros((nf, 4, 1))
     T = np.zeros((3, n, 3))
     mem = Memory(
@@ -145,7 +145,7 @@ def simulate_stepping(
 
     def bus_at(i_half: int, est: NDArray) -> None:
         loop.targets(*(a[i_half] for a in grid), s.r, T)
-        loop.leaders_and_estimates(T, s.G, est, 0, W)
+        loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)
         P, V, H, SPD = plant.signals(cmd)
         W[loop.B_P, fol, :d, 0] = P[:, :d]
         W[loop.B_VEL, fol, :d, 0] = V[:, :d]
@@ -153,7 +153,7 @@ def simulate_stepping(
         W[loop.B_SPD, fol, 0, 0] = SPD
 
     def rate(t: float, est: NDArray, out: NDArray) -> None:
-        loop.leaders_and_estimates(T, s.G, est, 0, W)
+        loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)
         loop.sense_and_estimate(t, s.G, s.par, mem, W, g, present, s.rows, ws, out, 0, 0)
 
     for step in range(N + 1):

@@ -5,12 +5,11 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field, field_validator, model_validator
 
 from ..._config import ConfigModel
-from ..._jit import INLINE
+from ..._jit import inline
 from ..airframe import Airframe
 from ..envelope import AIRFRAME_PRESETS, LIMIT_NAMES, SAT_BITS, Envelope, EnvelopeLimits
 from ..fixedwing import virtual_to_real_array
@@ -124,20 +123,21 @@ FixedWingParams = NamedTuple(  # type: ignore[misc]
 )  # fmt: skip
 
 
-def fixedwing_params(config: FixedWingConfig) -> FixedWingParams:
-    """Mass, gravity, the drag constant k_D and the envelope of a fixed-wing plant config."""
+def fixedwing_params(config: FixedWingConfig, cls: type = FixedWingParams) -> Any:
+    """Mass, gravity, the drag constant k_D and the envelope of a fixed-wing plant config, as
+    ``cls`` (a plant's own subclass of :data:`FixedWingParams`: the loop dispatches on it)."""
     af = config.make_airframe()
-    return FixedWingParams(af.mass, af.g, af.drag_coeff, *config.limits(), config.enveloped)
+    return cls(af.mass, af.g, af.drag_coeff, *config.limits(), config.enveloped)
 
 
-@njit(**INLINE)
+@inline
 def fixedwing_start_event(U, k, b, vmin, sin_amax):
     """No event at a step start (the ``start_event`` of both fixed-wing plants: their speed
     is a state, checked after the step)."""
     return EVENT_NONE
 
 
-@njit(**INLINE)
+@inline
 def record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags):
     """Write follower k's recorded inputs of run b (:data:`FIXEDWING_INPUTS`) into ``U``."""
     U[k, 0, b] = thrust

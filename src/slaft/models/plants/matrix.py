@@ -12,12 +12,10 @@ import math
 from typing import Literal
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 from ..envelope import bank_limit, flown_virtual, flown_virtual_inline
 from ..fixedwing import angles_from_heading, matrix_rates, virtual_to_real
 from ._common import (
@@ -50,10 +48,19 @@ class Config(FixedWingConfig):
     )
 
 
-Params = FixedWingParams
+class MatrixParams(FixedWingParams):  # type: ignore[misc,valid-type]
+    """The fixed-wing parameters (:data:`~slaft.models.plants._common.FixedWingParams`) of
+    this plant: a class of its own, the type the compiled loop dispatches on."""
 
-#: Mass, g, the drag constant and the envelope (the fixed-wing plants share them).
-params = fixedwing_params
+    __slots__ = ()
+
+
+Params = MatrixParams
+
+
+def params(config: Config) -> MatrixParams:
+    """Mass, g, the drag constant and the envelope (the fixed-wing plants share them)."""
+    return fixedwing_params(config, MatrixParams)
 
 
 def initial_state(
@@ -94,7 +101,7 @@ def kinematics(X, followers, P, VEL, H, SPD):
             SPD[a, 0, b] = X[k, _V, b]
 
 
-@njit(**_INLINE)
+@inline
 def _store(dX, k, b, r):
     """Follower k's rates ``r`` (eq. 3D_unicycle_matrix, :data:`STATE` order) of run b."""
     dX[k, _PX, b] = r[0]
@@ -204,7 +211,7 @@ def project(X):
 start_event = fixedwing_start_event  # none: the speed is a state, checked after the step
 
 
-@njit(**_INLINE)
+@inline
 def end_event(X, U, k, b, vmin, sin_amax):
     """Stall (v ≤ v_min) or singular (|h_z| = |sin α| ≥ sin α_max)."""
     if X[k, _V, b] <= vmin:

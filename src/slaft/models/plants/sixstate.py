@@ -11,12 +11,10 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 from ..envelope import apply_envelope
 from ..fixedwing import fixedwing_rates, heading_from_angles, virtual_to_real
 from ._common import (
@@ -50,10 +48,19 @@ class Config(FixedWingConfig):
     )
 
 
-Params = FixedWingParams
+class SixStateParams(FixedWingParams):  # type: ignore[misc,valid-type]
+    """The fixed-wing parameters (:data:`~slaft.models.plants._common.FixedWingParams`) of
+    this plant: a class of its own, the type the compiled loop dispatches on."""
 
-#: Mass, g, the drag constant and the envelope (the fixed-wing plants share them).
-params = fixedwing_params
+    __slots__ = ()
+
+
+Params = SixStateParams
+
+
+def params(config: Config) -> SixStateParams:
+    """Mass, g, the drag constant and the envelope (the fixed-wing plants share them)."""
+    return fixedwing_params(config, SixStateParams)
 
 
 def initial_state(
@@ -136,7 +143,7 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
             record_inputs(U, k, b, thrust, lift, bank, tau, t_d, l_d, b_d, flags)
 
 
-@njit(**_INLINE)
+@inline
 def project(X):
     """Nothing to project (angles)."""
 
@@ -144,7 +151,7 @@ def project(X):
 start_event = fixedwing_start_event  # none: the speed is a state, checked after the step
 
 
-@njit(**_INLINE)
+@inline
 def end_event(X, U, k, b, vmin, sin_amax):
     """Stall (v ≤ v_min) or singular (|sin α| ≥ sin α_max)."""
     if X[k, _V, b] <= vmin:

@@ -11,12 +11,10 @@ from __future__ import annotations
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 from ._common import PlantConfigBase
 from .template import EVENT_NONE, EVENT_STALL
 
@@ -40,6 +38,9 @@ class Config(PlantConfigBase):
 
 class UnicycleParams(NamedTuple):
     """No parameters: the unicycle has none."""
+
+
+Params = UnicycleParams
 
 
 def params(config: Config) -> UnicycleParams:
@@ -140,13 +141,13 @@ def project(X):
                 X[k, _HY, b] /= nrm
 
 
-@njit(**_INLINE)
+@inline
 def start_event(U, k, b, vmin, sin_amax):
     """Stall: the commanded speed at the step start is at or below v_min."""
     return EVENT_STALL if U[k, 0, b] <= vmin else EVENT_NONE
 
 
-@njit(**_INLINE)
+@inline
 def end_event(X, U, k, b, vmin, sin_amax):
     """None (the stall is checked on the command at the step start)."""
     return EVENT_NONE

@@ -6,12 +6,11 @@ from __future__ import annotations
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
 from ..._config import ConfigModel
-from ..._jit import INLINE as _INLINE
+from ..._jit import inline
 
 KIND = "ideal"
 RECIPROCAL = True
@@ -27,6 +26,9 @@ class Config(ConfigModel):
 
 class IdealCommParams(NamedTuple):
     """No parameters."""
+
+
+Params = IdealCommParams
 
 
 def params(config: Config, formation: Any, sim: Any) -> IdealCommParams:
@@ -55,12 +57,12 @@ def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray
     return directed(sens), directed(strs)
 
 
-@njit(**_INLINE)
+@inline
 def step_start(t, step, s, blk, bus, G, par, mem, draws):
     """Nothing to sample."""
 
 
-@njit(**_INLINE)
+@inline
 def neighbours(t, blk, bus, par, mem):
     """The true estimates and velocities."""
     return bus.PHAT, bus.VEL

@@ -13,12 +13,10 @@ from __future__ import annotations
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 from ...sensing.config import CommunicationConfig, instants
 from ...sensing.kernels import (
     MessageState,
@@ -85,6 +83,9 @@ def rows(formation: Any, sens: NDArray, strs: NDArray) -> tuple[NDArray, NDArray
     return directed(sens), directed(strs)
 
 
+Params = SampledCommParams
+
+
 def params(config: Config, formation: Any, sim: Any) -> SampledCommParams:
     """The kernels' parameters."""
     _, recv, send = _links(formation.sensing_edges, _stress_edges(formation))
@@ -122,7 +123,7 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws):
         message_velocities(st.held, st.present, mem[M_NVEL][blk], par.recv_follower)
 
 
-@njit(**_INLINE)
+@inline
 def neighbours(t, blk, bus, par, mem):
     """Per slot: the held message (extrapolated to t if asked; its velocity was written by
     :func:`step_start` when it arrived); before the first arrival the receiver's own values

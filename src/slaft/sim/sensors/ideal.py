@@ -10,12 +10,10 @@ from __future__ import annotations
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from pydantic import Field
 
 from ..._config import ConfigModel
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 
 KIND = "ideal"
 RECIPROCAL = True
@@ -31,6 +29,9 @@ class Config(ConfigModel):
 
 class IdealSensorParams(NamedTuple):
     """No parameters."""
+
+
+Params = IdealSensorParams
 
 
 def params(config: Config, formation: Any, sim: Any) -> IdealSensorParams:
@@ -50,7 +51,7 @@ def draws(
     return ()
 
 
-@njit(**_INLINE)
+@inline
 def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
     """Nothing to sample."""
 
@@ -76,7 +77,7 @@ def measure(t, blk, bus, G, par, mem, g, present):
             g[k, 2, b] = ez * inv
 
 
-@njit(**_INLINE)
+@inline
 def own_velocity(blk, bus, par, mem):
     """The own velocity the estimator uses: the true one."""
     return bus.VEL

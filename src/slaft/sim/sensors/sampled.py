@@ -11,12 +11,10 @@ from __future__ import annotations
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..._jit import INLINE as _INLINE
-from ..._jit import kernel
+from ..._jit import inline, kernel
 from ...sensing.config import SensingConfig, instants
 from ...sensing.kernels import BearingDraws, BearingState, bearing_params, bearing_step
 from ..randomness import purpose_index
@@ -80,6 +78,9 @@ def _directed(formation: Any) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
 def _records(sim: Any) -> int:
     N, re = sim.n_steps, sim.record_every
     return N // re + 1 + (N % re != 0)
+
+
+Params = SampledSensorParams
 
 
 def params(config: Config, formation: Any, sim: Any) -> SampledSensorParams:
@@ -167,12 +168,12 @@ def step_start(t, step, s, blk, bus, G, par, mem, draws, g, present):
                 rec[slot, e, b] = st.present[e, b]
 
 
-@njit(**_INLINE)
+@inline
 def measure(t, blk, bus, G, par, mem, g, present):
     """Nothing: the held bearings were written at the step start (constant in a step)."""
 
 
-@njit(**_INLINE)
+@inline
 def own_velocity(blk, bus, par, mem):
     """ṗ_i plus the held velocity noise (``bus.VEL`` itself when there is none)."""
     if par.velocity_sigma == 0.0:
