@@ -9,6 +9,8 @@ It reads requests from stdin, one a line, and answers each with one line on stdo
   per N and kept.
 - ``study NAME``: the runner of the 170-s paper study ``2d`` or ``3d``; answers
   ``<seconds per step> <steps>``.
+- ``batch B T_END``: the runner of B perturbed 2-D runs (the paper's 2-D study, ``T_END``
+  s) as one batch; answers ``<seconds per run-step> <runs>`` (batch throughput).
 
 Only interfaces that every version since the batched kernel has are used (``engine._prepare``
 changed its arguments with the component seam; both forms are handled), so the same
@@ -73,6 +75,18 @@ def _study_setup(name: str):
     return _SETUPS[key]
 
 
+def _batch_setup(batch: int, t_end: float):
+    key = ("batch", batch, t_end)
+    if key not in _SETUPS:
+        from _studies import perturbed_initial_2d, study_2d
+
+        s = study_2d(t_end=t_end)
+        ic = perturbed_initial_2d(batch)
+        _SETUPS[key] = (_prepare(s.formation, s.maneuver, s.plant, s.controller, ic, s.sim),
+                        s.sim.n_steps * batch)  # fmt: skip
+    return _SETUPS[key]
+
+
 def _time(setup, steps: int) -> float:
     from slaft.sim import engine
 
@@ -93,6 +107,9 @@ def main() -> None:
             n, steps = int(words[1]), int(words[2])
             setup, m = _scale_setup(n, steps)
             print(f"{_time(setup, steps)!r} {m}", flush=True)
+        elif words[0] == "batch":
+            setup, runsteps = _batch_setup(int(words[1]), float(words[2]))
+            print(f"{_time(setup, runsteps)!r} {words[1]}", flush=True)
         elif words[0] == "study":
             setup, steps = _study_setup(words[1])
             print(f"{_time(setup, steps)!r} {steps}", flush=True)

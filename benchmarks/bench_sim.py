@@ -15,7 +15,8 @@ c. throughput of 256 perturbed 2-D runs as one batch vs 256 single runs one afte
 d. with ``--ref PATH`` (another checkout of slaft, e.g. ``git worktree add /tmp/ref 9c5facd``):
    the compiled loop of this checkout and of PATH side by side, in two worker processes
    timed alternately (``_step_worker.py``): µs per step of the 10⁴- and 10³-agent steps of b
-   and of the two 170-s studies, min and median of ``--repeats``, and the ratio.
+   and of the two 170-s studies, µs per run-step of 2-D batches of 1, 8 and 64 runs (batch
+   throughput), min and median of ``--repeats``, and the ratio.
 e. ``--cold N``: CPU time of the first run of each combination (unicycle/slaft,
    matrix/slaft, and paper-3d-realistic's matrix/slaft/sampled/sampled) in a fresh process
    with an empty cache, N rounds (min, median); with ``--ref PATH`` alternately with that
@@ -319,10 +320,13 @@ _REF_CASES = {
     "1k": ("scale 1000 400", "10³ agents"),
     "2d": ("study 2d", "paper-2d, 170 s"),
     "3d": ("study 3d", "paper-3d, 170 s"),
+    "b1": ("batch 1 30", "batch of 1, 2-D, 30 s"),
+    "b8": ("batch 8 30", "batch of 8 (per run-step)"),
+    "b64": ("batch 64 30", "batch of 64 (per run-step)"),
 }
 
 
-def bench_reference(ref: Path, repeats: int, which: str = "10k,1k,2d,3d") -> None:
+def bench_reference(ref: Path, repeats: int, which: str = "10k,1k,2d,3d,b1,b8,b64") -> None:
     """This checkout's compiled loop and a reference checkout's, timed alternately."""
     src = ref / "src"
     if not (src / "slaft").is_dir():
@@ -421,7 +425,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="short runs (about a minute)")
     ap.add_argument("--ref", type=Path, help="another checkout to time side by side (d, e)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats of d (default 7)")
-    ap.add_argument("--cases", default="10k,1k,2d,3d", help="cases of d (default: all)")
+    ap.add_argument("--cases", default="10k,1k,2d,3d,b1,b8,b64",
+                    help="cases of d (default: all)")  # fmt: skip
     ap.add_argument("--cold", type=int, default=0, metavar="N", help="cold starts of e")
     ap.add_argument("--only", default=None, help="sections to run, e.g. 'de'")
     args = ap.parse_args()

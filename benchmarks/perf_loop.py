@@ -12,7 +12,7 @@ instructions::
     python benchmarks/perf_loop.py --hot perf.data --out /tmp/prof --function rates
 
 The last line prints the hottest instructions of one function (``objdump -d`` of the kept
-object code, at the sampled addresses).  docs/architecture.md ("Run time") says what this
+object code, at the sampled addresses).  docs/performance.md ("Run time") says what this
 found.  It reads numba's internals (the object code of a library): a development tool,
 checked with numba 0.68.
 """

@@ -1,5 +1,5 @@
 """How slaft compiles: numba's options and dispatchers cached under the stamp of their sources
-(docs/architecture.md, "The compiled core"; docs/performance.md).
+(docs/architecture.md, "The loop and the compiled core"; docs/performance.md).
 
 - IEEE semantics: no ``fastmath`` (numba's default; no reassociation, inf/nan honoured);
 - ``error_model="numpy"``: a float division by zero gives inf/nan (the engine reports a

@@ -120,7 +120,7 @@ def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, present, out):
     An absent edge subtracts 0.0, which leaves every value as it is (signed zeros and NaN
     included): the same numbers as skipping it, with loads and stores that do not depend
     on the flag, so that the loop over runs vectorises without masked memory operations
-    (slow on some x86 processors; docs/architecture.md, "Run time")."""
+    (slow on some x86 processors; docs/performance.md, "Run time")."""
     dx = phat[i, 0, b] - nphat[r, 0, b]
     dy = phat[i, 1, b] - nphat[r, 1, b]
     dz = phat[i, 2, b] - nphat[r, 2, b]

@@ -17,6 +17,10 @@ STATE : tuple of str
 Config : pydantic model
     Its ``[controller]`` table, discriminated on ``scheme``.
 
+Params : NamedTuple class
+    The class of its parameter record, its own: the compiled loop selects this component's
+    kernels by it (docs/architecture.md, "The loop and the compiled core").
+
 Python functions
 ----------------
 params(config) -> NamedTuple
@@ -26,7 +30,7 @@ initial_state(estimates) -> ndarray (B, n_f, d)
 Compiled kernels (``@kernel``; arrays with the run axis last)
 -------------------------------------------------------------
 (:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
-``@njit(**INLINE)``)
+``@inline``)
 Arguments shared by the kernels:
 
 - ``G``: the graph (:class:`slaft.sim.signals.Graph`: is_leader, followers, sens_i, sens_j,
@@ -61,6 +65,6 @@ __all__ = ["REQUIRED"]
 
 #: Names every controller module defines (checked by the contract test).
 REQUIRED = (
-    "KIND", "INPUTS", "STATE", "Config", "params", "initial_state", "workspace", "estimates",
-    "estimator",
+    "KIND", "Params", "INPUTS", "STATE", "Config", "params", "initial_state", "workspace",
+    "estimates", "estimator",
 )  # fmt: skip

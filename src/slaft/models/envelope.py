@@ -558,5 +558,5 @@ def flown_virtual(hx, hy, hz, v, tau, wx, wy, wz, mass, g, drag_coeff, lim, cbm,
 
 
 #: :func:`flown_virtual` inlined into its caller (numba IR), for the plant's loop over runs:
-#: a call in that loop keeps it from vectorising (docs/architecture.md, "Run time").
+#: a call in that loop keeps it from vectorising (docs/performance.md, "Run time").
 flown_virtual_inline = inline(flown_virtual.py_func)

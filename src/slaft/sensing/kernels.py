@@ -55,7 +55,7 @@ __all__ = [
 # every kernel here is inlined into its caller (numba IR), so that a sensor's or a
 # communication's ``step_start`` compiles as one unit: a chain of compiled units is linked and
 # optimised again at every level (3 s of the first run of paper-3d-realistic's combination,
-# docs/architecture.md)
+# docs/performance.md, "Compile time")
 _TWO_PI = 2.0 * np.pi
 
 

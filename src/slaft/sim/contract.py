@@ -1,6 +1,6 @@
 """The contract between the compiled loop and the components, declared once: generic
 functions that the loop calls, each implemented by every component for its own parameter
-class (docs/architecture.md, "The compiled core").
+class (docs/architecture.md, "The loop and the compiled core").
 
 The first argument of each generic function is the component's parameter record (a
 ``NamedTuple`` of the component's own class, its module's ``Params``).  numba selects the

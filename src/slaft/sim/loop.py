@@ -252,7 +252,7 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
     ms = G.sens_i.shape[0]
     n_g = ms if reciprocal(par) else 2 * ms  # rows of g: per undirected / directed edge
     # 1-D allocations reshaped: every shape type of np.zeros is one more compiled
-    # overload, so the loop allocates only 1-D arrays (docs/performance.md, cold start)
+    # overload, so the loop allocates only 1-D arrays (docs/performance.md, "Compile time")
     W = np.zeros(N_BUS * n * 3 * Bb).reshape((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
     g = np.zeros(n_g * 3 * Bb).reshape((n_g, 3, Bb))
     present = np.ones(2 * ms * Bb, dtype=np.bool_).reshape((2 * ms, Bb))

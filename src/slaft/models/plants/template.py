@@ -3,7 +3,7 @@
 A plant is one module in :mod:`slaft.models.plants` and one line in its registry
 (``PLANTS`` in ``slaft/models/plants/__init__.py``).  The engine and the compiled loop know a
 plant only through the names below; ``tests/test_components.py`` checks every registered plant
-against this contract.  See ``docs/architecture.md`` ("Adding a plant").
+against this contract.  See ``docs/architecture.md`` ("Adding a component").
 
 Module constants
 ----------------
@@ -27,20 +27,27 @@ Config : pydantic model
     The ``[plant]`` table of this kind (``kind`` literal + keys), the single definition of
     its defaults and validation.
 
+Params : NamedTuple class
+    The class of its parameter record, its own (no other component's): the compiled loop
+    selects this plant's kernels by it (docs/architecture.md, "The loop and the compiled
+    core").
+
 Python functions
 ----------------
-params(config) -> NamedTuple
+params(config) -> Params
     Parameters by name for the compiled kernels.
 initial_state(positions, headings, speeds) -> ndarray (B, n_f, len(STATE))
     From initial positions, headings (2-D θ; 3-D (α, β)) and speeds (3-D).
-result_variables(recX, recU, star, followers, stopped, config) -> (velocity, dict)
-    Recorded follower velocities (B, R, n_f, d) and the plant's extra result variables
-    (``docs/results.md``), vectorised over the record.
+record_velocity(recX, recU) -> ndarray (B, R, n_f, d)
+    The followers' velocities ṗ of the record.
+result_variables(recX, recU, star, followers, stopped, speed, vel, config) -> dict
+    The plant's extra result variables (``docs/results.md``), name -> (array (B, R, n), attrs),
+    vectorised over the record.
 
 Compiled kernels (``@kernel``, arrays with the run axis last)
 -------------------------------------------------------------
 (:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
-``@njit(**INLINE)``)
+``@inline``)
 kinematics(X, followers, P, VEL, H, SPD)
     Write true positions ``P[a]``, unit headings ``H[a]``, speeds ``SPD[a, 0]`` and, when the
     state determines it, velocities ``VEL[a]`` of the followers (rows a = followers[k]).
@@ -65,6 +72,7 @@ EVENT_NONE, EVENT_STALL, EVENT_SINGULAR = 0, 2, 3
 
 #: Names every plant module defines (checked by the contract test).
 REQUIRED = (
-    "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "Config", "params", "initial_state",
-    "result_variables", "kinematics", "rates", "project", "start_event", "end_event",
+    "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "Config", "Params", "params",
+    "initial_state", "record_velocity", "result_variables", "kinematics", "rates", "project",
+    "start_event", "end_event",
 )  # fmt: skip

@@ -12,8 +12,8 @@ One module in :mod:`slaft.sim.communication`, one line in ``COMMUNICATION``; che
 ``tests/test_components.py``.
 
 Module constants: ``KIND``, ``RECIPROCAL`` (the values are the true ones: ideal),
-``STEP_START``, ``PURPOSES``, ``Config`` — as for a sensor
-(:mod:`slaft.sim.sensors.template`).
+``STEP_START``, ``PURPOSES``, ``Config``, ``Params`` (its parameter class, its own: the loop
+dispatches on it) — as for a sensor (:mod:`slaft.sim.sensors.template`).
 
 Python: ``params(config, formation, sim)``, ``memory(config, formation, sim)`` (shapes
 without the run axis), ``draws(config, formation, sim, streams, step0, nsteps)``,
@@ -29,6 +29,6 @@ __all__ = ["REQUIRED"]
 
 #: Names every communication module defines (checked by the contract test).
 REQUIRED = (
-    "KIND", "RECIPROCAL", "STEP_START", "PURPOSES", "Config", "params", "memory", "draws",
-    "rows", "step_start", "neighbours",
+    "KIND", "Params", "RECIPROCAL", "STEP_START", "PURPOSES", "Config", "params", "memory",
+    "draws", "rows", "step_start", "neighbours",
 )  # fmt: skip

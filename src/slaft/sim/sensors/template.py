@@ -12,7 +12,8 @@ i) and 2k+1 = j->i (made by j), interleaved.  A sensor runs
 
 One module in :mod:`slaft.sim.sensors` and one line in ``SENSORS``
 (``slaft/sim/sensors/__init__.py``); ``tests/test_components.py`` checks every registered
-sensor against this contract; ``docs/architecture.md`` has a worked example.
+sensor against this contract; ``docs/architecture.md`` ("Adding a component") has a worked
+example.
 
 Module constants
 ----------------
@@ -27,6 +28,10 @@ PURPOSES : tuple of str
     Names of the random streams it draws from, in order (docs/architecture.md,
     "Randomness"); ``()`` for a deterministic sensor.
 Config : pydantic model
+
+Params : NamedTuple class
+    The class of its parameter record, its own: the compiled loop selects this component's
+    kernels by it (docs/architecture.md, "The loop and the compiled core").
 
 Python functions
 ----------------
@@ -44,7 +49,7 @@ draws(config, formation, sim, streams, step0, nsteps) -> tuple of arrays
 Compiled kernels (``@kernel``; run axis last)
 ---------------------------------------------
 (:func:`slaft._jit.kernel`: no Python wrapper; small per-agent glue may be
-``@njit(**INLINE)``)
+``@inline``)
 step_start(t, step, s, blk, bus, G, par, mem, draws, g, present)
     ``step``: global step index; ``s``: index of the step in the chunk (``draws``); ``blk``:
     the block of runs (index into ``mem`` and ``draws``); ``bus = (P, VEL, H, SPD, PHAT)``.
@@ -61,6 +66,6 @@ __all__ = ["REQUIRED"]
 
 #: Names every sensor module defines (checked by the contract test).
 REQUIRED = (
-    "KIND", "RECIPROCAL", "STEP_START", "PURPOSES", "Config", "params", "memory", "draws",
-    "step_start", "measure", "own_velocity",
+    "KIND", "Params", "RECIPROCAL", "STEP_START", "PURPOSES", "Config", "params", "memory",
+    "draws", "step_start", "measure", "own_velocity",
 )  # fmt: skip
