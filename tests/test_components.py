@@ -44,7 +44,7 @@ def test_plant_contract(kind: str) -> None:
     P = PLANTS[kind]
     missing = [n for n in plant_template.REQUIRED if not hasattr(P, n)]
     assert not missing, f"plant {kind} lacks {missing}"
-    assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in ("unicycle", "fixedwing")
+    assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in plant_template.COMMANDS
     assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) >= 1 and P.V_MIN >= 0
     assert issubclass(P.Config, BaseModel)
     cfg = P.Config(kind=kind)
@@ -87,6 +87,42 @@ def test_plant_velocity_is_position_rate(kind: str) -> None:
     np.testing.assert_allclose(v, np.abs(want), rtol=1e-12)
 
 
+def test_double_integrator_flies_the_command_clipped_to_max_accel() -> None:
+    """p̈ = u: the velocity rates are the command, scaled to ``max_accel`` (its direction
+    kept) when longer; the recorded input is the acceleration flown."""
+    P = PLANTS["double-integrator"]
+    nf, B, lim = 5, 4, 2.0
+    X = RNG.normal(size=(nf, len(P.STATE), B))
+    CMD = RNG.normal(size=(nf, 4, B)) * 2.0
+    fol = np.arange(nf)
+    VEL = np.zeros((nf, 3, B))
+    dX, U = np.zeros_like(X), np.zeros((nf, 3, B))
+    P.rates(X, CMD, fol, P.params(P.Config(max_accel=lim)), VEL, dX, U, True)
+    u = CMD[:, :3]
+    n = np.linalg.norm(u, axis=1, keepdims=True)
+    assert (n > lim).any() and (n < lim).any()
+    want = np.where(n > lim, u * lim / n, u)
+    np.testing.assert_allclose(dX[:, 3:], want, rtol=1e-14)
+    np.testing.assert_array_equal(dX[:, :3], X[:, 3:])
+    np.testing.assert_array_equal(U, dX[:, 3:])
+    P.rates(X, CMD, fol, P.params(P.Config()), VEL, dX, U, True)  # no limit
+    np.testing.assert_array_equal(dX[:, 3:], u)
+
+
+def test_double_integrator_from_the_bundled_paper_3d() -> None:
+    """``--set plant.kind=double-integrator`` on the bundled file as it is: SLAFT's
+    acceleration form tracks (docs/clarifications.md, "The acceleration form")."""
+    from slaft.analysis import summarize
+    from slaft.scenario import load_scenario
+
+    ds = load_scenario("paper-3d", ["plant.kind=double-integrator", "sim.t_end=40"]).simulate()
+    assert ds.attrs["status"] == "ok" and ds.attrs["plant"] == "double-integrator"
+    acc = ds["acceleration"].values
+    assert np.isfinite(acc).all()
+    err = summarize(ds)["final_tracking_error"]
+    assert err < 1e-3
+
+
 # ------------------------------------------------------------------------------------ controllers
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
 def test_controller_contract(kind: str) -> None:
@@ -94,6 +130,7 @@ def test_controller_contract(kind: str) -> None:
     missing = [n for n in controller_template.REQUIRED if not hasattr(C, n)]
     assert not missing, f"controller {kind} lacks {missing}"
     assert C.KIND == kind
+    assert C.INPUTS and set(C.INPUTS) <= set(plant_template.COMMANDS)
     for inp in C.INPUTS:
         assert hasattr(C, f"command_{inp}")
     cfg = ControllerConfig(scheme=kind)
@@ -102,10 +139,45 @@ def test_controller_contract(kind: str) -> None:
     assert set(par._fields) >= {"k_delta", "k_p"}
 
 
-@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
-@pytest.mark.parametrize("plant", sorted(PLANTS))
+_PAIRS = [(c, p) for c in sorted(CONTROLLERS) for p in sorted(PLANTS)]
+_VALID = [(c, p) for c, p in _PAIRS if PLANTS[p].INPUT in CONTROLLERS[c].INPUTS]
+_INVALID = [(c, p) for c, p in _PAIRS if PLANTS[p].INPUT not in CONTROLLERS[c].INPUTS]
+
+
+def test_pairs_cover_the_registries() -> None:
+    """Every registered plant has a controller that drives it, and the refusal test below
+    has cases (today: the perturbed controller has no acceleration form)."""
+    assert {p for _, p in _VALID} == set(PLANTS)
+    assert _INVALID
+
+
+@pytest.mark.parametrize(("kind", "plant"), _INVALID)
+def test_invalid_pair_is_refused(kind: str, plant: str, tmp_path) -> None:
+    """A controller that does not drive the plant's command kind: refused by the engine and
+    by the scenario builder (``slaft check`` and ``slaft run``), one line naming both keys."""
+    from slaft.errors import ScenarioError
+    from slaft.scenario import load_scenario
+
+    d = PLANTS[plant].DIM
+    f = paper_2d_formation() if d == 2 else paper_3d_formation()
+    m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()
+    ic = InitialConditions.from_target(f, m)
+    with pytest.raises(SimulationError, match="cannot drive plant") as exc:
+        simulate(f, m, ic, plant=plant, controller=ControllerConfig(scheme=kind),
+                 sim=SimConfig(t_end=1.0, dt=0.01))  # fmt: skip
+    assert exc.value.key_str == "controller.scheme"
+    name = "paper-2d" if d == 2 else "paper-3d"
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(name, [f"plant.kind={plant}", f"controller.scheme={kind}"])
+    text = str(exc.value)
+    assert "\n" not in text and "controller.scheme" in text and "plant.kind" in text
+    assert f'"{PLANTS[plant].INPUT}"' in text
+
+
+@pytest.mark.parametrize(("kind", "plant"), _VALID)
 def test_every_controller_flies_every_plant(kind: str, plant: str) -> None:
-    """Each registered pair (controller, plant) localizes and tracks on the paper study."""
+    """Each pair (controller, plant) whose command kinds match localizes and tracks on the
+    paper study."""
     d = PLANTS[plant].DIM
     f = paper_2d_formation() if d == 2 else paper_3d_formation()
     m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()

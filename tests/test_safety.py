@@ -611,18 +611,22 @@ def test_pe_figures_do_not_depend_on_the_record_interval() -> None:
 def test_progress_lines_when_stderr_is_not_a_terminal(tmp_path: Path, monkeypatch) -> None:
     write_base(tmp_path)
     monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.0)
-    monkeypatch.setattr(cli, "_kernels_cold", lambda: True)
+    from slaft.sim import compile as _compile
+
+    # as if the combination were not compiled yet: the notice, then numba's (cached) compile
+    cold = iter([True])
+    monkeypatch.setattr(_compile.Loop, "is_cold", lambda self, entry: next(cold, False))
     res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o",
                  "--set", "sim.chunk_steps=50")  # fmt: skip
     assert res.exit_code == 0, res.output
     lines = res.stderr.splitlines()
-    assert lines[0] == "compiling kernels (first run only, ~20 s)"
-    assert [ln.split(":")[0] for ln in lines[1:]] == ["simulating base"] * 3
-    assert lines[1].startswith("simulating base: 25% (t = 0.5 of 2 s), ETA ")
+    notice = "slaft: compiling the simulation kernels for plant 'unicycle', controller 'slaft'"
+    assert lines[0].startswith(notice), lines
+    assert lines[1].startswith("slaft: compiled in ") and lines[1].endswith(" s")
+    assert [ln.split(":")[0] for ln in lines[2:]] == ["simulating base"] * 3
+    assert lines[2].startswith("simulating base: 25% (t = 0.5 of 2 s), ETA ")
     res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o", "-q")
     assert res.stderr == ""
-    monkeypatch.undo()
-    assert cli._kernels_cold() is False  # compiled (or cached) by now
 
 
 # ----------------------------------------------------------------------------- API misuse

@@ -34,6 +34,7 @@ __all__ = [
     "FF_PAPER",
     "HFF_DESIRED",
     "HFF_PAPER",
+    "acceleration_command",
     "add_relative_velocity_term",
     "bearing_mismatch",
     "estimate_rates",
@@ -389,6 +390,22 @@ def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap
             CMD[k, 1, b] = wx
             CMD[k, 2, b] = wy
             CMD[k, 3, b] = wz
+
+
+@kernel
+def acceleration_command(TA, F, followers, ff, CMD):
+    """The acceleration form of eq. SLAF_ori for every follower: CMD[k] = (u, 0) with
+    u_i = p̈_i* - f_i (``ff`` = FF_NONE: u_i = -f_i), the feedback before the (τ, ω)
+    conversion (docs/clarifications.md, "The acceleration form")."""
+    B = F.shape[2]
+    w = 0.0 if ff == FF_NONE else 1.0
+    for k in range(followers.shape[0]):
+        a = followers[k]
+        for c in range(3):
+            for b in range(B):
+                CMD[k, c, b] = w * TA[a, c] - F[a, c, b]
+        for b in range(B):
+            CMD[k, 3, b] = 0.0
 
 
 @inline

@@ -11,6 +11,7 @@ from pydantic import Field
 from .._jit import inline
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, Workspace, initial_state
 from .laws import (
+    acceleration_command,
     estimate_rates,
     estimator_rate,
     fixedwing_command,
@@ -23,6 +24,7 @@ __all__ = [
     "KIND",
     "STATE",
     "Config",
+    "command_acceleration",
     "command_fixedwing",
     "command_unicycle",
     "estimates",
@@ -33,7 +35,7 @@ __all__ = [
 ]
 
 KIND = "slaft"
-INPUTS = ("unicycle", "fixedwing")
+INPUTS = ("unicycle", "fixedwing", "acceleration")
 
 
 class Config(SlaftGains):
@@ -107,6 +109,15 @@ def command_fixedwing(t, T, G, par, bus, meas, nb, ws, CMD):
         0.0,
         CMD,
     )
+
+
+@inline
+def command_acceleration(t, T, G, par, bus, meas, nb, ws, CMD):
+    """The acceleration form of eq. SLAF_ori (its feedback before the (τ, ω) conversion):
+    CMD = (u, 0), u_i = p̈_i* - f_i."""
+    stress_feedback(bus.PHAT, bus.VEL, nb.phat, nb.vel, nb.rows_e, G.str_i, G.str_j, G.str_w,
+                    G.is_leader, par.k_p, par.k_v, ws.F)  # fmt: skip
+    acceleration_command(T[2], ws.F, G.followers, par.ff, CMD)
 
 
 @inline

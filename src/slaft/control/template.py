@@ -10,8 +10,9 @@ Module constants
 KIND : str
     Registry key and the value of ``[controller] scheme``.
 INPUTS : tuple of str
-    The plant command kinds it can drive (``"unicycle"``, ``"fixedwing"``; see
-    :mod:`slaft.models.plants.template`); for each, a kernel ``command_<input>``.
+    The plant command kinds it can drive (keys of
+    :data:`slaft.models.plants.template.COMMANDS`); for each, a kernel ``command_<input>``.
+    ``slaft check`` and ``slaft run`` refuse a plant whose ``INPUT`` is not among them.
 STATE : tuple of str
     Names of its state columns (the first d are used in d-D).
 Config : pydantic model

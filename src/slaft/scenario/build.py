@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..analysis.checks import effective_v_min
-from ..control import ControllerSettings
+from ..control import CONTROLLERS, ControllerSettings
 from ..errors import ScenarioError, SlaftError, format_key
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
@@ -27,6 +27,7 @@ from ..maneuver.feasibility import feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
+from ..models.plants import PLANTS
 from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import InitialConditions, SimConfig, default_v_min
 from .locate import Source
@@ -276,12 +277,18 @@ class _Builder:
     def plant(self, d: int) -> tuple[str, Airframe]:
         spec = self.cfg.plant
         kind = spec.kind or ("unicycle" if d == 2 else "matrix")
-        if d == 2 and kind != "unicycle":
-            raise self.fail(("plant", "kind"), f'"{kind}" is a 3-D plant; a 2-D scenario uses '
-                            '"unicycle"')  # fmt: skip
-        if d == 3 and kind == "unicycle":
-            raise self.fail(("plant", "kind"), '"unicycle" is a 2-D plant; a 3-D scenario uses '
-                            '"matrix" or "sixstate"')  # fmt: skip
+        P = PLANTS[kind]
+        if P.DIM != d:
+            fits = ", ".join(f'"{k}"' for k, m in PLANTS.items() if m.DIM == d)
+            raise self.fail(("plant", "kind"), f'"{kind}" is a {P.DIM}-D plant; a {d}-D '
+                            f"scenario uses {fits}")  # fmt: skip
+        C = CONTROLLERS[self.cfg.controller.scheme]
+        if P.INPUT not in C.INPUTS:
+            where = self.src.where(("plant", "kind"))
+            gives = ", ".join(f'"{c}"' for c in C.INPUTS)
+            raise self.fail(("controller", "scheme"), f'controller "{C.KIND}" cannot drive plant '
+                            f'"{kind}" (plant.kind: {where}): the plant takes "{P.INPUT}" '
+                            f"commands, the controller gives {gives}")  # fmt: skip
         try:
             af = spec.make_airframe()
         except SlaftError as exc:

@@ -59,12 +59,13 @@ class Loop:
     """The entry points of :mod:`slaft.sim.loop` compiled for one combination (attributes
     named as in :data:`slaft.sim.loop.ENTRY_POINTS`), plus the loop's constants."""
 
-    def __init__(self, name: str, modules: tuple[str, ...]) -> None:
-        self.name = name
+    def __init__(self, kinds: tuple[str, str, str, str], modules: tuple[str, ...]) -> None:
+        self.kinds = kinds
+        self.name = "-".join(kinds)
         for key, (fn, options) in _loop.ENTRY_POINTS.items():
             disp = Compiled(py_func=fn, locals={}, targetoptions={**JIT, **options,
                                                                    "nopython": True})  # fmt: skip
-            setattr(self, key, disp.cache_in("loops", name, modules))
+            setattr(self, key, disp.cache_in("loops", self.name, modules))
         self.targets = _loop.targets
         self.N_BUS, self.B_P, self.B_VEL = _loop.N_BUS, _loop.B_P, _loop.B_VEL
         self.B_H, self.B_SPD, self.B_PHAT = _loop.B_H, _loop.B_SPD, _loop.B_PHAT
@@ -75,18 +76,13 @@ class Loop:
         return not (disp.signatures or (disp.cache_file is not None and disp.cache_file.exists()))
 
 
-def _name(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
-          comm: ModuleType) -> str:  # fmt: skip
-    return "-".join((plant.KIND, controller.KIND, sensor.KIND, comm.KIND))
-
-
 @cache
 def loop_for(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
              comm: ModuleType) -> Loop:  # fmt: skip
     """The compiled loop of a combination of component modules (cached per process)."""
     modules = (_loop.__name__, plant.__name__, controller.__name__, sensor.__name__,
                comm.__name__)  # fmt: skip
-    return Loop(_name(plant, controller, sensor, comm), modules)
+    return Loop((plant.KIND, controller.KIND, sensor.KIND, comm.KIND), modules)
 
 
 def _entry(parallel: bool) -> str:
@@ -106,7 +102,7 @@ def _say(text: str) -> None:
 
 
 def _compiling_text(lp: Loop, entry: str) -> str:
-    plant, controller, sensor, comm = lp.name.split("-")
+    plant, controller, sensor, comm = lp.kinds
     return (
         f"slaft: compiling the simulation kernels for plant {plant!r}, controller "
         f"{controller!r}, sensor {sensor!r}, communication {comm!r}"

@@ -41,6 +41,7 @@ from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
 from ..models.plants import PLANTS, get_plant
+from ..models.plants.template import COMMANDS
 from .communication import COMMUNICATION
 from .compile import compiled, loop_for, loop_options, notice_if_cold
 from .cost import check_memory, estimate_cost
@@ -59,7 +60,7 @@ __all__ = [
     "simulate",
 ]
 
-PlantKind = Literal["unicycle", "matrix", "sixstate"]
+PlantKind = Literal["unicycle", "matrix", "sixstate", "double-integrator"]
 
 
 def default_v_min(plant: str) -> float:
@@ -396,7 +397,7 @@ def _prepare(
         raise SimulationError(
             f"an initial speed is at or below sim.v_min = {v_min} m/s", key="initial.speeds"
         )
-    _check_step(f, maneuver, initial, controller, sim)
+    _check_step(f, maneuver, initial, controller, sim, first_order=COMMANDS[P.INPUT][1] == 1)
     sens = f.sensing_edges
     on = stresses != 0
     strs = f.edges[on]
@@ -439,11 +440,12 @@ RK4_STABILITY_RADIUS = 2.96
 
 
 def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditions,
-                c: Any, sim: SimConfig) -> None:  # fmt: skip
+                c: Any, sim: SimConfig, first_order: bool) -> None:  # fmt: skip
     """Refuse a step for which the linearised closed loop at t = 0 is RK4-unstable.
 
     The estimator error obeys δ̇ = -k_δ L_Bff δ (eq. pos_esti) and the tracking error
-    p̃̇ = -k_p Ω_ff p̃ (2-D), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇ (3-D): with gains this stiff the
+    p̃̇ = -k_p Ω_ff p̃ (a velocity command: the unicycle), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇
+    (an acceleration: fixed-wing, double integrator): with gains this stiff the
     run would blow up in its first steps and end with a misleading event.
     """
     if f.d * f.n_f > MAX_EIG_SIZE:
@@ -455,7 +457,7 @@ def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditio
         mu = float(np.linalg.eigvalsh(stress_blocks(f)[3])[-1])
     # (name, |λ|, limit of |λ|·dt): the symmetric L_Bff and Ω_ff have real modes
     rates = [("k_δ·λ_max(L_Bff)", c.k_delta * lam_b, RK4_REAL_LIMIT)]
-    if f.d == 2:  # eq. 2D_LAF: first order
+    if first_order:  # eq. 2D_LAF (a velocity command): first order
         rates.append(("k_p·λ_max(Ω_ff)", c.k_p * mu, RK4_REAL_LIMIT))
     else:
         disc = (c.k_v * mu) ** 2 - 4 * c.k_p * mu

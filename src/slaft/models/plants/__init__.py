@@ -11,7 +11,7 @@ from typing import Annotated, Any, Union
 
 from pydantic import Discriminator, Tag
 
-from . import matrix, sixstate, unicycle
+from . import double_integrator, matrix, sixstate, unicycle
 
 __all__ = ["PLANTS", "PlantSettings", "get_plant"]
 
@@ -20,6 +20,7 @@ PLANTS: dict[str, ModuleType] = {
     unicycle.KIND: unicycle,
     matrix.KIND: matrix,
     sixstate.KIND: sixstate,
+    double_integrator.KIND: double_integrator,
 }
 
 

@@ -12,9 +12,9 @@ KIND : str
 DIM : int
     Space dimension (2 or 3).
 INPUT : str
-    The command the plant accepts from a controller: ``"unicycle"`` (speed v, turn rate ω:
-    ``CMD[k] = (v, ω, 0, 0)``) or ``"fixedwing"`` (virtual inputs of eq. 3D_unicycle_matrix,
-    ``CMD[k] = (τ, ω_x, ω_y, ω_z)``).  A controller provides ``command_<INPUT>``.
+    The command kind the plant accepts from a controller, a key of :data:`COMMANDS`
+    (``"unicycle"``, ``"fixedwing"``, ``"acceleration"``).  A controller that drives it lists
+    it in its ``INPUTS`` and provides ``command_<INPUT>``; any other pair is refused.
 STATE : tuple of str
     Names of the follower state columns (the plant's part of ``X[k, :, b]``; the first
     ``DIM`` are the position).  Column indices are derived from it, never written by hand.
@@ -65,7 +65,17 @@ end_event(X, U, k, b, vmin, sin_amax) -> int
 
 from __future__ import annotations
 
-__all__ = ["EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"]
+__all__ = ["COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"]
+
+#: The command kinds a plant may take (``INPUT``): what ``CMD[k, :, b]`` holds, and whether
+#: it commands a velocity (first order: the tracking loop p̃̇ = -k_p Ω_ff p̃) or an
+#: acceleration (second order).  A new kind is one entry here and a ``command_<kind>`` in
+#: each controller that drives it.
+COMMANDS: dict[str, tuple[str, int]] = {
+    "unicycle": ("(v, ω, 0, 0): speed and turn rate (eq. 2D_unicycle)", 1),
+    "fixedwing": ("(τ, ω_x, ω_y, ω_z): the virtual inputs of eq. 3D_unicycle_matrix", 2),
+    "acceleration": ("(u_x, u_y, u_z, 0): p̈ = u", 2),
+}
 
 #: Event codes a plant kernel may return (the run statuses of :mod:`slaft.sim.status`).
 EVENT_NONE, EVENT_STALL, EVENT_SINGULAR = 0, 2, 3
