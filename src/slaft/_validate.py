@@ -33,6 +33,7 @@ __all__ = [
     "check_number",
     "check_run_name",
     "check_type",
+    "long_number_error",
 ]
 
 #: Largest magnitude accepted for a user-given number (1e15: 10^12 km as a coordinate in m).
@@ -363,3 +364,24 @@ def as_leaders(
     if len(vals) >= n:
         raise error("every agent is a leader: at least one follower is needed", key=kk)
     return np.array(sorted(vals), dtype=np.int64)
+
+
+_LONG_DIGITS = re.compile(r"[0-9][0-9_]{3000,}")
+
+
+def long_number_error(
+    text: str, label: str, *, error: type[SlaftError] = SlaftError, what: str | None = None
+) -> SlaftError:
+    """The one-line error for TOML ``text`` holding an integer too long for Python to convert
+    (more than ``sys.get_int_max_str_digits()`` digits; tomllib raises a bare ValueError):
+    it names the key and line of the first such number, or ``what``."""
+    m = _LONG_DIGITS.search(text)
+    where = what or label
+    if m is not None and what is None:
+        line = text.count("\n", 0, m.start()) + 1
+        start = text.rfind("\n", 0, m.start()) + 1
+        key = text[start : m.start()].partition("=")[0].strip() or "a value"
+        where = f"{key} ({label}, line {line})"
+    digits = f"{len(m.group().replace('_', ''))} digits" if m else "too many digits"
+    return error(f"{where}: a number of {digits}, too long to read (numbers above 1e15 in "
+                 "magnitude are refused anyway)")  # fmt: skip

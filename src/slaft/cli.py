@@ -447,10 +447,12 @@ def _figures(
         from .viz import save_figures  # type: ignore[attr-defined]
     except ImportError as exc:
         return [], f"slaft.viz.save_figures is not available ({exc})"
+    from .errors import OutputError
+
     try:
         paths = save_figures(ds, folder, formats=formats)
-    except OSError:
-        raise  # disk full, permissions: an output error, not a drawing problem
+    except (OSError, OutputError):
+        raise  # disk full, permissions, a link: a failed output, not a drawing problem
     except Exception as exc:
         if _STATE["debug"]:
             raise
@@ -915,12 +917,13 @@ def plot(
     ] = None,
 ) -> None:
     """(Re)draw the figures of a saved result into DIR/figures."""
-    from .rundir import run_subdir
+    from .rundir import locked, run_subdir
 
     ds, run_dir = _open_run(directory)
     fmts = ("png", *(f.lower() for f in formats or ()))
     folder = run_subdir(run_dir, "figures")  # never through a symbolic link
-    figures, skipped = _figures(ds, folder, tuple(dict.fromkeys(fmts)))
+    with locked(run_dir):
+        figures, skipped = _figures(ds, folder, tuple(dict.fromkeys(fmts)))
     if skipped is not None:
         raise SlaftError(f"cannot draw the figures: {skipped}")
     con = _out()
@@ -956,6 +959,10 @@ def _size(path: Path) -> str:
 
 
 # ------------------------------------------------------------------------------- view
+#: Most frames of ``slaft view`` without ``--force`` (a 10-agent frame is about 27 kB).
+MAX_VIEW_FRAMES = 3000
+
+
 @app.command()
 @_guard
 def view(
@@ -971,14 +978,25 @@ def view(
     max_frames: Annotated[
         int, typer.Option("--max-frames", help="At most this many animation frames.")
     ] = 300,
+    force: Annotated[
+        bool, typer.Option("--force", help=f"Allow more than {MAX_VIEW_FRAMES} frames.")
+    ] = False,
 ) -> None:
     """Write RUN_DIR/view.html: an interactive, self-contained viewer of the run."""
-    from .rundir import write_run_file
+    from .errors import ResourceError
+    from .rundir import locked, write_run_file
     from .viz import view_html
 
     ds, run_dir = _open_run(directory)
+    frames = min(max_frames, ds.sizes["time"])
+    if frames > MAX_VIEW_FRAMES and not force:
+        raise ResourceError(f"--max-frames {max_frames}: a viewer of {frames} frames of "
+                            f"{ds.sizes['agent']} agents, above {MAX_VIEW_FRAMES} (about "
+                            f"{27 * frames * ds.sizes['agent'] // 10_000} MB of HTML): lower "
+                            "--max-frames or pass --force")  # fmt: skip
     html = view_html(ds, frame=frame, max_frames=max_frames)  # type: ignore[arg-type]
-    path = write_run_file(run_dir, "view.html", html.encode("utf-8"))
+    with locked(run_dir):
+        path = write_run_file(run_dir, "view.html", html.encode("utf-8"))
     _out().print(f"wrote {escape(str(path))} ({_size(path)})", soft_wrap=True)
 
 
@@ -993,13 +1011,15 @@ def export(
     every: Annotated[int, typer.Option("--every", help="Keep every N-th record.")] = 1,
 ) -> None:
     """Export the run for other tools: --mcap writes RUN_DIR/run.mcap for Foxglove."""
-    from .rundir import write_run_file
+    from .rundir import locked, write_run_file
     from .viz import mcap_bytes
 
     if not mcap:
         raise SlaftError("choose an export format: --mcap")
     ds, run_dir = _open_run(directory)
-    path = write_run_file(run_dir, "run.mcap", mcap_bytes(ds, every=every))
+    data = mcap_bytes(ds, every=every)
+    with locked(run_dir):
+        path = write_run_file(run_dir, "run.mcap", data)
     _out().print(f"wrote {escape(str(path))} ({_size(path)})", soft_wrap=True)
 
 
@@ -1013,14 +1033,20 @@ def animate(
         float, typer.Option("--speed", help="Simulated seconds per video second.")
     ] = 10.0,
     gif: Annotated[bool, typer.Option("--gif", help="Write an animated GIF, not an MP4.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Allow more than 3000 frames (as memory allows).")
+    ] = False,
 ) -> None:
     """Write RUN_DIR/formation.mp4 (or .gif): the formation in its centred frame."""
-    from .rundir import run_subdir
+    from .rundir import locked, run_subdir
     from .viz import write_animation
+    from .viz.animate import MAX_VIDEO_FRAMES
 
     ds, run_dir = _open_run(directory)
     target = run_subdir(run_dir) / ("formation.gif" if gif else "formation.mp4")
-    path, count = write_animation(ds, target, fps=fps, speed=speed)
+    with locked(run_dir):
+        path, count = write_animation(ds, target, fps=fps, speed=speed,
+                                      max_frames=None if force else MAX_VIDEO_FRAMES)  # fmt: skip
     note = "" if path.suffix == target.suffix else " (no ffmpeg: GIF instead)"
     _out().print(f"wrote {escape(str(path))}: {count} frames, {count / fps:.3g} s at "
                  f"{fps:g} fps{note} ({_size(path)})", soft_wrap=True)  # fmt: skip
@@ -1051,7 +1077,7 @@ def compare(
 ) -> None:
     """Compare runs: their summaries side by side and an overlay of the error curves."""
     from .analysis import summarize
-    from .rundir import write_new_file, write_run_file
+    from .rundir import locked, write_new_file, write_run_file
     from .sim.results import attr_json
     from .viz import figure_bytes, plot_compare
 
@@ -1097,7 +1123,8 @@ def compare(
     con.print(table)
     fig = plot_compare([ds for ds, _ in runs], labels)
     if out is None:
-        path = write_run_file(runs[0][1], "compare.png", figure_bytes(fig, "png"))
+        with locked(runs[0][1]):
+            path = write_run_file(runs[0][1], "compare.png", figure_bytes(fig, "png"))
     else:
         write_new_file(out, figure_bytes(fig, "png"), force=True)
         path = out
@@ -1191,6 +1218,18 @@ def sweep(
         typer.Option("--block-size", "-b", help="Runs per block, one compiled batch (64)."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress.")] = False,
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force",
+            help="Allow more --workers than the machine holds, and more than 10^4 grid points "
+            "or 10^7 runs.",
+        ),
+    ] = False,
+    connect_timeout: Annotated[
+        float,
+        typer.Option("--connect-timeout", help="Seconds to wait for the --scheduler (10)."),
+    ] = 10.0,
 ) -> None:
     """Run every (grid point, seed) of a sweep file into DIR/results.zarr, then the report.
 
@@ -1200,7 +1239,7 @@ def sweep(
 
     if workers is None and scheduler is None:
         scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    spec = load_sweep(file)
+    spec = load_sweep(file, force=force)
     outdir = out if out is not None else default_out(spec)
     con = _out()
     where = (
@@ -1223,15 +1262,19 @@ def sweep(
         with prog:
             res = run_sweep(
                 spec, outdir, workers=workers, scheduler=scheduler, resume=resume,
-                block_size=block_size, progress=prog, on_cluster=on_cluster,
+                block_size=block_size, progress=prog, on_cluster=on_cluster, force=force,
+                connect_timeout=connect_timeout,
             )  # fmt: skip
     except (KeyboardInterrupt, Interrupted, Terminated) as exc:
+        from .sweep.store import STORE_NAME
+
         term = isinstance(exc, Terminated)
         how = "terminated (SIGTERM)" if term else "interrupted"
-        _report_error(
-            f"{how}: the finished blocks are in {outdir}; continue with `slaft sweep "
-            f"{file} --out {outdir} --resume`"
-        )
+        if (outdir / STORE_NAME).is_dir():
+            _report_error(f"{how}: the finished blocks are in {outdir}; continue with `slaft "
+                          f"sweep {file} --out {outdir} --resume`")  # fmt: skip
+        else:
+            _report_error(f"{how} before the sweep's store was created: nothing to resume")
         raise typer.Exit(143 if term else 130) from None
     files = write_report(outdir)
     if not quiet:

@@ -1,4 +1,11 @@
-"""Safe outputs: a run directory written atomically under a lock, and safe single files.
+"""Safe outputs: every directory slaft writes (run directories, sweep folders and their
+stores, reports, exports, videos) follows the rules of this module.
+
+The rules, for all writers: plain names; no writing through a symbolic link anywhere inside
+the target (:func:`check_tree`, :func:`run_subdir`, :func:`write_new_file`); atomic replacement
+of what a reader sees (a file through a temporary sibling and a rename, a run directory by
+one exchange); one documented lock per target, ``.<name>.lock`` next to it, removed at the
+end (:func:`lock_directory` / :func:`unlock_directory`); scratch space inside the target.
 
 :class:`RunDirectory` (see ``docs/cli.md``, "Run directory"):
 
@@ -31,6 +38,7 @@ import os
 import shutil
 import signal
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -41,8 +49,12 @@ __all__ = [
     "RUN_FILES",
     "RunDirectory",
     "SignalHold",
+    "check_tree",
     "lock_directory",
+    "locked",
     "output_error",
+    "run_subdir",
+    "unlock_directory",
     "write_bytes",
     "write_new_file",
     "write_run_file",
@@ -175,17 +187,7 @@ class RunDirectory:
             return
         if not t.is_dir():
             raise OutputError(f"{t}: exists and is not a directory")
-        for root, dirs, files in os.walk(t, followlinks=False):
-            for entry in (*dirs, *files):
-                p = Path(root, entry)
-                if p.is_symlink():
-                    raise OutputError(
-                        f"{p}: is a symbolic link inside the run directory; slaft does not "
-                        "write through symbolic links (remove it)"
-                    )
-                if not (p.is_dir() or p.is_file()):
-                    raise OutputError(f"{p}: is not a regular file (a run directory holds "
-                                      "only files and folders)")  # fmt: skip
+        check_tree(t, "the run directory")
         extra = sorted(set(os.listdir(t)) - RUN_FILES)
         if extra:
             raise OutputError(f"{t}: exists and is not a slaft run directory (it holds "
@@ -255,9 +257,9 @@ class RunDirectory:
             _rmtree(self.tmp)
 
     def close(self) -> None:
-        """Release the lock."""
+        """Release the lock and remove its file."""
         if self._lock_fd is not None:
-            os.close(self._lock_fd)  # closing releases the flock
+            unlock_directory(self._lock_fd, self.target)
             self._lock_fd = None
 
     def __enter__(self) -> RunDirectory:
@@ -271,31 +273,105 @@ class RunDirectory:
             self.close()
 
 
+def check_tree(root: Path, what: str) -> None:
+    """Refuse a symbolic link, FIFO, socket or device anywhere inside the folder ``root``
+    (``what`` names it in the message); ``root`` itself is checked by the caller."""
+
+    def walk(folder: str) -> None:
+        try:
+            entries = list(os.scandir(folder))
+        except OSError as exc:
+            raise output_error(exc, f"cannot read {folder}") from None
+        for entry in entries:
+            if entry.is_symlink():
+                raise OutputError(f"{entry.path}: is a symbolic link inside {what}; slaft does "
+                                  "not write through symbolic links (remove it)")  # fmt: skip
+            if entry.is_dir(follow_symlinks=False):
+                walk(entry.path)
+            elif not entry.is_file(follow_symlinks=False):
+                raise OutputError(f"{entry.path}: is not a regular file ({what} holds only "
+                                  "files and folders)")  # fmt: skip
+
+    walk(os.fspath(root))
+
+
+def _lock_path(target: Path) -> Path:
+    target = Path(os.path.abspath(target))
+    return target.parent / f".{target.name}.lock"
+
+
 def lock_directory(target: Path) -> int:
     """Take the exclusive lock ``.<name>.lock`` next to ``target`` (creating its parent).
 
-    Returns the lock's file descriptor (closing it releases the lock); a second writer into
-    the same directory fails at once with an :class:`OutputError`.
+    Returns the lock's file descriptor; :func:`unlock_directory` releases the lock and
+    removes the file.  A second writer into the same directory fails at once with an
+    :class:`OutputError`.  A lock whose file was removed (or replaced) between opening and
+    locking it is taken again on the file now in place, so that removing the file at the
+    end never lets two writers in.
     """
-    target = Path(os.path.abspath(target))
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        lock = target.parent / f".{target.name}.lock"
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as exc:
-        raise output_error(exc, f"cannot write into {target.parent}") from None
+    lock = _lock_path(target)
     try:
         import fcntl
-
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        raise OutputError(f"{target}: another slaft run is writing into it (lock "
-                          f"{lock.name} is held); wait for it or choose another --out"
-                          ) from None  # fmt: skip
     except ImportError:  # pragma: no cover - non-POSIX: no lock
-        pass
-    return fd
+        fcntl = None  # type: ignore[assignment]
+    for _ in range(100):
+        try:
+            lock.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise output_error(exc, f"cannot write into {lock.parent}") from None
+        if fcntl is None:  # pragma: no cover
+            return fd
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise OutputError(f"{target}: another slaft run is writing into it (lock "
+                              f"{lock.name} is held); wait for it or choose another --out"
+                              ) from None  # fmt: skip
+        try:
+            same = os.stat(lock, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # the holder before us removed the file: lock the one now in place
+    raise OutputError(f"{lock}: cannot take the lock (its file keeps changing)")  # pragma: no cover
+
+
+def unlock_directory(fd: int, target: Path) -> None:
+    """Remove the lock file of :func:`lock_directory` and release the lock (in that order,
+    so that a writer waiting on the old file takes a new one)."""
+    with contextlib.suppress(OSError):
+        os.unlink(_lock_path(target))
+    os.close(fd)
+
+
+@contextlib.contextmanager
+def locked(target: Path) -> Iterator[None]:
+    """Hold the lock of the existing directory ``target`` (:func:`lock_directory`) for the
+    block, its file removed at the end; ``target`` must be a real directory with no symbolic
+    link inside (:func:`check_tree`), checked before and again under the lock."""
+
+    def check() -> None:
+        if Path(target).is_symlink():
+            raise OutputError(f"{target}: is a symbolic link; slaft does not write through "
+                              "symbolic links")  # fmt: skip
+        if not Path(target).is_dir():
+            raise OutputError(f"{target}: is not a directory")
+        check_tree(Path(target), str(target))
+
+    check()
+    fd = lock_directory(target)
+    try:
+        check()
+    except BaseException:
+        unlock_directory(fd, target)
+        raise
+    try:
+        yield
+    finally:
+        unlock_directory(fd, target)
 
 
 def write_new_file(

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from .._validate import long_number_error
 from ..analysis.checks import ADVISORY_CHECKS
 from ..errors import ScenarioError
 from .build import build_scenario
@@ -112,6 +113,8 @@ def parse_scenario(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except ValueError:  # an integer too long to convert (Python's 4300-digit limit)
+        raise long_number_error(text, label, error=ScenarioError) from None
     except RecursionError:
         raise ScenarioError(f"{label}: not a usable scenario: values nested too deeply") from None
     try:

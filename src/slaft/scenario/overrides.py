@@ -6,6 +6,7 @@ import tomllib
 from collections.abc import Sequence
 from typing import Any
 
+from .._validate import long_number_error
 from ..errors import ScenarioError, format_key
 from .toml_lines import Loc
 
@@ -53,7 +54,10 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> set[Loc]:
         if not sep or not key:
             raise ScenarioError(f"--set {item}: expected KEY=VALUE, e.g. sim.t_end=20")
         path = override_path(key)
-        value = parse_value(raw.strip())
+        try:
+            value = parse_value(raw.strip())
+        except ValueError:  # an integer too long to convert (Python's 4300-digit limit)
+            raise long_number_error(raw, "", error=ScenarioError, what=f"--set {key}") from None
         node: Any = data
         for k, part in enumerate(path[:-1]):
             here = format_key(path[: k + 1])

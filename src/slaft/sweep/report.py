@@ -20,7 +20,8 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from ..rundir import write_new_file
+from ..errors import SweepError
+from ..rundir import locked, run_subdir, write_new_file
 from .store import STORE_NAME, open_store
 
 __all__ = ["sweep_statistics", "wilson_interval", "write_report"]
@@ -162,6 +163,7 @@ def _axis_figure(ds: xr.Dataset, axis: str, folder: Path) -> Path:
         v = v.reshape(x.size, -1, ds.sizes["seed"])
         if combos > MAX_LINES:
             v = v.reshape(x.size, 1, -1)
+        positive = bool((v[np.isfinite(v)] > 0).any())
         for c in range(v.shape[1]):
             if v.shape[1] == 1:
                 label = "all runs" if others else None
@@ -178,15 +180,15 @@ def _axis_figure(ds: xr.Dataset, axis: str, folder: Path) -> Path:
             ax.fill_between(xs, q[0], q[2], color=line.get_color(), alpha=0.2)
         ax.set_xlabel(axis)
         ax.set_ylabel(f"{key} [m]")
-        ax.set_yscale("log")
+        if positive:  # else no finished run (or all zero): a linear axis
+            ax.set_yscale("log")
         ax.set_title(f"{key}: median, 10–90 %")
         if not _numeric(x):
             ax.set_xticks(xs, [str(s) for s in x])
         if v.shape[1] > 1 or others:
             ax.legend(fontsize="small")
     path = folder / f"axis_{_safe(axis)}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return path
 
 
@@ -213,9 +215,22 @@ def _heatmap(ds: xr.Dataset, folder: Path) -> Path:
     fig.colorbar(im, ax=ax, label="success rate")
     ax.set_title("success rate" + (" (pooled over the other axes)" if len(keys) > 2 else ""))
     path = folder / "success_heatmap.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return path
+
+
+def _save(fig: Any, path: Path) -> None:
+    """Write a figure as PNG atomically, never through a symbolic link."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, dpi=110, format="png")
+    finally:
+        plt.close(fig)
+    write_new_file(path, buf.getvalue(), force=True)
 
 
 def _safe(key: str) -> str:
@@ -226,18 +241,36 @@ def write_report(directory: Path, *, figures: bool = True) -> list[Path]:
     """(Re)write ``report.json``, ``report.md`` and ``figures/*.png`` of a sweep folder.
 
     Returns the files written.  Works on a partial store (an interrupted sweep): grid
-    points count the runs done so far.
+    points count the runs done so far.  Writes under the folder's lock, never through a
+    symbolic link anywhere in the folder (:func:`slaft.rundir.locked`).
+
+    Raises
+    ------
+    SweepError
+        No readable sweep store in ``directory`` (missing, another layout, a corrupt chunk).
+    OutputError
+        The folder or a file in it cannot be written (a symbolic link, a full disk).
     """
-    ds = open_store(directory / STORE_NAME)
+    with locked(directory):
+        return _write_report(directory, figures)
+
+
+def _write_report(directory: Path, figures: bool) -> list[Path]:
+    path = directory / STORE_NAME
+    ds = open_store(path)
     keep = ["status", "status_message", "t_localized", *STEADY_KEYS]
-    ds = ds[keep].load()
+    try:
+        ds = ds[keep].load()
+    except Exception as exc:  # zarr / numcodecs raise many types for a damaged chunk
+        why = " ".join(str(exc).split())
+        raise SweepError(f"{path}: a chunk cannot be read ({type(exc).__name__}: {why}); the "
+                         "store is damaged") from None  # fmt: skip
     stats = sweep_statistics(ds)
     written: list[Path] = []
     figs: list[str] = []
     if figures:
         os.environ.setdefault("MPLBACKEND", "Agg")
-        folder = directory / "figures"
-        folder.mkdir(exist_ok=True)
+        folder = run_subdir(directory, "figures")
         paths = [_axis_figure(ds, k, folder) for k in json.loads(ds.attrs["axes"])]
         if len(json.loads(ds.attrs["axes"])) >= 2:
             paths.append(_heatmap(ds, folder))

@@ -13,10 +13,13 @@ import contextlib
 import dataclasses
 import logging
 import os
+import shutil
 import signal
+import socket
 import sys
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -27,7 +30,7 @@ import numpy as np
 
 from ..analysis import summarize
 from ..errors import SweepError
-from ..rundir import lock_directory, write_new_file
+from ..rundir import check_tree, lock_directory, unlock_directory, write_new_file
 from .spec import SweepSpec, perturbed_initial
 from .store import (
     RECORD_VARIABLES,
@@ -38,13 +41,23 @@ from .store import (
     BlockWriter,
     blocks,
     create_store,
-    done_blocks,
     open_store,
     record_times,
     summary_value,
+    verified_done,
 )
 
-__all__ = ["DEFAULT_BLOCK_SIZE", "SweepOutcome", "default_out", "run_block", "run_sweep"]
+__all__ = [
+    "DEFAULT_BLOCK_SIZE",
+    "DEFAULT_CONNECT_TIMEOUT",
+    "WORKER_MEMORY",
+    "SweepOutcome",
+    "default_out",
+    "max_workers",
+    "run_block",
+    "run_sweep",
+    "scheduler_address",
+]
 
 #: Runs per block (one compiled batch) unless ``--block-size`` says otherwise.  64: on
 #: paper-3d-realistic a sweep ran 22 (in-process) / 23 (2 workers) runs/s with blocks of 32
@@ -148,12 +161,19 @@ class SweepOutcome:
     dashboard: str | None = None
 
 
+#: Dask's scratch space of a local cluster, inside the sweep folder (removed at the end).
+SCRATCH = ".dask-scratch"
+
 #: What a sweep folder may hold.
-SWEEP_FILES = frozenset({STORE_NAME, SWEEP_COPY, "report.json", "report.md", "figures"})
+SWEEP_FILES = frozenset({STORE_NAME, SWEEP_COPY, "report.json", "report.md", "figures", SCRATCH})
+
+#: Prefix of a store being created (renamed to results.zarr once complete).
+_STORE_TMP = f".{STORE_NAME}.tmp-"
 
 
 def _check_out(out: Path) -> None:
-    """A sweep writes only into a new or empty folder or its own: never through a link."""
+    """A sweep writes only into a new or empty folder or its own: never through a link,
+    anywhere inside (:func:`slaft.rundir.check_tree`)."""
     if out.is_symlink():
         raise SweepError(f"{out}: is a symbolic link; slaft does not write through symbolic "
                          "links (remove it or choose another --out)")  # fmt: skip
@@ -161,14 +181,108 @@ def _check_out(out: Path) -> None:
         return
     if not out.is_dir():
         raise SweepError(f"{out}: exists and is not a directory")
-    names = set(os.listdir(out))
-    if names and STORE_NAME not in names:
+    check_tree(out, "the sweep folder")
+    names = {n for n in os.listdir(out) if not n.startswith(_STORE_TMP)}
+    if names - {SWEEP_COPY, SCRATCH} and STORE_NAME not in names:
         raise SweepError(f"{out}: exists and is not a sweep folder (no {STORE_NAME}); choose "
                          "another --out or remove it")  # fmt: skip
-    for name in sorted(names & SWEEP_FILES):
-        if (out / name).is_symlink():
-            raise SweepError(f"{out / name}: is a symbolic link; slaft does not write through "
-                             "symbolic links (remove it)")  # fmt: skip
+
+
+def _create(out: Path, spec: SweepSpec, block_size: int) -> None:
+    """Create the store under a temporary name, then rename it to results.zarr: a store is
+    there complete or not at all (an interrupted start leaves a temporary one, removed by
+    the next start)."""
+    scn = spec.scenario_at(spec.point(0))
+    tmp = out / f"{_STORE_TMP}{uuid.uuid4().hex[:12]}"
+    try:
+        create_store(tmp, spec, block_size, n_agents=scn.formation.n, dim=scn.formation.d)
+        os.rename(tmp, out / STORE_NAME)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+#: Memory budgeted per worker process by :func:`max_workers` [bytes].
+WORKER_MEMORY = 768 * 2**20
+
+
+def max_workers() -> tuple[int, str]:
+    """The most worker processes this machine holds: one per core this process may use and
+    :data:`WORKER_MEMORY` each of the available memory; and the sentence saying so."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    import psutil
+
+    avail = int(psutil.virtual_memory().available)
+    n = max(1, min(cores, avail // WORKER_MEMORY))
+    from ..sim.cost import format_bytes
+
+    why = (f"this machine has {cores} core{'s' if cores != 1 else ''} and "
+           f"{format_bytes(avail)} of memory available, {format_bytes(WORKER_MEMORY)} per "
+           "worker")  # fmt: skip
+    return n, why
+
+
+#: Seconds that ``--scheduler`` waits for the scheduler's answer (``--connect-timeout``).
+DEFAULT_CONNECT_TIMEOUT = 10.0
+
+
+def scheduler_address(text: str) -> tuple[str, str, int]:
+    """``(address, host, port)`` of a scheduler address ``tcp://host:port`` (or ``host:port``).
+
+    >>> scheduler_address("127.0.0.1:8786")
+    ('tcp://127.0.0.1:8786', '127.0.0.1', 8786)
+    """
+    from urllib.parse import urlsplit
+
+    raw = text.strip()
+    where = f"--scheduler {text!r}"
+    if not raw:
+        raise SweepError(f"{where}: empty; give tcp://HOST:PORT")
+    scheme = raw.partition("://")[0].lower() if "://" in raw else "tcp"
+    if scheme != "tcp":
+        raise SweepError(f"{where}: the {scheme}:// protocol is not supported (slaft connects "
+                         "to a scheduler over tcp://HOST:PORT)")  # fmt: skip
+    try:
+        parts = urlsplit(raw if "://" in raw else f"tcp://{raw}")
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise SweepError(f"{where}: not an address tcp://HOST:PORT ({exc})") from None
+    if not host or port is None or parts.path not in ("", "/") or parts.query:
+        raise SweepError(f"{where}: not an address tcp://HOST:PORT")
+    shown = f"[{host}]" if ":" in host else host
+    return f"tcp://{shown}:{port}", host, port
+
+
+def _probe_scheduler(text: str, timeout: float) -> str:
+    """Check within ``timeout`` seconds that a Dask scheduler answers at ``text``: it sends
+    its handshake as soon as a connection is accepted (an HTTP server, such as the
+    dashboard's port, sends nothing).  Returns the address."""
+    address, host, port = scheduler_address(text)
+    where = f"--scheduler {address}"
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            got = b""
+            while b"pickle-protocol" not in got and len(got) < 1 << 16:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                sock.settimeout(left)
+                chunk = sock.recv(4096)
+                if not chunk:
+                    break
+                got += chunk
+    except TimeoutError:
+        raise SweepError(f"{where}: no answer from a Dask scheduler within {timeout:g} s "
+                         "(--connect-timeout); is it the scheduler's port, not the "
+                         "dashboard's?") from None  # fmt: skip
+    except OSError as exc:
+        raise SweepError(f"{where}: cannot connect ({exc.strerror or exc})") from None
+    if b"pickle-protocol" not in got:
+        raise SweepError(f"{where}: the server there is not a Dask scheduler (it did not send "
+                         "Dask's handshake)")  # fmt: skip
+    return address
 
 
 @contextlib.contextmanager
@@ -205,7 +319,7 @@ WORKER_PRELOAD = ("distributed", "slaft.sweep.run")
 
 
 @contextlib.contextmanager
-def _local_cluster_config() -> Iterator[None]:
+def _local_cluster_config(scratch: Path | None) -> Iterator[None]:
     """Dask's settings for the worker processes of a LocalCluster (docs/sweeps.md, "Start-up").
 
     - Workers start from a fork server that has imported :data:`WORKER_PRELOAD`, instead of
@@ -214,12 +328,16 @@ def _local_cluster_config() -> Iterator[None]:
     - No ``MALLOC_TRIM_THRESHOLD_`` (Dask's default 65536): a fixed trim threshold turns off
       glibc's dynamic mmap threshold, so that every array above 128 kB of every block was
       mapped afresh and page-faulted in (a worker's system time 2.7× as long).
+    - The workers' scratch space is ``scratch`` (inside the sweep folder), not a
+      ``dask-scratch-space`` in the system's shared temporary folder.
     """
     import multiprocessing
 
     import dask
 
     cfg: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+    if scratch is not None:
+        cfg["temporary-directory"] = str(scratch)
     fork = (dask.config.get("distributed.worker.multiprocessing-method") == "spawn"
             and "forkserver" in multiprocessing.get_all_start_methods())  # fmt: skip
     if fork:
@@ -235,13 +353,15 @@ def _local_cluster_config() -> Iterator[None]:
 
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None,
-            on_start: Callable[[str, str | None], None] | None) -> Iterator[Any]:  # fmt: skip
-    """A dask.distributed Client: a LocalCluster of ``workers`` on 127.0.0.1, or ``scheduler``."""
+            on_start: Callable[[str, str | None], None] | None, *, scratch: Path | None = None,
+            timeout: float = DEFAULT_CONNECT_TIMEOUT) -> Iterator[Any]:  # fmt: skip
+    """A dask.distributed Client: a LocalCluster of ``workers`` on 127.0.0.1 (scratch space
+    in ``scratch``), or ``scheduler`` (an address checked by :func:`_probe_scheduler`)."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout=20)
+            client = Client(scheduler, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         try:
@@ -255,10 +375,11 @@ def _client(workers: int | None, scheduler: str | None,
     # imported its main module (numba, when that is slaft's CLI), and numba's first compile
     # then fails ("Cannot set NUMBA_NUM_THREADS ..."); run_block limits each task to one
     # numba thread instead
-    with _local_cluster_config():
+    with _local_cluster_config(scratch):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+            local_directory=None if scratch is None else str(scratch),
         )  # fmt: skip
     client = Client(cluster)
     try:
@@ -280,6 +401,8 @@ def run_sweep(
     block_size: int | None = None,
     progress: Progress | None = None,
     on_cluster: Callable[[str, str | None], None] | None = None,
+    force: bool = False,
+    connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
 ) -> SweepOutcome:
     """Run (or continue) a sweep into ``out/results.zarr``.
 
@@ -294,7 +417,8 @@ def run_sweep(
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:port``).  Default: in-process.
     resume : bool
-        Continue the store in ``out`` (blocks marked done are skipped).
+        Continue the store in ``out`` (blocks marked done and whose data is intact are
+        skipped, :func:`slaft.sweep.store.verified_done`).
     block_size : int, optional
         Runs per block (one compiled batch); default 32 (capped at ``seeds``).  A resumed
         store keeps its own.
@@ -303,57 +427,79 @@ def run_sweep(
         up) and after every block.
     on_cluster : callable, optional
         ``on_cluster(scheduler_address, dashboard_link)`` when the cluster is up.
+    force : bool
+        Start more ``workers`` than :func:`max_workers` allows.
+    connect_timeout : float
+        Seconds to wait for ``scheduler``'s answer (:data:`DEFAULT_CONNECT_TIMEOUT`).
 
     Raises
     ------
     SweepError
-        Bad options, a store that exists (without ``resume``) or belongs to another sweep.
+        Bad options, a store that exists (without ``resume``) or belongs to another sweep,
+        more workers than the machine holds, a scheduler that does not answer in time.
     KeyboardInterrupt
         Ctrl-C: the blocks written so far stay; ``resume`` continues.
     """
+    for name, v in (("--workers", workers), ("--block-size", block_size)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise SweepError(f"{name} must be an integer ≥ 1, got {v!r}")
     if workers is not None and scheduler is not None:
         raise SweepError("give --workers or --scheduler, not both")
-    if workers is not None and workers < 1:
-        raise SweepError(f"--workers must be ≥ 1, got {workers}")
-    if block_size is not None and block_size < 1:
-        raise SweepError(f"--block-size must be ≥ 1, got {block_size}")
+    if workers is not None and not force:
+        most, why = max_workers()
+        if workers > most:
+            raise SweepError(f"--workers {workers}: {why}: at most {most} workers; give "
+                             f"--workers {most} or fewer, or pass --force")  # fmt: skip
+    if not (isinstance(connect_timeout, int | float) and 0 < connect_timeout < 1e6):
+        raise SweepError(f"--connect-timeout must be a number of seconds > 0, got "
+                         f"{connect_timeout!r}")  # fmt: skip
     path = out / STORE_NAME
     _check_out(out)
-    if path.exists():
-        if not resume:
-            raise SweepError(f"{path} exists: continue it with --resume, or write to another --out")
-        ds = open_store(path, spec)
-        stored = int(ds.attrs["block_size"])
-        if block_size is not None and block_size != stored:
-            raise SweepError(
-                f"--block-size {block_size}: {path} was written with block size {stored} "
-                "(a resumed sweep keeps its blocks)"
-            )
-        bs = stored
-    else:
-        bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
+    if path.exists() and not resume:
+        raise SweepError(f"{path} exists: continue it with --resume, or write to another --out")
+    # a scheduler first: one that does not answer leaves nothing behind
+    address = None if scheduler is None else _probe_scheduler(scheduler, connect_timeout)
+    scratch = out / SCRATCH
     with contextlib.ExitStack() as stack:
         fd = lock_directory(out)  # a second sweep into this folder fails at once
-        stack.callback(os.close, fd)
-        # a scheduler first: one that cannot be reached leaves nothing behind; a LocalCluster
-        # starts while this thread creates the store (docs/sweeps.md, "Start-up")
+        stack.callback(unlock_directory, fd, out)
+        _check_out(out)  # again, under the lock
+        for stale in out.glob(f"{_STORE_TMP}*"):  # a start that was killed
+            shutil.rmtree(stale, ignore_errors=True)
+        if path.exists():
+            ds = open_store(path, spec)
+            stored = int(ds.attrs["block_size"])
+            if block_size is not None and block_size != stored:
+                raise SweepError(
+                    f"--block-size {block_size}: {path} was written with block size {stored} "
+                    "(a resumed sweep keeps its blocks)"
+                )
+            bs = stored
+        else:
+            bs = min(block_size or DEFAULT_BLOCK_SIZE, spec.seeds)
+        # a LocalCluster starts while this thread creates the store (docs/sweeps.md,
+        # "Start-up"); its scratch space is inside the sweep folder, removed at the end
         client = None
         starting = None
-        if scheduler is not None:
-            client = stack.enter_context(_client(workers, scheduler, on_cluster))
+        if address is not None:
+            client = stack.enter_context(_client(None, address, on_cluster,
+                                                 timeout=connect_timeout))  # fmt: skip
         elif workers is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+            scratch.mkdir()
+            stack.callback(shutil.rmtree, scratch, ignore_errors=True)
             pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
-            starting = pool.submit(stack.enter_context, _client(workers, None, on_cluster))
+            starting = pool.submit(stack.enter_context,
+                                   _client(workers, None, on_cluster, scratch=scratch))  # fmt: skip
         try:
             if not path.exists():
-                scn = spec.scenario_at(spec.point(0))
-                out.mkdir(parents=True, exist_ok=True)
-                create_store(path, spec, bs, n_agents=scn.formation.n, dim=scn.formation.d)
+                _create(out, spec, bs)
+            if not (out / SWEEP_COPY).exists() or not resume:
                 write_new_file(out / SWEEP_COPY, spec.text, force=True)
         finally:
             if starting is not None:
                 client = starting.result()  # and a cluster that failed to start raises here
-        done = done_blocks(path)
+        done = verified_done(path)  # a done flag counts only with its data
         todo = [b for b in blocks(spec, bs) if not done[b.point, b.index]]
         total = spec.n_runs
         runs_done = total - sum(b.k1 - b.k0 for b in todo)

@@ -49,6 +49,17 @@ INITIAL_PERTURBATION_STREAM = 1000
 #: Default interval of the ``record = "decimated"`` time series [s].
 DEFAULT_RECORD_INTERVAL = 1.0
 
+#: Largest seed of a run, for ``slaft run`` (``sim.seed``, whose numbers are bounded by 1e15
+#: like every number of a scenario) and for a sweep (``base_seed + seeds - 1``) alike.
+MAX_SEED = 10**15
+
+#: Most grid points of a sweep unless ``force``: each is validated (its scenario built)
+#: before the sweep starts, about 6 ms each, so 10⁴ points take about a minute.
+MAX_GRID_POINTS = 10_000
+
+#: Most runs of a sweep unless ``force``.
+MAX_SWEEP_RUNS = 10_000_000
+
 
 # =============================================================================== file model
 class _Strict(BaseModel):
@@ -79,8 +90,8 @@ class _SweepFile(_Strict):
     name: str | None = Field(default=None, min_length=1)
     description: str = ""
     scenario: str = Field(min_length=1)
-    seeds: int = Field(gt=0, description="Repetitions per grid point.")
-    base_seed: int = Field(default=0, ge=0)
+    seeds: int = Field(gt=0, le=MAX_SEED + 1, description="Repetitions per grid point.")
+    base_seed: int = Field(default=0, ge=0, le=MAX_SEED)
     set: list[str] = Field(default_factory=list)
     axes: list[_Axis] = Field(default_factory=list)
     initial_perturbation: _Perturbation = Field(default_factory=_Perturbation)
@@ -229,8 +240,34 @@ def _from_validation_error(label: str, exc: ValidationError) -> SweepError:
     return SweepError(f"{label}: {loc or 'file'}: {msg}")
 
 
+def _axis_key(label: str, where: str, key: str) -> str:
+    """A scenario key in its normal form (``controller . k_p`` is ``controller.k_p``)."""
+    from ..scenario.overrides import override_path
+
+    try:
+        path = override_path(key)
+    except SlaftError:
+        raise SweepError(f"{label}: {where}: {key!r} has an empty part") from None
+    norm = ".".join(str(p) for p in path)
+    if norm == "sim.seed":
+        raise SweepError(f"{label}: {where}: sim.seed is set by the sweep for every run "
+                         "(base_seed + k): use `seeds` and `base_seed`")  # fmt: skip
+    return norm
+
+
+def _value_key(v: Any) -> Any:
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return ("number", float(v))
+    return (type(v).__name__, toml_value(v))
+
+
 def parse_sweep(
-    text: str, *, label: str = "sweep", base_dir: Path | None = None, validate: bool = True
+    text: str,
+    *,
+    label: str = "sweep",
+    base_dir: Path | None = None,
+    validate: bool = True,
+    force: bool = False,
 ) -> SweepSpec:
     """Validate a sweep file's text and, with ``validate``, every grid point's scenario.
 
@@ -244,30 +281,64 @@ def parse_sweep(
         Folder against which a relative ``scenario`` path is resolved (the sweep file's).
     validate : bool
         Build the scenario of every grid point (a bad value fails here, naming its point).
+    force : bool
+        Accept more than :data:`MAX_GRID_POINTS` grid points or :data:`MAX_SWEEP_RUNS`
+        runs (checked before any grid point is validated).
 
     Raises
     ------
     SweepError
         One line naming the key (or the first failing grid point and its error).
     """
+    from .._validate import long_number_error
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{label}: not valid TOML: {exc}") from None
+    except ValueError:  # an integer too long to convert (Python's 4300-digit limit)
+        raise long_number_error(text, label, error=SweepError) from None
     try:
         cfg = _SweepFile.model_validate(data)
     except ValidationError as exc:
         raise _from_validation_error(label, exc) from None
     if not cfg.axes:
         raise SweepError(f"{label}: axes: give at least one [[axes]] table (key, values)")
+    if cfg.base_seed + cfg.seeds - 1 > MAX_SEED:
+        last = cfg.base_seed + cfg.seeds - 1
+        raise SweepError(f"{label}: base_seed: base_seed + seeds - 1 = {last} is above the "
+                         f"largest seed {MAX_SEED}")  # fmt: skip
     seen: dict[str, int] = {}
-    fixed = {s.partition("=")[0].strip() for s in cfg.set}
+    fixed = {_axis_key(label, f"set[{i}]", s.partition("=")[0]) for i, s in enumerate(cfg.set)}
     for a, ax in enumerate(cfg.axes):
-        if ax.key in seen:
-            raise SweepError(f"{label}: axes[{a}].key: {ax.key} is already axis {seen[ax.key]}")
-        if ax.key in fixed:
-            raise SweepError(f"{label}: axes[{a}].key: {ax.key} is also fixed in `set`")
-        seen[ax.key] = a
+        key = _axis_key(label, f"axes[{a}].key", ax.key)
+        if key in seen:
+            raise SweepError(f"{label}: axes[{a}].key: {key} is already axis {seen[key]}")
+        if key in fixed:
+            raise SweepError(f"{label}: axes[{a}].key: {key} is also fixed in `set`")
+        seen[key] = a
+        values: set[Any] = set()
+        for v in ax.values:
+            if _value_key(v) in values:
+                raise SweepError(f"{label}: axes[{a}].values: {toml_value(v)} is given twice "
+                                 "(each grid point would run twice)")  # fmt: skip
+            values.add(_value_key(v))
+    n_points = math.prod(len(ax.values) for ax in cfg.axes)
+    if not force and n_points > MAX_GRID_POINTS:
+        raise SweepError(f"{label}: axes: {n_points:.3g} grid points, above {MAX_GRID_POINTS} "
+                         f"(each is validated first, about 6 ms each: {n_points * 1e-4:.3g} "
+                         "min): split the sweep or pass --force")  # fmt: skip
+    if not force and n_points * cfg.seeds > MAX_SWEEP_RUNS:
+        raise SweepError(f"{label}: seeds: {n_points} grid points × {cfg.seeds} seeds = "
+                         f"{n_points * cfg.seeds:.3g} runs, above {MAX_SWEEP_RUNS:.0e}: "
+                         "lower seeds, split the sweep or pass --force")  # fmt: skip
+    from ..sim.cost import format_bytes, physical_memory
+
+    if 8 * cfg.seeds > physical_memory() // 4:  # the store's seed coordinate, in memory
+        raise SweepError(f"{label}: seeds: {cfg.seeds:.3g} seeds need "
+                         f"{format_bytes(8 * cfg.seeds)} for their coordinate alone (this "
+                         f"machine has {format_bytes(physical_memory())}): lower seeds"
+                         )  # fmt: skip
     cand = Path(cfg.scenario)
     if base_dir is not None and not cand.is_absolute() and (base_dir / cand).is_file():
         cand = base_dir / cand
@@ -287,7 +358,7 @@ def parse_sweep(
         seeds=cfg.seeds,
         base_seed=cfg.base_seed,
         sets=tuple(cfg.set),
-        axes=tuple((ax.key, tuple(ax.values)) for ax in cfg.axes),
+        axes=tuple((_axis_key(label, "", ax.key), tuple(ax.values)) for ax in cfg.axes),
         position_std=cfg.initial_perturbation.position_std,
         estimate_std=cfg.initial_perturbation.estimate_std,
         record=cfg.record,
@@ -303,6 +374,12 @@ def parse_sweep(
             at = ", ".join(pt.overrides)
             raise SweepError(f"{label}: grid point {pt.index} ({at}): {exc}") from None
         t_end.append(float(scn.sim.t_end))
+        ri = scn.sim.record_interval
+        ratio = spec.record_interval / ri
+        if spec.record == "decimated" and abs(ratio - round(ratio)) > 1e-6 * max(ratio, 1):
+            raise SweepError(f"{label}: record_interval: {spec.record_interval:g} s is not a "
+                             f"multiple of grid point {pt.index}'s sim.record_interval {ri:g} s "
+                             "(the runs record nothing in between)")  # fmt: skip
     return SweepSpec(**{**spec.__dict__, "t_end": tuple(t_end)})
 
 
@@ -318,7 +395,7 @@ def bundled_sweeps() -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.toml"))} if folder.is_dir() else {}
 
 
-def load_sweep(path: str | Path, *, validate: bool = True) -> SweepSpec:
+def load_sweep(path: str | Path, *, validate: bool = True, force: bool = False) -> SweepSpec:
     """Read and validate a sweep file (see :func:`parse_sweep`): a path, or the name of a
     bundled sweep (:func:`bundled_sweeps`) when no such file exists."""
     p = Path(path).expanduser()
@@ -331,7 +408,7 @@ def load_sweep(path: str | Path, *, validate: bool = True) -> SweepSpec:
         raise SweepError(f"{p.name}: not a text file (a sweep file is TOML)") from None
     except OSError as exc:
         raise SweepError(f"{p}: cannot read the sweep file ({exc.strerror or exc})") from None
-    return parse_sweep(text, label=p.name, base_dir=p.parent, validate=validate)
+    return parse_sweep(text, label=p.name, base_dir=p.parent, validate=validate, force=force)
 
 
 # =============================================================================== initial state

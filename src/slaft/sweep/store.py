@@ -39,6 +39,7 @@ __all__ = [
     "done_blocks",
     "open_store",
     "summary_value",
+    "verified_done",
 ]
 
 STORE_NAME = "results.zarr"
@@ -202,6 +203,7 @@ def open_store(path: Path, spec: SweepSpec | None = None) -> xr.Dataset:
         raise SweepError(f"{path}: not a readable sweep store ({exc})") from None
     if ds.attrs.get("format") != FORMAT:
         raise SweepError(f"{path}: not a slaft sweep store (format {ds.attrs.get('format')!r})")
+    _check_layout(path, ds)
     if spec is not None and ds.attrs.get("sweep_fingerprint") != spec.fingerprint:
         raise SweepError(
             f"{path} was written by a different sweep (sweep {ds.attrs.get('sweep_name')!r}: "
@@ -211,11 +213,92 @@ def open_store(path: Path, spec: SweepSpec | None = None) -> xr.Dataset:
     return ds
 
 
+#: Attributes every store has (:func:`create_store`).
+_ATTRS = ("sweep_name", "sweep_fingerprint", "scenario_file", "axes", "set", "seeds",
+          "base_seed", "block_size")  # fmt: skip
+
+
+def _check_layout(path: Path, ds: xr.Dataset) -> None:
+    """The store's layout (docs/sweeps.md): its attributes, variables and dimensions."""
+    missing = [a for a in _ATTRS if a not in ds.attrs]
+    if missing:
+        raise SweepError(f"{path}: not a complete slaft sweep store (attribute {missing[0]!r} "
+                         "is missing)")  # fmt: skip
+    try:
+        keys = json.loads(ds.attrs["axes"])
+        json.loads(ds.attrs["set"])
+        int(ds.attrs["seeds"]), int(ds.attrs["base_seed"]), int(ds.attrs["block_size"])
+    except (TypeError, ValueError):
+        raise SweepError(f"{path}: not a complete slaft sweep store (unreadable attributes)"
+                         ) from None  # fmt: skip
+    if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
+        raise SweepError(f"{path}: not a complete slaft sweep store (attribute 'axes')")
+    run_dims = (*keys, "seed")
+    for name in (*SUMMARY_VARIABLES, "event_time", "status", "status_message"):
+        if name not in ds:
+            raise SweepError(f"{path}: not a complete slaft sweep store (variable {name!r} is "
+                             "missing); write it again with `slaft sweep`")  # fmt: skip
+        if ds[name].dims != run_dims:
+            raise SweepError(f"{path}: variable {name!r} has dimensions {ds[name].dims}, not "
+                             f"{run_dims}")  # fmt: skip
+    if "done" not in ds or ds["done"].dims != (*keys, "block"):
+        raise SweepError(f"{path}: not a complete slaft sweep store (variable 'done' is "
+                         "missing or has other dimensions)")  # fmt: skip
+    if ds.sizes["seed"] != int(ds.attrs["seeds"]):
+        raise SweepError(f"{path}: {ds.sizes['seed']} seeds stored, {ds.attrs['seeds']} "
+                         "announced")  # fmt: skip
+
+
 def done_blocks(path: Path) -> NDArray[np.bool_]:
     """The ``done`` flags, shape (grid points, blocks per point)."""
     ds = open_store(path)
     done = ds["done"].values
     return done.reshape(-1, done.shape[-1])
+
+
+def verified_done(path: Path) -> NDArray[np.bool_]:
+    """The ``done`` flags (as :func:`done_blocks`) of the blocks whose data is intact: every
+    chunk file of the block exists, and its summaries and status decode, with a status for
+    every run.  A block whose data was lost (a chunk deleted or truncated) is not done, so
+    that a resumed sweep redoes it."""
+    import zarr
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        group = zarr.open_group(str(path), mode="r")
+        done = np.asarray(group["done"][...], dtype=bool)
+        bs = int(group.attrs["block_size"])
+        names = [n for n in group.array_keys() if n != "done" and n in _RUN_ARRAYS]
+        for name in names:
+            arr = group[name]
+            enc = arr.metadata.chunk_key_encoding
+            extra = (0,) * (arr.ndim - done.ndim)
+            for pos in zip(*np.nonzero(done), strict=True):
+                key = enc.encode_chunk_key((*map(int, pos), *extra))
+                if not (path / name / key).is_file():
+                    done[pos] = False
+            if name in RECORD_VARIABLES:
+                continue  # large: their chunks are checked for presence only
+            try:
+                whole = [np.asarray(arr[...])]  # one read; block by block only if it fails
+            except Exception:  # a truncated or corrupt chunk: numcodecs / zarr errors
+                whole = []
+            for pos in zip(*np.nonzero(done), strict=True):
+                k = int(pos[-1])
+                region = (*map(int, pos[:-1]), slice(bs * k, bs * (k + 1)))
+                try:
+                    vals = whole[0][region] if whole else arr[region]
+                except Exception:
+                    done[pos] = False
+                    continue
+                if name == "status" and (np.asarray(vals) == "").any():
+                    done[pos] = False
+    return done.reshape(-1, done.shape[-1])
+
+
+#: The arrays of a store that hold a block's data (every one is checked by verified_done).
+_RUN_ARRAYS = frozenset({*SUMMARY_VARIABLES, "event_time", "status", "status_message",
+                         *RECORD_VARIABLES})  # fmt: skip
 
 
 class BlockWriter:
@@ -242,11 +325,15 @@ class BlockWriter:
         return self._arrays[name]
 
     def write(self, res: BlockResult) -> None:
-        """Write one block's region, then its ``done`` flag."""
+        """Write one block's region, then its ``done`` flag.  Every chunk is written, also
+        one that holds only the fill value (NaN, ""), so that a done block has all its chunk
+        files (:func:`verified_done`)."""
+        import zarr
+
         blk = res.block
         pos = tuple(self._spec.point(blk.point).position)
         runs = (*pos, slice(blk.k0, blk.k1))
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), zarr.config.set({"array.write_empty_chunks": True}):
             warnings.simplefilter("ignore")
             for name, vals in res.values.items():
                 self._array(name)[runs] = vals

@@ -12,7 +12,7 @@ import io
 import math
 import os
 import pathlib
-import tempfile
+import uuid
 from collections.abc import Iterator
 from typing import Any
 
@@ -21,8 +21,8 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from ..errors import SlaftError
-from ..rundir import output_error, write_new_file
+from ..errors import ResourceError, SlaftError
+from ..rundir import output_error, write_bytes, write_new_file
 from ._common import (
     FOLLOWER_COLOR,
     GRAPH_COLOR,
@@ -33,18 +33,43 @@ from ._common import (
     as_run,
 )
 
-__all__ = ["animation_frames", "write_animation"]
+__all__ = ["MAX_VIDEO_FRAMES", "animation_frames", "write_animation"]
+
+#: Most frames of a video unless ``max_frames`` (``slaft animate --force``) says otherwise:
+#: about 2 minutes of drawing and encoding at 960 × 720 (an animated GIF holds them all in
+#: memory, about 0.7 MB each).
+MAX_VIDEO_FRAMES = 3000
 
 
-def _frame_indices(r: Run, fps: float, speed: float) -> NDArray[np.int64]:
+def _frame_indices(r: Run, fps: float, speed: float, max_frames: int | None,
+                   size: tuple[int, int]) -> NDArray[np.int64]:  # fmt: skip
     """Record indices of the video frames: ``fps`` frames per video second, ``speed``
-    simulated seconds per video second (nearest records)."""
+    simulated seconds per video second (nearest records).  Refuses (before allocating
+    anything) more than ``max_frames`` frames, and in any case more than the memory holds."""
     P = np.asarray(r.ds["position"].values, dtype=float)
     ok = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)))
     if ok.size == 0:
         raise SlaftError("the dataset has no finite positions to animate")
     t0, t1 = float(r.t[0]), float(r.t[ok[-1]])
-    count = max(2, math.floor((t1 - t0) * fps / speed) + 1)
+    exact = (t1 - t0) * fps / speed + 1
+    if max_frames is not None and exact > max_frames:
+        raise ResourceError(
+            f"--fps {fps:g} --speed {speed:g}: the video of this {t1 - t0:g} s run would have "
+            f"{exact:.3g} frames ({exact / fps:.3g} s of video), above {max_frames}: raise "
+            "--speed, lower --fps, or pass --force",
+            key="frames",
+        )
+    from ..sim.cost import format_bytes, physical_memory
+
+    frame_bytes = size[0] * size[1] * 3
+    if exact * frame_bytes > physical_memory():  # a GIF holds every frame; so does a viewer
+        raise ResourceError(
+            f"--fps {fps:g} --speed {speed:g}: {exact:.3g} frames of "
+            f"{format_bytes(frame_bytes)} cannot fit in this machine's memory "
+            f"({format_bytes(physical_memory())}): raise --speed or lower --fps",
+            key="frames",
+        )
+    count = max(2, math.floor(exact))
     want = t0 + np.arange(count) * speed / fps
     want = want[want <= t1 + 1e-9]
     k = np.clip(np.searchsorted(r.t, want), 0, int(ok[-1]))
@@ -60,6 +85,7 @@ def animation_frames(
     fps: float = 20.0,
     speed: float = 10.0,
     size: tuple[int, int] = (960, 720),
+    max_frames: int | None = MAX_VIDEO_FRAMES,
 ) -> tuple[Iterator[NDArray[np.uint8]], int]:
     """RGB frames (height, width, 3) of the video and their number.
 
@@ -75,6 +101,9 @@ def animation_frames(
         Simulated seconds per video second.
     size : (int, int)
         Width and height in pixels (multiples of 16 encode without resizing).
+    max_frames : int or None
+        Refuse (:class:`~slaft.errors.ResourceError`) a video of more frames; None: no cap
+        but the machine's memory.
 
     Returns
     -------
@@ -88,7 +117,7 @@ def animation_frames(
                 and math.isfinite(v)):  # fmt: skip
             raise SlaftError(f"{name} must be a positive number, got {v!r}")
     r = as_run(ds, run)
-    idx = _frame_indices(r, float(fps), float(speed))
+    idx = _frame_indices(r, float(fps), float(speed), max_frames, (int(size[0]), int(size[1])))
     d = r.d
     arr = r.arrays()
     P, E, Tg = arr.position, arr.estimate, arr.target
@@ -176,10 +205,12 @@ def write_animation(
     fps: float = 20.0,
     speed: float = 10.0,
     size: tuple[int, int] = (960, 720),
+    max_frames: int | None = MAX_VIDEO_FRAMES,
 ) -> tuple[pathlib.Path, int]:
     """Write the video: MP4 when ``path`` ends in ``.mp4`` and imageio-ffmpeg works, else an
     animated GIF next to it (same stem, ``.gif``).  Written atomically through a temporary
-    sibling, never through a symbolic link.
+    sibling (mode 0644 less the umask, like every output), never through a symbolic link;
+    ``max_frames`` as in :func:`animation_frames`.
 
     Returns
     -------
@@ -187,7 +218,8 @@ def write_animation(
         The file written and its number of frames.
     """
     path = pathlib.Path(path)
-    frames, count = animation_frames(ds, run=run, fps=fps, speed=speed, size=size)
+    frames, count = animation_frames(ds, run=run, fps=fps, speed=speed, size=size,
+                                     max_frames=max_frames)  # fmt: skip
     if path.suffix.lower() == ".mp4":
         try:
             import imageio_ffmpeg
@@ -199,10 +231,10 @@ def write_animation(
         import imageio_ffmpeg
 
         write_new_file(path, b"", force=True, check_only=True)  # no link, no folder
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-")
-        os.close(fd)
+        tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:12]}"
         try:
-            gen = imageio_ffmpeg.write_frames(tmp, size, fps=fps, macro_block_size=16,
+            write_bytes(tmp, b"")  # created 0644 (less the umask), never through a link
+            gen = imageio_ffmpeg.write_frames(str(tmp), size, fps=fps, macro_block_size=16,
                                               codec="libx264", output_params=["-f", "mp4"],
                                               ffmpeg_log_level="error")  # fmt: skip
             gen.send(None)
