@@ -937,10 +937,14 @@ def _open_run(directory: Path) -> tuple[Any, Path]:
     from .sim.results import open_result
 
     nc = directory if directory.suffix == ".nc" else directory / "result.nc"
+    if nc.exists() and not nc.is_file():
+        raise SlaftError(f"{nc}: is not a regular file (a result is a NetCDF file)")
     if not nc.is_file():
         raise SlaftError(f"{nc}: no such file (write it with `slaft run SCENARIO --out DIR`)")
     try:
         ds = open_result(nc)
+    except SlaftError:
+        raise
     except Exception as exc:
         if _STATE["debug"]:
             raise
@@ -1088,8 +1092,8 @@ def compare(
     summaries = []
     for (ds, run_dir), _label in zip(runs, labels, strict=True):
         path = run_dir / "summary.json"
-        if path.is_file():
-            summary = json.loads(path.read_text(encoding="utf-8"))
+        if path.exists():
+            summary = _read_summary(path)
         else:
             summary = {"scenario": ds.attrs.get("scenario_name", "?"),
                        "overrides": attr_json(ds.attrs, "scenario_overrides", []),
@@ -1129,6 +1133,22 @@ def compare(
         write_new_file(out, figure_bytes(fig, "png"), force=True)
         path = out
     con.print(f"wrote {escape(str(path))}", soft_wrap=True)
+
+
+def _read_summary(path: Path) -> dict[str, Any]:
+    """A run's summary.json, checked: a JSON object with a ``status`` (one line naming the
+    file otherwise)."""
+    if not path.is_file():
+        raise SlaftError(f"{path}: is not a regular file")
+    try:
+        summary = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SlaftError(f"{path}: not a text file (a summary is JSON)") from None
+    except ValueError as exc:  # json.JSONDecodeError, or a number too long to convert
+        raise SlaftError(f"{path}: not valid JSON ({_one_line(exc)})") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("status"), str):
+        raise SlaftError(f"{path}: not a slaft summary (a JSON object with a 'status')")
+    return summary
 
 
 # ------------------------------------------------------------------------------- sweep, report

@@ -232,8 +232,13 @@ def feasibility(
     stall = None if stall_speed is None else _positive(stall_speed, "stall_speed")
 
     N = max(2, math.ceil(t_end / dt - 1e-9) + 1)
-    t = np.linspace(0.0, t_end, N)
-    step = float(t[1] - t[0])
+    step = t_end / (N - 1)  # the samples of np.linspace(0, t_end, N), made block by block
+
+    def times(start: int, stop: int) -> NDArray[Float]:
+        tb = np.arange(start, stop, dtype=float) * step
+        if stop == N:
+            tb[-1] = t_end
+        return tb
 
     smin = np.full(n, np.inf)
     smax = np.full(n, -np.inf)
@@ -265,7 +270,7 @@ def feasibility(
         best[key] = (float(arr[ti, col]), col, float(tb[ti]))
 
     for start in range(0, N, block):
-        tb = t[start : start + block]
+        tb = times(start, min(start + block, N))
         p, dp, ddp = maneuver.targets(ra, tb)
         pos_scale = max(pos_scale, float(np.abs(p).max()))
         speed = np.linalg.norm(dp, axis=-1)  # (B, n)

@@ -297,16 +297,18 @@ class _Builder:
         except SlaftError as exc:  # keyed "sim.<name>"
             raise self.place(exc, (), default=("sim",)) from None
 
-    def sampled(self, sim: SimConfig) -> tuple[Any, Any]:
-        """The [sensing] / [communication] tables, their timing checked against sim.dt."""
+    def sampled(self, sim: SimConfig, f: Formation) -> tuple[Any, Any]:
+        """The [sensing] / [communication] tables, their timing checked against sim.dt and
+        their buffers of pending samples against the cost limits (docs/cli.md)."""
         out: list[Any] = []
         for table in ("sensing", "communication"):
             part = getattr(self.cfg, table)
             if part is not None:
                 try:
-                    part.timing(sim.dt)
+                    timing = part.timing(sim.dt)
                 except SlaftError as exc:  # keyed "<table>.rate_hz" / "<table>.latency_s"
                     raise self.place(exc, (), default=(table,)) from None
+                self.check_buffer(table, part.latency_s, timing.depth, f, sim)
                 if sim.method != "rk4":
                     raise self.fail(
                         (table,), "sampled sensing and messages need sim.method = 'rk4'"
@@ -314,13 +316,39 @@ class _Builder:
             out.append(part)
         return out[0], out[1]
 
+    def check_buffer(self, table: str, latency: float, depth: int, f: Formation,
+                     sim: SimConfig) -> None:  # fmt: skip
+        """The ring buffer of pending samples (``depth`` = latency / period + 1 per directed
+        sensing edge or message link, about 64 bytes each): within ``limits.max_record_bytes``
+        (unless ignored) and in any case within this machine's memory."""
+        from ..sim.cost import format_bytes, physical_memory
+
+        nbytes = 64.0 * depth * 2 * max(len(f.edges), 1)
+        lim = self.cfg.limits.max_record_bytes
+        cap, what = physical_memory(), "this machine's memory"
+        if not self.ignore_limits and lim < cap:
+            cap, what = lim, f"limits.max_record_bytes = {format_bytes(lim)}"
+        if nbytes > cap:
+            raise self.fail((table, "latency_s"), f"a latency of {latency:g} s keeps {depth:.3g} "
+                            f"samples pending per edge ({format_bytes(nbytes)}), above {what}: "
+                            f"shorten {table}.latency_s (the run lasts sim.t_end = "
+                            f"{sim.t_end:g} s)")  # fmt: skip
+
     def check_cost(self, f: Formation, plant: str, sim: SimConfig) -> None:
-        """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored."""
-        if self.ignore_limits:
-            return
-        lim = self.cfg.limits
+        """The cost guards of ``[limits]`` (docs/cli.md, "Cost guards"), unless ignored; the
+        record within this machine's memory always (:func:`slaft.sim.cost.check_memory`:
+        before the checks that sample [0, t_end], which would not fit either)."""
+        from ..sim.cost import check_memory
+
         cost = estimate_cost(f.n, f.d, f.n_f, plant, sim.t_end, sim.dt, sim.record_interval,
                              record_eigenvalues=sim.record_eigenvalues)  # fmt: skip
+        if self.ignore_limits:
+            try:
+                check_memory(cost)
+            except SlaftError as exc:
+                raise self.place(exc, (), default=("sim",)) from None
+            return
+        lim = self.cfg.limits
         try:
             check_cost(cost, Limits(lim.max_agent_steps, lim.max_record_bytes,
                                     lim.max_design_agents))  # fmt: skip
@@ -451,7 +479,7 @@ class _Builder:
         plant, af = self.plant(f.d)
         ctrl = self.controller()
         sim = self.sim()
-        sensing, communication = self.sampled(sim)
+        sensing, communication = self.sampled(sim, f)
         self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
         init = self.initial(f, man, plant, effective_v_min(sim, plant))

@@ -316,7 +316,37 @@ def save_result(ds: xr.Dataset, path: str | Path) -> Path:
     return p
 
 
+#: The order of a result's dimensions (docs/results.md): every variable's dimensions are in
+#: this order; :func:`open_result` puts a file written in another order back into it.
+DIM_ORDER = ("run", "time", "agent", "sensing_edge", "eig", "axis")
+
+#: What every result has: variable -> its dimensions (without ``run``).
+REQUIRED = {"time": ("time",), "position": ("time", "agent", "axis"),
+            "estimate": ("time", "agent", "axis"), "loc_error": ("time", "agent"),
+            "track_error": ("time", "agent")}  # fmt: skip
+
+
 def open_result(path: str | Path) -> xr.Dataset:
-    """Read a result written by :func:`save_result` (loaded into memory, file closed)."""
+    """Read a result written by :func:`save_result` (loaded into memory, file closed).
+
+    The file is checked against the result contract (:data:`REQUIRED`: variables and their
+    dimensions, in any order; dimensions are put in :data:`DIM_ORDER`).
+
+    Raises
+    ------
+    SlaftError
+        One line naming the file and what is missing.
+    """
+    from ..errors import SlaftError
+
     with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return ds.load()
+        ds = ds.load()
+    for name, dims in REQUIRED.items():
+        if name not in ds.variables:
+            raise SlaftError(f"{path}: not a slaft result (no variable {name!r})")
+        have = set(ds[name].dims) - {"run"}
+        if have != set(dims):
+            raise SlaftError(f"{path}: not a slaft result (variable {name!r} has dimensions "
+                             f"{tuple(ds[name].dims)}, expected {dims})")  # fmt: skip
+    order = [d for d in DIM_ORDER if d in ds.dims]
+    return ds.transpose(*order, ...)
