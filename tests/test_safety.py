@@ -680,3 +680,353 @@ def test_bundled_scenarios_fit_the_default_limits() -> None:
         f, sim = sc.formation, sc.sim
         check_cost(estimate_cost(f.n, f.d, f.n_f, sc.plant, sim.t_end, sim.dt,
                                  sim.record_interval), DEFAULT_LIMITS)  # fmt: skip
+
+
+# ============================================================================= issue 26
+# The writers of the second wave (sweep, resume, report, view, export, animate, compare,
+# plot) hold the run directory's promises: docs/cli.md, "Output folders".
+SWEEP = """\
+name = "tiny"
+scenario = "paper-2d"
+seeds = 1
+set = ["sim.t_end=1", "sim.record_interval=0.5"]
+[[axes]]
+key = "controller.k_delta"
+values = [0.5, 1.0]
+"""
+
+
+def write_sweep(folder: Path, text: str = SWEEP) -> Path:
+    p = folder / "s.toml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run directory R (2-D, no figures) and a finished sweep folder S (2 runs, blocks of 1)."""
+    tmp = tmp_path_factory.mktemp("outputs")
+    write_base(tmp)
+    assert invoke("run", tmp / "base.toml", "--out", tmp / "R", "-q").exit_code == 0
+    res = invoke("sweep", write_sweep(tmp), "--out", tmp / "S", "-q", "-b", "1")
+    assert res.exit_code == 0, res.output
+    return tmp
+
+
+def tree_hashes(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): sha256(p) for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _link(target: Path, rel: str, decoy: Path, *, folder: bool = False) -> None:
+    """Replace ``target/rel`` by a symbolic link into the decoy tree."""
+    p = target / rel
+    if p.is_dir() and not p.is_symlink():
+        import shutil
+
+        shutil.move(p, decoy / "moved")  # the real folder now lives in the decoy tree
+        p.symlink_to(decoy / "moved")
+        return
+    p.unlink(missing_ok=True)
+    p.symlink_to(decoy / ("folder" if folder else "victim.txt"))
+
+
+WRITERS = {
+    "run": ("R", "result.nc", False, ["run", "{tmp}/base.toml", "--out", "{tmp}/R"]),
+    "plot": ("R", "figures", True, ["plot", "{tmp}/R"]),
+    "view": ("R", "view.html", False, ["view", "{tmp}/R"]),
+    "export": ("R", "run.mcap", False, ["export", "{tmp}/R", "--mcap"]),
+    "animate": ("R", "formation.mp4", False, ["animate", "{tmp}/R"]),
+    "compare": ("R", "compare.png", False, ["compare", "{tmp}/R", "{tmp}/R"]),
+    "report": ("S", "figures/axis_controller.k_delta.png", False, ["report", "{tmp}/S"]),
+    "report-folder": ("S", "figures", True, ["report", "{tmp}/S"]),
+    "resume": ("S", "results.zarr/status", False,
+               ["sweep", "{tmp}/s.toml", "--out", "{tmp}/S", "--resume"]),
+    "sweep": ("S", "results.zarr", False, ["sweep", "{tmp}/s.toml", "--out", "{tmp}/S"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("writer", list(WRITERS))
+def test_no_writer_writes_through_a_symbolic_link(writer: str, outputs: Path,
+                                                  tmp_path: Path) -> None:  # fmt: skip
+    """Every writer, with a decoy tree around its target: one line, exit 2, the decoy's
+    hashes unchanged, no lock file or temporary left."""
+    import shutil
+
+    folder, rel, as_folder, args = WRITERS[writer]
+    for name in ("R", "S"):
+        shutil.copytree(outputs / name, tmp_path / name, symlinks=True)
+    shutil.copy(outputs / "base.toml", tmp_path / "base.toml")
+    shutil.copy(outputs / "s.toml", tmp_path / "s.toml")
+    decoy = tmp_path / "decoy"
+    (decoy / "folder").mkdir(parents=True)
+    (decoy / "victim.txt").write_text("precious")
+    (decoy / "folder" / "keep.txt").write_text("precious too")
+    _link(tmp_path / folder, rel, decoy, folder=as_folder)
+    before = tree_hashes(decoy)
+    res = invoke(*(a.format(tmp=tmp_path) for a in args))
+    one_line_error(res, 2, "symbolic link")
+    assert tree_hashes(decoy) == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_writers_remove_their_lock_and_scratch(outputs: Path, tmp_path: Path) -> None:
+    import shutil
+
+    shutil.copytree(outputs / "R", tmp_path / "R")
+    r = tmp_path / "R"
+    for args in (["view", r], ["export", r, "--mcap"], ["plot", r], ["compare", r, r]):
+        res = invoke(*args)
+        assert res.exit_code == 0, res.output
+    res = invoke("sweep", write_sweep(tmp_path), "--out", tmp_path / "S", "-q")
+    assert res.exit_code == 0, res.output
+    assert invoke("report", tmp_path / "S").exit_code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["R", "S", "s.toml"]
+    assert sorted(os.listdir(tmp_path / "S")) == ["figures", "report.json", "report.md",
+                                                  "results.zarr", "sweep.toml"]  # fmt: skip
+
+
+def test_a_failed_figure_write_is_a_failed_run(tmp_path: Path, monkeypatch) -> None:
+    import slaft.viz.figures as figures_module
+
+    write_base(tmp_path)
+    out = tmp_path / "out"
+    assert invoke("run", tmp_path / "base.toml", "--out", out, "-q").exit_code == 0
+    first = assert_complete_run(out)
+    real = figures_module.write_new_file
+    calls: list[Path] = []
+
+    def full_after_two(path: Path, data: bytes, **kw: object) -> None:
+        calls.append(path)
+        if len(calls) > 2:
+            from slaft.rundir import output_error
+
+            raise output_error(OSError(errno.ENOSPC, "full"), f"cannot write {path}")
+        real(path, data, **kw)
+
+    monkeypatch.setattr(figures_module, "write_new_file", full_after_two)
+    res = invoke("run", tmp_path / "base.toml", "--out", out, "-q", "--set", "outputs.figures=true")
+    one_line_error(res, 2, "no space left")
+    assert len(calls) == 3
+    assert assert_complete_run(out)["run_id"] == first["run_id"]
+    assert leftovers(tmp_path) == []
+
+
+def test_animate_and_view_refuse_too_many_frames(outputs: Path, tmp_path: Path) -> None:
+    import shutil
+    import stat
+
+    shutil.copytree(outputs / "R", tmp_path / "R")
+    r = tmp_path / "R"
+    for opt in (["--speed", "1e-6"], ["--fps", "1e9"]):
+        one_line_error(invoke("animate", r, *opt), 2, "frames", "--force")
+    one_line_error(invoke("animate", r, "--fps", "1e9", "--force"), 2, "memory")
+    assert sorted(os.listdir(r)) == ["result.nc", "summary.json", "trajectories.csv"]
+    res = invoke("animate", r)
+    assert res.exit_code == 0, res.output
+    umask = os.umask(0)
+    os.umask(umask)
+    video = next(r.glob("formation.*"))
+    assert stat.S_IMODE(video.stat().st_mode) == 0o644 & ~umask  # like every other output
+    assert stat.S_IMODE((r / "result.nc").stat().st_mode) == 0o644 & ~umask
+    long = tmp_path / "long"
+    write_base(tmp_path, BASE.replace("t_end = 2.0", "t_end = 400.0\nrecord_interval = 0.1"))
+    assert invoke("run", tmp_path / "base.toml", "--out", long, "-q").exit_code == 0
+    one_line_error(invoke("view", long, "--max-frames", "4000"), 2, "4000 frames", "--force")
+
+
+def test_workers_are_bound_by_the_machine(tmp_path: Path) -> None:
+    from slaft.errors import SweepError
+    from slaft.sweep import load_sweep, run_sweep
+    from slaft.sweep.run import max_workers
+
+    most, why = max_workers()
+    assert most >= 1 and "core" in why
+    spec = load_sweep(write_sweep(tmp_path))
+    with pytest.raises(SweepError, match=f"--workers 1000: .* at most {most} workers"):
+        run_sweep(spec, tmp_path / "o", workers=1000)
+    for bad in (2.5, 0, True):
+        with pytest.raises(SweepError, match="--block-size must be an integer"):
+            run_sweep(spec, tmp_path / "o", block_size=bad)  # type: ignore[arg-type]
+    res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "o", "--workers", "1000")
+    one_line_error(res, 2, "--workers 1000", "--force")
+    assert not (tmp_path / "o").exists() and sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_an_interrupted_store_creation_never_wedges_a_sweep(tmp_path: Path, monkeypatch) -> None:
+    import slaft.sweep.run as sweep_run
+    from slaft.sweep import load_sweep, run_sweep
+
+    spec = load_sweep(write_sweep(tmp_path))
+    out = tmp_path / "o"
+    real = sweep_run.create_store
+
+    def killed(path: Path, *args: object, **kw: object) -> None:
+        real(path, *args, **kw)  # the store is (half) written, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_run, "create_store", killed)
+    res = invoke("sweep", tmp_path / "s.toml", "--out", out, "-q")
+    err = one_line_error(res, 130, "before the sweep's store was created")
+    assert "--resume" not in err
+    assert sorted(os.listdir(out)) == [] and sorted(os.listdir(tmp_path)) == ["o", "s.toml"]
+    monkeypatch.undo()
+    # a start killed by SIGKILL leaves a temporary store: the next start removes it
+    (out / ".results.zarr.tmp-0123456789ab").mkdir()
+    (out / ".results.zarr.tmp-0123456789ab" / "zarr.json").write_text("{")
+    res = run_sweep(spec, out, block_size=1)
+    assert res.runs_done == res.runs_total == 2
+    assert sorted(os.listdir(out)) == ["results.zarr", "sweep.toml"]
+
+
+def test_a_lost_chunk_is_redone_on_resume(outputs: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from slaft.sweep import load_sweep, run_sweep, write_report
+
+    out = tmp_path / "S"
+    shutil.copytree(outputs / "S", out)
+    spec = load_sweep(out / "sweep.toml")
+    assert run_sweep(spec, out, resume=True).runs_now == 0
+    (out / "results.zarr" / "status" / "c" / "1" / "0").unlink()  # point 1's block: data lost
+    chunk = out / "results.zarr" / "steady_tracking_rms" / "c" / "0" / "0"
+    chunk.write_bytes(chunk.read_bytes()[:5])  # point 0's block: truncated
+    res = run_sweep(spec, out, resume=True)
+    assert (res.runs_now, res.runs_done) == (2, 2)
+    rep = json.loads(Path(write_report(out, figures=False)[0]).read_text())
+    assert rep["runs_done"] == 2
+    ref = xr.open_zarr(outputs / "S" / "results.zarr").load()
+    now = xr.open_zarr(out / "results.zarr").load()
+    np.testing.assert_array_equal(now["steady_tracking_rms"], ref["steady_tracking_rms"])
+
+
+def test_report_checks_the_store(outputs: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from slaft.sweep import load_sweep
+    from slaft.sweep.store import create_store
+
+    empty = tmp_path / "E"
+    empty.mkdir()
+    create_store(empty / "results.zarr", load_sweep(outputs / "s.toml"), 1, n_agents=6, dim=2)
+    res = invoke("report", empty)  # no finished block: a report of 0 runs, figures included
+    assert res.exit_code == 0, res.output
+    assert json.loads((empty / "report.json").read_text())["runs_done"] == 0
+    assert (empty / "figures" / "axis_controller.k_delta.png").stat().st_size > 0
+    bad = tmp_path / "S"
+    shutil.copytree(outputs / "S", bad)
+    chunk = bad / "results.zarr" / "status" / "c" / "0" / "0"
+    chunk.write_bytes(b"\x28\xb5\x2f\xfd" + chunk.read_bytes()[4:9])
+    one_line_error(invoke("report", bad), 2, "results.zarr", "damaged")
+    meta = json.loads((bad / "results.zarr" / "zarr.json").read_text())
+    del meta["consolidated_metadata"]["metadata"]["status"]
+    (bad / "results.zarr" / "zarr.json").write_text(json.dumps(meta))
+    shutil.rmtree(bad / "results.zarr" / "status")
+    one_line_error(invoke("report", bad), 2, "results.zarr", "'status'")
+
+
+SWEEP_BAD = {
+    "seed axis": (SWEEP.replace("controller.k_delta", "sim.seed"), "sim.seed is set by the sweep"),
+    "seed in set": (SWEEP.replace('"sim.t_end=1"', '"sim.t_end=1", "sim .seed=3"'),
+                    "use `seeds` and `base_seed`"),
+    "seed range": (SWEEP.replace("seeds = 1", "seeds = 2\nbase_seed = 1000000000000000"),
+                   "above the largest seed 1000000000000000"),
+    "seed near 2^63": (SWEEP.replace("seeds = 1", "seeds = 1\nbase_seed = 9223372036854775807"),
+                       "base_seed: Input should be less than or equal to 1000000000000000"),
+    "float seed": (SWEEP.replace("seeds = 1", "seeds = 1\nbase_seed = 2e15"),
+                   "base_seed: Input should be a valid integer"),
+    "huge seeds": (SWEEP.replace("seeds = 1", "seeds = 10_000_000_000_000"), "runs, above 1e+07"),
+    "huge grid": (SWEEP.replace("[0.5, 1.0]", "[" + ", ".join(str(0.5 + k / 1e6)
+                                                       for k in range(20_000)) + "]"),
+                  "20000 grid points, above 10000"),
+    "spaced duplicate axis": (SWEEP + '[[axes]]\nkey = "controller . k_delta"\nvalues = [2.0]\n',
+                              "axes[1].key: controller.k_delta is already axis 0"),
+    "duplicate values": (SWEEP.replace("[0.5, 1.0]", "[0.5, 1.0, 0.5]"), "0.5 is given twice"),
+    "finer record": ('record = "decimated"\nrecord_interval = 0.25\n' + SWEEP,
+                     "0.25 s is not a multiple of grid point 0's sim.record_interval 0.5 s"),
+    "long integer": (SWEEP.replace("seeds = 1", "seeds = " + "9" * 5000),
+                     "seeds (s.toml, line 3): a number of 5000 digits"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(SWEEP_BAD))
+def test_bad_sweeps_are_one_line(case: str, tmp_path: Path) -> None:
+    text, needle = SWEEP_BAD[case]
+    res = invoke("sweep", write_sweep(tmp_path, text), "--out", tmp_path / "o")
+    one_line_error(res, 2, needle)
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_a_scheduler_address_is_checked_and_bounded(tmp_path: Path) -> None:
+    import socket
+
+    write_sweep(tmp_path)
+    for address, needle in (("garbage", "not an address"), ("", "empty"),
+                            ("ftp://h:1", "ftp:// protocol"), ("tls://h:1", "tls:// protocol"),
+                            ("tcp://h:1/x", "not an address")):  # fmt: skip
+        res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "o", "--scheduler", address)
+        one_line_error(res, 2, "--scheduler", needle)
+    res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "o",
+                 env={"DASK_SCHEDULER_ADDRESS": "garbage"})  # fmt: skip
+    one_line_error(res, 2, "--scheduler 'garbage'")
+    with socket.socket() as silent:  # accepts connections, never answers (an HTTP port)
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        port = silent.getsockname()[1]
+        res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "o", "--scheduler",
+                     f"127.0.0.1:{port}", "--connect-timeout", "0.5")  # fmt: skip
+        one_line_error(res, 2, "no answer from a Dask scheduler within 0.5 s")
+    res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "o", "--scheduler",
+                 f"127.0.0.1:{port}")  # closed now  # fmt: skip
+    one_line_error(res, 2, "cannot connect")
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]  # no lock file, no folder
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["check", "paper-3d-realistic", "--set", "sensing.latency_s=1e7"],
+         "sensing.latency_s: a latency of 1e+07 s keeps 1e+08 samples pending"),
+        (["check", "paper-3d-realistic", "--set", "communication.latency_s=1e12"],
+         "communication.latency_s"),
+        (["run", "paper-3d", "--set", "sim.t_end=1e9", "--force"],
+         "sim.record_interval: the record needs about"),
+        (["check", "paper-2d", "--set", "sim.t_end=" + "9" * 5000],
+         "--set sim.t_end: a number of 5000 digits"),
+    ],
+)  # fmt: skip
+def test_cost_guards_count_every_buffer(args: list[str], needle: str, tmp_path: Path) -> None:
+    one_line_error(invoke(*args, "--out", tmp_path / "o") if args[0] == "run" else invoke(*args),
+                   2, needle)  # fmt: skip
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_long_integer_in_a_scenario_file(tmp_path: Path) -> None:
+    write_base(tmp_path, BASE.replace("t_end = 2.0", "t_end = " + "1" * 5000))
+    one_line_error(invoke("check", tmp_path / "base.toml"), 2,
+                   "t_end (base.toml, line 9): a number of 5000 digits")  # fmt: skip
+
+
+def test_inputs_are_checked_against_the_result_contract(outputs: Path, tmp_path: Path) -> None:
+    import shutil
+
+    r = tmp_path / "R"
+    shutil.copytree(outputs / "R", r)
+    with xr.open_dataset(r / "result.nc", engine="h5netcdf") as ds:
+        ds = ds.load()
+    (r / "result.nc").unlink()
+    ds.transpose(*reversed(list(ds.dims))).to_netcdf(r / "result.nc", engine="h5netcdf")
+    for args in (["view", r], ["export", r, "--mcap"], ["animate", r, "--gif"]):
+        res = invoke(*args)
+        assert res.exit_code == 0, res.output
+    ds.drop_vars("loc_error").to_netcdf(tmp_path / "x.nc", engine="h5netcdf")
+    one_line_error(invoke("view", tmp_path / "x.nc"), 2, "x.nc", "no variable 'loc_error'")
+    fifo = tmp_path / "F"
+    fifo.mkdir()
+    os.mkfifo(fifo / "result.nc")
+    one_line_error(invoke("view", fifo), 2, "result.nc: is not a regular file")
+    r2 = tmp_path / "R2"
+    shutil.copytree(outputs / "R", r2)
+    for text, needle in ((b"[]", "not a slaft summary"), (b"", "not valid JSON"),
+                         (b"\xff\xfe\x00", "not a text file")):  # fmt: skip
+        (r2 / "summary.json").write_bytes(text)
+        one_line_error(invoke("compare", r, r2), 2, "R2/summary.json", needle)

@@ -325,7 +325,7 @@ def parse_sweep(
             values.add(_value_key(v))
     n_points = math.prod(len(ax.values) for ax in cfg.axes)
     if not force and n_points > MAX_GRID_POINTS:
-        raise SweepError(f"{label}: axes: {n_points:.3g} grid points, above {MAX_GRID_POINTS} "
+        raise SweepError(f"{label}: axes: {n_points} grid points, above {MAX_GRID_POINTS} "
                          f"(each is validated first, about 6 ms each: {n_points * 1e-4:.3g} "
                          "min): split the sweep or pass --force")  # fmt: skip
     if not force and n_points * cfg.seeds > MAX_SWEEP_RUNS:
