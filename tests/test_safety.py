@@ -1030,3 +1030,57 @@ def test_inputs_are_checked_against_the_result_contract(outputs: Path, tmp_path:
                          (b"\xff\xfe\x00", "not a text file")):  # fmt: skip
         (r2 / "summary.json").write_bytes(text)
         one_line_error(invoke("compare", r, r2), 2, "R2/summary.json", needle)
+
+
+def test_long_exports_report_progress_and_quiet_sweeps_say_nothing(outputs: Path, tmp_path: Path,
+                                                                  monkeypatch) -> None:  # fmt: skip
+    import shutil
+
+    import slaft.sweep.run as sweep_run
+    from slaft.sim import compile as compile_module
+
+    shutil.copytree(outputs / "R", tmp_path / "R")
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.0)
+    res = invoke("export", tmp_path / "R", "--mcap")
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert lines and all(ln.startswith("exporting run.mcap: ") for ln in lines), lines
+    assert "records), ETA " in lines[0]
+    real = sweep_run.run_block
+
+    def compiling(spec, block):  # a block whose kernels are compiled: the notice is due
+        if compile_module.NOTICE[0] is not None:
+            compile_module.NOTICE[0]("slaft: compiling the simulation kernels")
+        return real(spec, block)
+
+    monkeypatch.setattr(sweep_run, "run_block", compiling)
+    res = invoke("sweep", write_sweep(tmp_path), "--out", tmp_path / "S", "-q")
+    assert res.exit_code == 0 and res.output == "", res.output
+    res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "S2")
+    assert res.exit_code == 0 and "compiling the simulation kernels" in res.stderr
+
+
+def test_per_run_keys_are_integers() -> None:
+    from slaft.sim.randomness import run_keys
+
+    for kw in ({"indices": [0.5]}, {"seeds": [1.0]}, {"seeds": [2**70]}, {"seeds": ["a"]}):
+        with pytest.raises(SimulationError, match="must be integers"):
+            run_keys(0, 1, **kw)
+    seeds, idx = run_keys(0, 2, seeds=[3, 4])
+    assert seeds.tolist() == [3, 4] and idx.tolist() == [0, 0]
+
+
+@pytest.mark.slow
+def test_a_local_cluster_keeps_its_scratch_inside_the_sweep(tmp_path: Path) -> None:
+    shared = tmp_path / "shared-tmp"  # the system's temporary folder, for the sweep
+    shared.mkdir()
+    write_sweep(tmp_path)
+    cmd = [sys.executable, "-m", "slaft.cli", "sweep", "s.toml", "--out", "S", "-q",
+           "--workers", "1"]  # fmt: skip
+    env = {**os.environ, "TMPDIR": str(shared)}
+    res = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert sorted(os.listdir(tmp_path / "S")) == ["figures", "report.json", "report.md",
+                                                  "results.zarr", "sweep.toml"]  # fmt: skip
+    assert not any("dask-scratch" in p.name for p in shared.rglob("*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S", "s.toml", "shared-tmp"]

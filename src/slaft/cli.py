@@ -1021,7 +1021,18 @@ def export(
     if not mcap:
         raise SlaftError("choose an export format: --mcap")
     ds, run_dir = _open_run(directory)
-    data = mcap_bytes(ds, every=every)
+    start = last = time.monotonic()
+
+    def progress(done: int, total: int) -> None:  # a line every few seconds on stderr
+        nonlocal last
+        now = time.monotonic()
+        if now - last >= PROGRESS_EVERY_S and done < total:
+            last = now
+            eta = (now - start) * (total - done) / done
+            print(f"exporting run.mcap: {100 * done / total:.0f}% ({done} of {total} records), "
+                  f"ETA {eta:.0f} s", file=sys.stderr, flush=True)  # fmt: skip
+
+    data = mcap_bytes(ds, every=every, progress=progress)
     with locked(run_dir):
         path = write_run_file(run_dir, "run.mcap", data)
     _out().print(f"wrote {escape(str(path))} ({_size(path)})", soft_wrap=True)
@@ -1278,6 +1289,11 @@ def sweep(
             con.print(f"dask scheduler {escape(address)}, dashboard {escape(str(dashboard))}",
                       soft_wrap=True)  # fmt: skip
 
+    from .sim import compile as _compile
+
+    notice = _compile.NOTICE[0]
+    if quiet:  # no compile notice either
+        _compile.NOTICE[0] = None
     try:
         with prog:
             res = run_sweep(
@@ -1296,6 +1312,8 @@ def sweep(
         else:
             _report_error(f"{how} before the sweep's store was created: nothing to resume")
         raise typer.Exit(143 if term else 130) from None
+    finally:
+        _compile.NOTICE[0] = notice
     files = write_report(outdir)
     if not quiet:
         con.print(f"{res.runs_now} runs in {res.wall_time_s:.3g} s, {res.runs_done}/"

@@ -43,15 +43,28 @@ def purpose_index(name: str) -> int:
     return PURPOSES.index(name)
 
 
+def _integers(x: ArrayLike, name: str) -> NDArray[np.int64]:
+    """Per-run integers as int64: not floats such as 0.5 (never truncated), not beyond int64."""
+    try:
+        a = np.asarray(x)
+    except (ValueError, TypeError, OverflowError):
+        raise SimulationError(f"{name} must be integers (one per run)") from None
+    if a.dtype == object:  # Python ints beyond int64
+        raise SimulationError(f"{name} must be integers below 2**63 (one per run)")
+    if a.size and a.dtype.kind not in "iu":
+        raise SimulationError(f"{name} must be integers, got {a.ravel()[0].item()!r}")
+    return a.astype(np.int64)  # a uint64 beyond int64 turns negative: refused by the caller
+
+
 def run_keys(
     seed: int, batch: int, seeds: ArrayLike | None = None, indices: ArrayLike | None = None
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """(seeds, indices) of the B runs: (seed, b) unless given per run."""
-    s = np.full(batch, seed, dtype=np.int64) if seeds is None else np.asarray(seeds, np.int64)
+    s = np.full(batch, seed, dtype=np.int64) if seeds is None else _integers(seeds, "seeds")
     if indices is None:
         i = np.zeros(batch, np.int64) if seeds is not None else np.arange(batch, dtype=np.int64)
     else:
-        i = np.asarray(indices, np.int64)
+        i = _integers(indices, "indices")
     for name, a in (("seeds", s), ("indices", i)):
         if a.shape != (batch,):
             raise SimulationError(f"{name} must have one entry per run ({batch}), got {a.shape}")

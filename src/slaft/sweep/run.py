@@ -464,6 +464,7 @@ def run_sweep(
         fd = lock_directory(out)  # a second sweep into this folder fails at once
         stack.callback(unlock_directory, fd, out)
         _check_out(out)  # again, under the lock
+        out.mkdir(parents=True, exist_ok=True)
         for stale in out.glob(f"{_STORE_TMP}*"):  # a start that was killed
             shutil.rmtree(stale, ignore_errors=True)
         if path.exists():

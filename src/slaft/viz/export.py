@@ -28,6 +28,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -82,7 +83,13 @@ def _edge_present(r: Run, edges: NDArray[np.int64]) -> NDArray[np.bool_]:
     return _edge_states(r, np.arange(r.t.size), edges)
 
 
-def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
+def mcap_bytes(
+    ds: xr.Dataset,
+    *,
+    run: int = 0,
+    every: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> bytes:
     """The recording of a result (see the module docstring) as MCAP bytes.
 
     Parameters
@@ -93,6 +100,8 @@ def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
         Run of a batched Dataset.
     every : int
         Keep every ``every``-th record (1: all records, the last record always).
+    progress : callable, optional
+        ``progress(records_done, records_total)`` after every record written.
 
     Returns
     -------
@@ -163,7 +172,7 @@ def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
         inp_ch = foxglove.Channel("/inputs", context=ctx, message_encoding="json", schema=_schema(
             "slaft.Inputs", {"type": "object", "properties": {
                 "t": num, **{key: arr for _, _, key in inputs}}}))  # fmt: skip
-        for k in idx:
+        for done, k in enumerate(idx, start=1):
             k = int(k)
             t = float(r.t[k])
             stamp = fm.Timestamp(sec=ns(t) // 10**9, nsec=ns(t) % 10**9)
@@ -215,4 +224,6 @@ def mcap_bytes(ds: xr.Dataset, *, run: int = 0, every: int = 1) -> bytes:
             err_ch.log(msg, log_time=ns(t))
             inp_ch.log({"t": t, **{key: _floats(np.asarray(r.ds[v].values[k], float) * fac)
                                    for v, fac, key in inputs}}, log_time=ns(t))  # fmt: skip
+            if progress is not None:
+                progress(done, idx.size)
     return buf.getvalue()
