@@ -887,7 +887,8 @@ def test_a_lost_chunk_is_redone_on_resume(outputs: Path, tmp_path: Path) -> None
     shutil.copytree(outputs / "S", out)
     spec = load_sweep(out / "sweep.toml")
     assert run_sweep(spec, out, resume=True).runs_now == 0
-    (out / "results.zarr" / "status" / "c" / "1" / "0").unlink()  # point 1's block: data lost
+    # point 1's block: a chunk lost, one that holds only NaN (2-D runs have no saturation)
+    (out / "results.zarr" / "saturation_thrust_min" / "c" / "1" / "0").unlink()
     chunk = out / "results.zarr" / "steady_tracking_rms" / "c" / "0" / "0"
     chunk.write_bytes(chunk.read_bytes()[:5])  # point 0's block: truncated
     res = run_sweep(spec, out, resume=True)
@@ -1054,10 +1055,13 @@ def test_long_exports_report_progress_and_quiet_sweeps_say_nothing(outputs: Path
         return real(spec, block)
 
     monkeypatch.setattr(sweep_run, "run_block", compiling)
+    notices: list[str] = []
+    monkeypatch.setitem(compile_module.NOTICE, 0, notices.append)
     res = invoke("sweep", write_sweep(tmp_path), "--out", tmp_path / "S", "-q")
     assert res.exit_code == 0 and res.output == "", res.output
+    assert notices == [] and compile_module.NOTICE[0] == notices.append  # restored after
     res = invoke("sweep", tmp_path / "s.toml", "--out", tmp_path / "S2")
-    assert res.exit_code == 0 and "compiling the simulation kernels" in res.stderr
+    assert res.exit_code == 0 and notices == ["slaft: compiling the simulation kernels"] * 2
 
 
 def test_per_run_keys_are_integers() -> None:
