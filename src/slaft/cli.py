@@ -53,6 +53,8 @@ _STATE: dict[str, Any] = {"debug": False}
 #: Keys of the summary printed by ``slaft run`` (label, unit).
 _SUMMARY_ROWS = (
     ("status", "status", ""),
+    ("verdict", "verdict (final errors against the thresholds)", ""),
+    ("loc_threshold", "verdict thresholds (localized / tracked)", "m"),
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
@@ -61,8 +63,6 @@ _SUMMARY_ROWS = (
     ("edge_availability", "bearing availability", ""),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
-    ("localized", "verdict: localized (final error < loc_thr.)", ""),
-    ("tracked", "verdict: tracked (final error < track_thr.)", ""),
     ("min_neighbor_distance", "min neighbour distance", "m"),
     ("pe_alpha", "PE α", ""),
     ("rate_bound", "Theorem 1 rate bound γ", "1/s"),
@@ -528,25 +528,62 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
 
     for key, label, unit in _SUMMARY_ROWS:
         v = summary.get(key)
+        if key == "verdict":
+            text, failed = _verdict_text(summary)
+            table.add_row(f"[bold red]{label}[/]" if failed else label,
+                          f"[bold red]{escape(text)}[/]" if failed else escape(text), unit)  # fmt: skip
+            continue
         text = tfmt(v) if key in ("t_localized", "t_tracked") else _fmt(v)
+        if key == "loc_threshold":
+            text = f"{_fmt(v)} / {_fmt(summary.get('track_threshold'))}"
+            if summary.get("threshold_rule") == "noise floor":
+                from .analysis.summary import NOISE_FLOOR_MULTIPLE as k
+
+                text += f" ({k:g} × noise floor {_fmt(summary.get('noise_floor'))} m)"
         if key == "min_neighbor_distance" and v is not None:
             i, j = summary.get("min_neighbor_distance_pair", ("?", "?"))
             text += f" ({i}-{j}, t = {tfmt(summary.get('min_neighbor_distance_time'))} s)"
         if key == "pe_alpha" and v is not None:
+            if summary.get("pe_graph") == "measured":
+                text += (f" on the bearings measured (every edge: "
+                         f"{_fmt(summary.get('pe_alpha_ideal'))})")  # fmt: skip
             text += f" (T = {_fmt(summary.get('pe_window'))} s)"
-        if key in ("localized", "tracked") and v is False:
-            table.add_row(f"[bold red]{label}[/]", "[bold red]NO[/]", unit)
-            continue
+            if summary.get("pe_holds") is False:
+                text += ": PE fails"
+                table.add_row(f"[bold red]{label}[/]", f"[bold red]{escape(text)}[/]", unit)
+                continue
+        if key == "rate_bound" and v is not None and summary.get("pe_holds") is False:
+            text += " (PE fails: Theorem 1 gives no rate)"
+        if key == "measured_rate" and v is not None and v < 0:
+            text += " (‖δ_f‖ grows: a log-linear fit over the run, no exponential decay)"
         table.add_row(label, escape(text), unit)
     for limit, row in (summary.get("saturation") or {}).items():
         n_ag = len(row.get("agents") or [])
-        text = f"{100 * row['fraction']:.3g} % ({n_ag} agent{'s' if n_ag != 1 else ''})"
+        what = "guidance active " if limit in _FLOWN else ""
+        text = f"{what}{100 * row['fraction']:.3g} % ({n_ag} agent{'s' if n_ag != 1 else ''})"
         if row.get("time_outside"):
             text += f", {_fmt(row['time_outside'])} s outside"
         if row.get("peak_demanded") is not None:
-            text += f", peak {_fmt(row['peak_demanded'])}"
+            text += f", {_FLOWN.get(limit, 'peak demanded')} {_fmt(row['peak_demanded'])}"
         table.add_row(f"saturated: {limit}", escape(text), _LIMIT_UNITS.get(limit, ""))
     return table
+
+
+#: The guidance limits (docs/envelope.md): the extreme flown, not demanded, is reported.
+_FLOWN = {"speed_min": "lowest speed flown", "speed_max": "highest speed flown",
+          "flight_path_max_deg": "largest |flight-path angle| flown"}  # fmt: skip
+
+
+def _verdict_text(summary: dict[str, Any]) -> tuple[str, bool]:
+    """``localized: yes (0.46 m), tracked: NO (0.5 m)`` and whether a verdict is NO."""
+    parts, failed = [], False
+    for key, err in (("localized", "final_localization_error"),
+                     ("tracked", "final_tracking_error")):  # fmt: skip
+        v = summary.get(key)
+        word = "-" if v is None else ("yes" if v else "NO")
+        failed |= v is False
+        parts.append(f"{key}: {word} ({_fmt(summary.get(err))} m)")
+    return ", ".join(parts), failed
 
 
 #: Units of the peak demands of ``saturation.<limit>`` (docs/envelope.md).

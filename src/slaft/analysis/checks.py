@@ -26,7 +26,11 @@ from numpy.typing import NDArray
 
 from ..checks import Check, CheckReport
 from ..control import ControllerConfig
-from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
+from ..formation.bearing import (
+    bearing_localizability,
+    directed_edges,
+    measured_laplacian_ff,
+)
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.feasibility import FeasibilityReport, feasibility
@@ -40,6 +44,7 @@ __all__ = [
     "closed_loop_checks",
     "effective_v_min",
     "target_feasibility",
+    "target_sensing_weights",
     "target_times",
 ]
 
@@ -75,16 +80,65 @@ def target_feasibility(
     )
 
 
+def target_sensing_weights(
+    formation: Formation, p: NDArray[np.float64], v: NDArray[np.float64], sensing: Any
+) -> NDArray[np.float64]:
+    """Expected presence of each directed edge (:func:`slaft.formation.directed_edges`) when
+    the formation flies the target: (T, E).
+
+    An edge i→j is present if ‖e_ij*‖ ≤ ``max_range`` and g_ij*·h_i ≥ cos(``fov_deg``/2)
+    with the heading h_i = ṗ_i*/‖ṗ_i*‖ (the gating of docs/sensing.md at the target
+    geometry; a target at rest is seen all around), weighted by 1 − ``dropout`` (its expected
+    availability).  Ideal sensing (``sensing`` None): every edge, weight 1.
+    """
+    frm, to = directed_edges(formation)
+    w = np.ones((p.shape[0], frm.size))
+    if sensing is None or getattr(sensing, "rate_hz", None) is None:
+        return w
+    e = p[:, to] - p[:, frm]
+    dist = np.linalg.norm(e, axis=-1)
+    if getattr(sensing, "max_range", None) is not None:
+        w *= dist <= sensing.max_range
+    fov = float(getattr(sensing, "fov_deg", 360.0))
+    if fov < 360.0:
+        vi = v[:, frm]
+        speed = np.linalg.norm(vi, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = (e * vi).sum(-1) / (dist * speed)
+        w *= (speed == 0) | (cos >= np.cos(np.deg2rad(0.5 * fov)))
+    return w * (1.0 - float(getattr(sensing, "dropout", 0.0)))
+
+
 def _lbff_min(
-    f: Formation, maneuver: AffineManeuver, t: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """λ_min(L_Bff(p*(t))) on the grid, and the stack L_Bff(p*(t)) itself."""
-    p, _, _ = maneuver.targets(f.nominal, t)
+    f: Formation, maneuver: AffineManeuver, t: NDArray[np.float64], sensing: Any = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """λ_min of L_Bff(p*(t)) on the grid of the edges the sensing model leaves
+    (:func:`target_sensing_weights`), the stack itself and the weights (T, E)."""
+    p, v, _ = maneuver.targets(f.nominal, t)
+    w = target_sensing_weights(f, p, v, sensing)
+    frm, to = directed_edges(f)
     size = (f.d * f.n) ** 2
     block = max(1, 4_000_000 // size)
-    parts = [bearing_laplacian_ff(f, p[k : k + block]) for k in range(0, t.size, block)]
+    parts = [measured_laplacian_ff(f, p[k : k + block], frm, to, w[k : k + block])
+             for k in range(0, t.size, block)]  # fmt: skip
     lff = np.concatenate(parts, axis=0)
-    return np.linalg.eigvalsh(lff)[:, 0], lff
+    return np.linalg.eigvalsh(lff)[:, 0], lff, w
+
+
+def _sensing_note(f: Formation, sensing: Any, w: NDArray[np.float64]) -> str:
+    """What the sensing model leaves of the directed edges along the target ("" if ideal)."""
+    if sensing is None or getattr(sensing, "rate_hz", None) is None:
+        return ""
+    frm, to = directed_edges(f)
+    seen = w > 0
+    never = [f"{i}→{j}" for i, j, s in zip(frm, to, seen.any(axis=0), strict=True) if not s]
+    gate = f"fov {float(sensing.fov_deg):g}°" + (
+        f", range {sensing.max_range:g} m" if sensing.max_range is not None else ""
+    )
+    out = f" (sensed edges only: {gate}"
+    if never:
+        out += f"; {len(never)} of {frm.size} directed edges never in view: {', '.join(never)}"
+    return out + ")"
 
 
 def closed_loop_checks(
@@ -184,7 +238,8 @@ def closed_loop_checks(
     b = bearing_localizability(f)
     checks.append(Check("bearing.nominal", b.passed, b.value, b.detail))
     t = target_times(sim)
-    lam, lff = _lbff_min(f, maneuver, t)
+    lam, lff, w = _lbff_min(f, maneuver, t, sensing)
+    note = _sensing_note(f, sensing, w)
     kk = int(np.argmin(lam))
     ok = bool(lam[kk] > 1e-9)
     checks.append(
@@ -198,7 +253,8 @@ def closed_loop_checks(
                 "bearing localizable along the whole target"
                 if ok
                 else "L_Bff is singular on the target there (bearing localizability fails)"
-            ),
+            )
+            + note,
         )
     )
     periods = [
@@ -244,7 +300,8 @@ def closed_loop_checks(
                     f"; Theorem 1 rate bound γ ≥ {gamma:.3g} 1/s"
                     if pe.holds
                     else ": the PE condition fails, the estimator need not converge"
-                ),
+                )
+                + note,
             )
         )
     else:

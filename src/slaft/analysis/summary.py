@@ -15,24 +15,85 @@ import xarray as xr
 from .._array import edge_lengths
 from .._validate import check_number
 from ..errors import SlaftError
-from ..formation.bearing import bearing_laplacian_ff
+from ..formation.bearing import bearing_laplacian_ff, measured_laplacian_ff
 from ..models.envelope import LIMIT_NAMES
-from ..sim.results import MAX_EIG_SIZE, ResultInfo, formation_from_result
+from ..sim.results import MAX_EIG_SIZE, ResultInfo, attr_json, formation_from_result
 from .envelope import saturation_of, saturation_runs
 from .theory import measured_decay_rate, pe_alpha, rate_bound
 
 __all__ = [
+    "DEFAULT_LOC_THRESHOLD",
     "DEFAULT_STEADY_WINDOW",
+    "DEFAULT_TRACK_THRESHOLD",
+    "NOISE_FLOOR_MULTIPLE",
     "PE_SAMPLES_PER_WINDOW",
     "edge_availability",
     "formation_from_result",
+    "noise_floor",
     "steady_rms",
     "summarize",
+    "verdict_thresholds",
 ]
 
 #: The summary evaluates the PE condition only on a record with at least this many samples
 #: per window T (``sim.record_interval ≤ T / 20``).
 PE_SAMPLES_PER_WINDOW = 20
+
+#: Verdict thresholds of a noise-free run (``outputs.loc_threshold`` / ``track_threshold``
+#: not set) [m].
+DEFAULT_LOC_THRESHOLD = 1e-3
+DEFAULT_TRACK_THRESHOLD = 1e-2
+
+#: Unset verdict thresholds are this multiple of the predicted noise floor
+#: (:func:`verdict_thresholds`, docs/results.md "Verdicts").
+NOISE_FLOOR_MULTIPLE = 5.0
+
+
+def noise_floor(noise_deg: float, velocity_noise: float, k_delta: float,
+                lengths: np.ndarray) -> float:  # fmt: skip
+    """Predicted noise floor of the localization error [m] (docs/results.md "Verdicts").
+
+    A bearing off by ε moves the estimate it pulls towards by ‖e_ij‖ sin ε across the edge
+    (the term π_{g̃_ij}(p̂_i − p̂_j) of eq. pos_esti vanishes at p̂ = p only for ε = 0), and a
+    velocity error σ_v held against the estimator's gain k_δ leaves σ_v / k_δ; the floor is
+    σ·L̄ + σ_v / k_δ with σ the bearing noise [rad] and L̄ the mean sensing-edge length.
+
+    >>> round(noise_floor(1.0, 0.0, 1.0, np.array([10.0, 20.0])), 4)
+    0.2618
+    >>> noise_floor(0.0, 0.0, 1.0, np.array([10.0]))
+    0.0
+    """
+    mean_len = float(np.mean(lengths)) if np.size(lengths) else 0.0
+    return float(np.deg2rad(noise_deg) * mean_len + velocity_noise / k_delta)
+
+
+def verdict_thresholds(
+    loc_threshold: float | None, track_threshold: float | None, floor: float
+) -> tuple[float, float, str]:
+    """The thresholds of the verdicts ``localized`` / ``tracked`` and the rule that gave them.
+
+    A threshold the scenario sets is kept; an unset one (None) is the noise-free default
+    (1 mm, 1 cm) or :data:`NOISE_FLOOR_MULTIPLE` × ``floor`` (:func:`noise_floor`), whichever
+    is larger, so that a noisy run is judged against what its sensors allow.
+
+    >>> verdict_thresholds(None, None, 0.0)
+    (0.001, 0.01, 'default')
+    >>> verdict_thresholds(None, 0.5, 0.25)
+    (1.25, 0.5, 'noise floor')
+    >>> verdict_thresholds(0.1, 0.2, 0.25)
+    (0.1, 0.2, 'scenario')
+    """
+    noisy = NOISE_FLOOR_MULTIPLE * floor
+    loc = max(DEFAULT_LOC_THRESHOLD, noisy) if loc_threshold is None else loc_threshold
+    trk = max(DEFAULT_TRACK_THRESHOLD, noisy) if track_threshold is None else track_threshold
+    if loc_threshold is not None and track_threshold is not None:
+        rule = "scenario"
+    elif noisy > DEFAULT_LOC_THRESHOLD:
+        rule = "noise floor"
+    else:
+        rule = "default"
+    return float(loc), float(trk), rule
+
 
 #: Default of ``analysis.steady_window``: the final seconds the steady-state RMS covers [s].
 DEFAULT_STEADY_WINDOW = 30.0
@@ -88,7 +149,7 @@ def _rng(values: dict[str, np.ndarray], name: str, scale: float = 1.0) -> list[f
 #: The variables a summary reads.
 _USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
          "thrust", "lift", "load_factor", "speed_command", "edge_availability",
-         "thrust_demand", "bank_demand", "load_factor_demand",
+         "thrust_demand", "bank_demand", "load_factor_demand", "edge_present",
          *(f"saturated_{n}" for n in LIMIT_NAMES))  # fmt: skip
 
 
@@ -125,8 +186,8 @@ def _run(k: int, valid: np.ndarray, arrays: list[tuple[str, np.ndarray, bool, in
 def summarize(
     ds: xr.Dataset,
     *,
-    loc_threshold: float = 1e-3,
-    track_threshold: float = 1e-2,
+    loc_threshold: float | None = None,
+    track_threshold: float | None = None,
     pe_window: float | None = None,
     steady_window: float = DEFAULT_STEADY_WINDOW,
     pe_condition: bool = True,
@@ -137,9 +198,11 @@ def summarize(
     ----------
     ds : xarray.Dataset
         A result: a single run, or a batch (dimension ``run``: one dict per run, in order).
-    loc_threshold, track_threshold : float
+    loc_threshold, track_threshold : float, optional
         ``t_localized`` / ``t_tracked`` are the times after which max_i ‖δ_i‖ / max_i ‖p̃_i‖
-        stay below these [m] (``None`` if never).
+        stay below these [m] (``None`` if never); the verdicts ``localized`` / ``tracked``
+        compare the final errors with them.  Default: :func:`verdict_thresholds` (1 mm / 1
+        cm, or a multiple of the predicted noise floor of a noisy run).
     pe_window : float, optional
         T of eq. PECondition [s]; default the run's ``sim.pe_window``.
     steady_window : float
@@ -164,7 +227,12 @@ def summarize(
         below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
         when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
-        (Theorem 1, docs/clarifications.md §7), ``measured_rate`` (fitted decay of ‖δ_f‖),
+        (Theorem 1, docs/clarifications.md §7) on the bearings the run measured
+        (``pe_graph`` = ``"measured"``: sampled sensing, each directed edge weighted by its
+        presence, :func:`slaft.formation.measured_laplacian_ff`; ``"ideal"``: every edge) and
+        ``pe_alpha_ideal``, ``pe_holds_ideal``, ``rate_bound_ideal`` on every sensing edge,
+        ``noise_floor`` and ``threshold_rule`` (:func:`verdict_thresholds`),
+        ``measured_rate`` (fitted decay of ‖δ_f‖),
         ``wall_time_s``, ``steps``, and ranges ``speed_range`` [m/s],
         ``flight_path_angle_range_deg``, ``bank_range_deg``, ``thrust_range`` [N],
         ``lift_range`` [N], ``negative_thrust`` (bool);
@@ -184,6 +252,12 @@ def summarize(
     thresholds = _checked(loc_threshold, track_threshold, steady_window, pe_window)
     info = ResultInfo.of(ds)
     f = formation_from_result(ds)
+    directed = (
+        (ds["sensing_edge_from"].values, ds["sensing_edge_to"].values)
+        if "sensing_edge_from" in ds.coords
+        else None
+    )
+    sensing = attr_json(ds.attrs, "sensing_config", {}) or {}
     env = info.plant_config.get("envelope") or {}
     if "run" in ds.dims:  # one summary per run, from arrays read once, vectorised over runs
         status = ds["status"].values
@@ -199,32 +273,37 @@ def summarize(
                           status_message=info.status_message if message is None
                           else str(message[k]))  # fmt: skip
             rows.append(_summary(t_all[valid[k]], _run(k, valid, arrays), dist[k][valid[k]],
-                                 sats[k], f, one, *thresholds, pe_condition))  # fmt: skip
+                                 sats[k], f, one, *thresholds, pe_condition, directed,
+                                 sensing))  # fmt: skip
         return rows
     values = {v: ds[v].values for v in _USED if v in ds}
     t = ds["time"].values
     return _summary(t, values, edge_lengths(values["position"], f.edges),
                     saturation_of(env, f.followers, t, values), f, info, *thresholds,
-                    pe_condition)  # fmt: skip
+                    pe_condition, directed, sensing)  # fmt: skip
 
 
-def _checked(loc_threshold: float, track_threshold: float, steady_window: float,
-             pe_window: float | None) -> tuple[float, float, float, float | None]:  # fmt: skip
+def _checked(loc_threshold: float | None, track_threshold: float | None, steady_window: float,
+             pe_window: float | None) -> tuple[float | None, float | None, float,
+                                               float | None]:  # fmt: skip
     return (
-        check_number(loc_threshold, "loc_threshold", gt=0),
-        check_number(track_threshold, "track_threshold", gt=0),
+        None if loc_threshold is None else check_number(loc_threshold, "loc_threshold", gt=0),
+        None if track_threshold is None
+        else check_number(track_threshold, "track_threshold", gt=0),  # fmt: skip
         check_number(steady_window, "steady_window", gt=0),
         None if pe_window is None else check_number(pe_window, "pe_window", gt=0),
     )
 
 
 def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
-             sat: dict[str, Any], f: Any, info: ResultInfo, loc_threshold: float,
-             track_threshold: float, steady_window: float, pe_window: float | None,
-             pe_condition: bool) -> dict[str, Any]:  # fmt: skip
+             sat: dict[str, Any], f: Any, info: ResultInfo, loc_threshold: float | None,
+             track_threshold: float | None, steady_window: float, pe_window: float | None,
+             pe_condition: bool, directed: tuple[np.ndarray, np.ndarray] | None,
+             sensing: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
     """The summary of one run from its arrays (``values``: the variables of :data:`_USED`
     present, time first), its neighbour distances (time × edge), its saturation
-    (:func:`~slaft.analysis.envelope.saturation_of`) and attributes (``info``)."""
+    (:func:`~slaft.analysis.envelope.saturation_of`), attributes (``info``), measured
+    directed edges (from, to; None for ideal sensing) and sensing settings."""
     fol = f.followers
     loc = values["loc_error"][:, fol]
     trk = values["track_error"][:, fol]
@@ -234,6 +313,11 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     e = f.edges
     k_t, k_e = np.unravel_index(int(np.argmin(dist)), dist.shape)
     window = float(pe_window if pe_window is not None else info.sim["pe_window"])
+    floor = noise_floor(float(sensing.get("noise_deg", 0.0)),
+                        float(sensing.get("velocity_noise", 0.0)),
+                        float(info.controller.get("k_delta", 1.0)),
+                        dist[-1][f.sensing])  # fmt: skip
+    loc_threshold, track_threshold, rule = verdict_thresholds(loc_threshold, track_threshold, floor)
     out: dict[str, Any] = {
         "status": info.status,
         "status_message": info.status_message,
@@ -248,6 +332,8 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
         "loc_threshold": loc_threshold,
         "track_threshold": track_threshold,
+        "noise_floor": floor,
+        "threshold_rule": rule,
         # verdicts: the run ends below the thresholds (False for paper-2d-prism: 2.8 m)
         "localized": bool(loc_max[-1] < loc_threshold),
         "tracked": bool(trk_max[-1] < track_threshold),
@@ -275,15 +361,26 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     elif f.d * f.n_f > MAX_EIG_SIZE:
         out["pe_skipped"] = f"d·n_f = {f.d * f.n_f} > {MAX_EIG_SIZE} (dense L_Bff not evaluated)"
     if "pe_skipped" not in out:
-        pe = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
+        k_delta = info.controller["k_delta"]
+        ideal = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
+        pe = ideal
+        if directed is not None:  # eq. PECondition on the bearings the run had
+            weight = values.get("edge_present", values.get("edge_availability"))
+            if weight is not None:
+                lff = measured_laplacian_ff(f, pos, *directed, np.asarray(weight, dtype=float))
+                pe = pe_alpha(t, lff, window)
         out.update(
             pe_alpha=pe.alpha,
             pe_window=window,
             pe_holds=bool(pe.holds),
             pe_t_worst=pe.t_worst,
             l_bm=pe.l_bm,
-            rate_bound=rate_bound(
-                pe.alpha if pe.holds else 0.0, window, pe.l_bm, info.controller["k_delta"]
+            rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, k_delta),
+            pe_graph="ideal" if pe is ideal else "measured",
+            pe_alpha_ideal=ideal.alpha,
+            pe_holds_ideal=bool(ideal.holds),
+            rate_bound_ideal=rate_bound(
+                ideal.alpha if ideal.holds else 0.0, window, ideal.l_bm, k_delta
             ),
         )
     out.setdefault("pe_skipped", None)
@@ -291,6 +388,8 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     out.setdefault("pe_window", window)
     out.setdefault("pe_holds", None)
     out.setdefault("rate_bound", None)
+    for key in ("pe_graph", "pe_alpha_ideal", "pe_holds_ideal", "rate_bound_ideal"):
+        out.setdefault(key, None)
     delta_f = np.sqrt((loc**2).sum(axis=1))
     out["measured_rate"] = measured_decay_rate(t, delta_f)
     if not np.isfinite(out["measured_rate"]):

@@ -30,6 +30,8 @@ __all__ = [
     "bearing_laplacian_ff",
     "bearing_localizability",
     "bearings",
+    "directed_edges",
+    "measured_laplacian_ff",
     "block_index",
     "laplacian_triplets",
     "localize_static",
@@ -198,6 +200,92 @@ def bearing_laplacian_ff(formation: Formation, p: ArrayLike) -> NDArray[np.float
     out = np.zeros((f.n_f, f.n_f, stack.shape[0], d, d))
     np.add.at(out, (rows[keep], cols[keep]), sign[keep, None, None, None] * proj[edge])
     lff = out.transpose(2, 0, 3, 1, 4).reshape(stack.shape[0], f.n_f * d, f.n_f * d)
+    return lff[0] if single else lff.reshape(*pp.shape[:-2], f.n_f * d, f.n_f * d)
+
+
+def directed_edges(formation: Formation) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The directed sensing edges a follower measures: (from, to), 2k = i→j and 2k+1 = j→i of
+    sensing edge k = (i, j), those starting at a leader left out (docs/sensing.md "Directed
+    edges"; the order of a result's ``sensing_edge_from`` / ``sensing_edge_to``).
+
+    Examples
+    --------
+    >>> f = Formation([[0, 0], [1, 0], [0, 1], [1, 1]], [[0, 3], [1, 3], [2, 3], [0, 1]],
+    ...               leaders=[0, 1, 2])
+    >>> [a.tolist() for a in directed_edges(f)]
+    [[3, 3, 3], [0, 1, 2]]
+    """
+    se = formation.sensing_edges
+    frm = np.stack([se[:, 0], se[:, 1]], 1).ravel()
+    to = np.stack([se[:, 1], se[:, 0]], 1).ravel()
+    keep = ~np.isin(frm, formation.leaders)
+    return frm[keep], to[keep]
+
+
+def measured_laplacian_ff(
+    formation: Formation,
+    p: ArrayLike,
+    edge_from: ArrayLike,
+    edge_to: ArrayLike,
+    weight: ArrayLike,
+) -> NDArray[np.float64]:
+    """L_Bff of the bearings a run measures: directed edges i→j weighted by their presence.
+
+    Follower i's estimator (eq. pos_esti) uses, per present directed edge i→j, the term
+    −k_δ π_ij (p̂_i − p̂_j) (docs/sensing.md), so the follower error obeys
+    δ̇_f = −k_δ L_dir δ_f with block (i, i) += w_ij π_ij and block (i, j) −= w_ij π_ij
+    (j a follower).  ½‖δ_f‖² decays at the rate of the symmetric part ½(L_dir + L_dirᵀ),
+    which is returned: with every direction present (w = 1) it is L_Bff itself
+    (:func:`bearing_laplacian_ff`), and eq. PECondition and Theorem 1 hold for it as written
+    (docs/sensing.md "The sensing graph a run has").
+
+    Parameters
+    ----------
+    formation : Formation
+    p : array_like, shape (n, d) or (T, n, d)
+        Positions whose bearings are measured.
+    edge_from, edge_to : array_like, shape (E,)
+        The directed edges (measuring agent, measured agent); edges from a leader add nothing.
+    weight : array_like, shape (E,) or (T, E)
+        Presence of each directed edge in [0, 1] (1 present, 0 absent; a fraction: the
+        availability), constant or per configuration.
+
+    Returns
+    -------
+    ndarray, shape (q, q) or (T, q, q), q = d·n_f
+
+    Examples
+    --------
+    >>> f = Formation([[0, 0], [1, 0], [0, 1], [1, 1]], [[0, 3], [1, 3], [2, 3], [0, 1]],
+    ...               leaders=[0, 1, 2])
+    >>> frm, to = directed_edges(f)
+    >>> bool(np.allclose(measured_laplacian_ff(f, f.nominal, frm, to, np.ones(3)),
+    ...                  bearing_laplacian_ff(f, f.nominal)))
+    True
+    >>> measured_laplacian_ff(f, f.nominal, frm, to, [1.0, 1.0, 0.0]).round(3).tolist()  # 3→2 absent
+    [[1.5, -0.5], [-0.5, 0.5]]
+    """
+    pp = np.asarray(p, dtype=float)
+    single = pp.ndim == 2
+    stack = pp[None] if single else pp.reshape(-1, *pp.shape[-2:])
+    f, d = formation, formation.d
+    frm = np.asarray(edge_from, dtype=np.int64).ravel()
+    to = np.asarray(edge_to, dtype=np.int64).ravel()
+    w = np.asarray(weight, dtype=float)
+    w = np.broadcast_to(w if w.ndim == 2 else w[None], (stack.shape[0], frm.size))
+    fidx = np.full(f.n, -1)
+    fidx[f.followers] = np.arange(f.n_f)
+    fi, fj = fidx[frm], fidx[to]
+    keep = fi >= 0
+    fi, fj, frm, to, w = fi[keep], fj[keep], frm[keep], to[keep], w[:, keep]
+    g, _ = bearings(stack, np.stack([frm, to], 1))
+    proj = projections(g) * w[..., None, None]  # (T, E, d, d)
+    out = np.zeros((f.n_f, f.n_f, stack.shape[0], d, d))
+    np.add.at(out, (fi, fi), np.moveaxis(proj, 1, 0))
+    nb = fj >= 0
+    np.add.at(out, (fi[nb], fj[nb]), -np.moveaxis(proj[:, nb], 1, 0))
+    lff = out.transpose(2, 0, 3, 1, 4).reshape(stack.shape[0], f.n_f * d, f.n_f * d)
+    lff = 0.5 * (lff + lff.transpose(0, 2, 1))
     return lff[0] if single else lff.reshape(*pp.shape[:-2], f.n_f * d, f.n_f * d)
 
 

@@ -432,17 +432,19 @@ class OutputsSpec(_Model):
     csv: bool = Field(
         default=True, description="Write trajectories.csv (long format). Default: true."
     )
-    loc_threshold: float = Field(
-        default=1e-3,
+    loc_threshold: float | None = Field(
+        default=None,
         gt=0,
         description="Localization error below which an agent counts as localized "
-        "(t_localized in the summary) [m]. Default: 0.001.",
+        "(t_localized and the verdict localized in the summary) [m]. Default: 0.001, or 5 × "
+        "the predicted noise floor of a noisy run if larger (docs/results.md \"Verdicts\").",
     )
-    track_threshold: float = Field(
-        default=1e-2,
+    track_threshold: float | None = Field(
+        default=None,
         gt=0,
-        description="Tracking error below which an agent counts as on target (t_tracked) "
-        "[m]. Default: 0.01.",
+        description="Tracking error below which an agent counts as on target (t_tracked and "
+        "the verdict tracked) [m]. Default: 0.01, or 5 × the predicted noise floor of a noisy "
+        "run if larger (docs/results.md \"Verdicts\").",
     )
 
 
