@@ -530,8 +530,8 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
         v = summary.get(key)
         if key == "verdict":
             text, failed = _verdict_text(summary)
-            table.add_row(f"[bold red]{label}[/]" if failed else label,
-                          f"[bold red]{escape(text)}[/]" if failed else escape(text), unit)  # fmt: skip
+            shown = f"[bold red]{escape(text)}[/]" if failed else escape(text)
+            table.add_row(f"[bold red]{label}[/]" if failed else label, shown, unit)
             continue
         text = tfmt(v) if key in ("t_localized", "t_tracked") else _fmt(v)
         if key == "loc_threshold":

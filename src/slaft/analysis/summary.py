@@ -288,8 +288,7 @@ def _checked(loc_threshold: float | None, track_threshold: float | None, steady_
                                                float | None]:  # fmt: skip
     return (
         None if loc_threshold is None else check_number(loc_threshold, "loc_threshold", gt=0),
-        None if track_threshold is None
-        else check_number(track_threshold, "track_threshold", gt=0),  # fmt: skip
+        None if track_threshold is None else check_number(track_threshold, "track_threshold", gt=0),
         check_number(steady_window, "steady_window", gt=0),
         None if pe_window is None else check_number(pe_window, "pe_window", gt=0),
     )

@@ -30,11 +30,11 @@ __all__ = [
     "bearing_laplacian_ff",
     "bearing_localizability",
     "bearings",
-    "directed_edges",
-    "measured_laplacian_ff",
     "block_index",
+    "directed_edges",
     "laplacian_triplets",
     "localize_static",
+    "measured_laplacian_ff",
     "projections",
 ]
 
@@ -262,7 +262,7 @@ def measured_laplacian_ff(
     >>> bool(np.allclose(measured_laplacian_ff(f, f.nominal, frm, to, np.ones(3)),
     ...                  bearing_laplacian_ff(f, f.nominal)))
     True
-    >>> measured_laplacian_ff(f, f.nominal, frm, to, [1.0, 1.0, 0.0]).round(3).tolist()  # 3→2 absent
+    >>> measured_laplacian_ff(f, f.nominal, frm, to, [1, 1, 0]).round(3).tolist()  # 3→2 absent
     [[1.5, -0.5], [-0.5, 0.5]]
     """
     pp = np.asarray(p, dtype=float)

@@ -437,14 +437,14 @@ class OutputsSpec(_Model):
         gt=0,
         description="Localization error below which an agent counts as localized "
         "(t_localized and the verdict localized in the summary) [m]. Default: 0.001, or 5 × "
-        "the predicted noise floor of a noisy run if larger (docs/results.md \"Verdicts\").",
+        'the predicted noise floor of a noisy run if larger (docs/results.md "Verdicts").',
     )
     track_threshold: float | None = Field(
         default=None,
         gt=0,
         description="Tracking error below which an agent counts as on target (t_tracked and "
         "the verdict tracked) [m]. Default: 0.01, or 5 × the predicted noise floor of a noisy "
-        "run if larger (docs/results.md \"Verdicts\").",
+        'run if larger (docs/results.md "Verdicts").',
     )
 
 
