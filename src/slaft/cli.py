@@ -545,8 +545,7 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
             text += f" ({i}-{j}, t = {tfmt(summary.get('min_neighbor_distance_time'))} s)"
         if key == "pe_alpha" and v is not None:
             if summary.get("pe_graph") == "measured":
-                text += (f" on the bearings measured (every edge: "
-                         f"{_fmt(summary.get('pe_alpha_ideal'))})")  # fmt: skip
+                text += f" measured, {_fmt(summary.get('pe_alpha_ideal'))} with every edge"
             text += f" (T = {_fmt(summary.get('pe_window'))} s)"
             if summary.get("pe_holds") is False:
                 text += ": PE fails"

@@ -56,7 +56,8 @@ def noise_floor(noise_deg: float, velocity_noise: float, k_delta: float,
     A bearing off by ε moves the estimate it pulls towards by ‖e_ij‖ sin ε across the edge
     (the term π_{g̃_ij}(p̂_i − p̂_j) of eq. pos_esti vanishes at p̂ = p only for ε = 0), and a
     velocity error σ_v held against the estimator's gain k_δ leaves σ_v / k_δ; the floor is
-    σ·L̄ + σ_v / k_δ with σ the bearing noise [rad] and L̄ the mean sensing-edge length.
+    σ·L̄ + σ_v / k_δ with σ the bearing noise [rad] and L̄ the mean sensing-edge length (of the target at the
+    end of the run, in :func:`summarize`).
 
     >>> round(noise_floor(1.0, 0.0, 1.0, np.array([10.0, 20.0])), 4)
     0.2618
@@ -147,7 +148,7 @@ def _rng(values: dict[str, np.ndarray], name: str, scale: float = 1.0) -> list[f
 
 
 #: The variables a summary reads.
-_USED = ("position", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
+_USED = ("position", "target", "loc_error", "track_error", "speed", "flight_path_angle", "bank",
          "thrust", "lift", "load_factor", "speed_command", "edge_availability",
          "thrust_demand", "bank_demand", "load_factor_demand", "edge_present",
          *(f"saturated_{n}" for n in LIMIT_NAMES))  # fmt: skip
@@ -294,6 +295,16 @@ def _checked(loc_threshold: float | None, track_threshold: float | None, steady_
     )
 
 
+def _target_lengths(values: dict[str, np.ndarray], f: Any, dist: np.ndarray) -> np.ndarray:
+    """Lengths of the sensing edges of the target at the end of the run (of the positions if
+    the result has no target)."""
+    if "target" not in values:
+        return dist[-1][f.sensing]
+    p = values["target"][-1]
+    e = f.edges[f.sensing]
+    return np.linalg.norm(p[e[:, 1]] - p[e[:, 0]], axis=-1)
+
+
 def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
              sat: dict[str, Any], f: Any, info: ResultInfo, loc_threshold: float | None,
              track_threshold: float | None, steady_window: float, pe_window: float | None,
@@ -315,7 +326,7 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     floor = noise_floor(float(sensing.get("noise_deg", 0.0)),
                         float(sensing.get("velocity_noise", 0.0)),
                         float(info.controller.get("k_delta", 1.0)),
-                        dist[-1][f.sensing])  # fmt: skip
+                        _target_lengths(values, f, dist))  # fmt: skip
     loc_threshold, track_threshold, rule = verdict_thresholds(loc_threshold, track_threshold, floor)
     out: dict[str, Any] = {
         "status": info.status,
