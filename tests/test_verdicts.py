@@ -4,11 +4,13 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 from rich.console import Console
 
-from slaft.analysis.checks import target_sensing_weights, target_times
+from slaft.analysis.checks import target_sensing_weights
 from slaft.analysis.summary import noise_floor, summarize, verdict_thresholds
 from slaft.cli import _summary_table
 from slaft.formation import paper_3d_formation
@@ -145,7 +147,7 @@ def test_summary_of_a_sampled_run_uses_the_measured_bearings() -> None:
 
 
 def _render(summary: dict) -> str:
-    con = Console(width=200, record=True, file=open("/dev/null", "w"))  # noqa: SIM115
+    con = Console(width=200, record=True, file=io.StringIO())
     con.print(_summary_table("x", summary))
     return con.export_text()
 

@@ -56,8 +56,8 @@ def noise_floor(noise_deg: float, velocity_noise: float, k_delta: float,
     A bearing off by ε moves the estimate it pulls towards by ‖e_ij‖ sin ε across the edge
     (the term π_{g̃_ij}(p̂_i − p̂_j) of eq. pos_esti vanishes at p̂ = p only for ε = 0), and a
     velocity error σ_v held against the estimator's gain k_δ leaves σ_v / k_δ; the floor is
-    σ·L̄ + σ_v / k_δ with σ the bearing noise [rad] and L̄ the mean sensing-edge length (of the target at the
-    end of the run, in :func:`summarize`).
+    σ·L̄ + σ_v / k_δ with σ the bearing noise [rad] and L̄ the mean sensing-edge length
+    (of the target at the end of the run, in :func:`summarize`).
 
     >>> round(noise_floor(1.0, 0.0, 1.0, np.array([10.0, 20.0])), 4)
     0.2618
