@@ -354,6 +354,19 @@ def test_design_failure_proposes_edges_to_add(tmp_path: Path) -> None:
     assert json.loads(res.stdout)["edges"] == proposed
 
 
+def test_check_and_run_give_the_remedy_of_a_failed_design(tmp_path: Path) -> None:
+    edges = "[[0,3],[0,4],[3,4],[1,3],[2,4],[1,5],[2,6],[5,6],[3,5],[4,6],[1,2]]"
+    sets = ("--set", f"formation.edges={edges}", "--set", 'formation.stresses="design"')
+    remedy = invoke("design", "gap-2d", *sets).stderr
+    for args in (("check", "gap-2d"), ("run", "gap-2d", "--out", str(tmp_path / "r"))):
+        res = invoke(*args, *sets)
+        assert res.exit_code == 2 and "Traceback" not in res.output
+        err = " ".join(res.stderr.split())
+        assert "the design succeeds after adding" in err and "in [formation]: edges = [[" in err
+        assert err == " ".join(remedy.split())  # the same remedy as slaft design
+        assert "(negative: every equilibrium stress" in err or "zero to solver" in err
+
+
 def test_design_json_reproduces_the_printed_2d_spectra() -> None:
     res = invoke("design", "paper-2d", "--json")
     assert res.exit_code == 0, res.output
@@ -402,9 +415,9 @@ def test_verdicts_strict_and_record_precision(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "a" / "summary.json").read_text(encoding="utf-8"))
     assert summary["status"] == "ok" and summary["localized"] is False
     assert summary["tracked"] is False
-    row = next(x for x in res.stdout.splitlines() if "verdict: localized" in x)
-    assert row.split("│")[2].strip() == "NO"
-    assert "not localized: final localization error" in " ".join(res.stdout.split())
+    flat = " ".join(res.stdout.split())
+    assert "localized: NO (" in flat
+    assert "not localized: final localization error" in flat
     res = invoke("run", "paper-2d-prism", "--set", "sim.t_end=12", "--out", tmp_path / "b",
                  "--set", "outputs.figures=false", "--strict", "--quiet")  # fmt: skip
     assert res.exit_code == 1

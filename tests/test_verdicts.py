@@ -174,3 +174,48 @@ def test_run_table_says_what_failed() -> None:
     ok = _render({**s, "localized": True, "pe_holds": True, "pe_graph": "ideal",
                   "rate_bound": 0.0002, "measured_rate": 0.4})  # fmt: skip
     assert "PE fails" not in ok and "grows" not in ok and "localized: yes" in ok
+
+
+# ----------------------------------------------------------------------------- messages
+@pytest.mark.parametrize(
+    ("name", "sets", "message"),
+    [
+        ("paper-3d", ["maneuver.stages.0.kind=yaw"],
+         r"^maneuver\.stages\[0\]\.kind: must be one of 'rotation', 'scaling', 'shear', "
+         r"'translation', got 'yaw' \(paper-3d\.toml, set by --set maneuver\.stages\[0\]\.kind\)$"),
+        ("paper-3d-realistic", ["plant.kind=unicycle"],
+         r'^plant\.kind: "unicycle" is a 2-D plant; a 3-D scenario uses "matrix" or "sixstate" '
+         r"\(paper-3d-realistic\.toml, set by --set plant\.kind\)$"),
+        ("paper-2d", ["plant.kind=sixstate", "plant.airframe=small-uav"],
+         r'^plant\.kind: "sixstate" is a 3-D plant; a 2-D scenario uses "unicycle"'),
+        ("paper-3d", ["controller.scheme=foo"],
+         r"^controller\.scheme: must be one of .*got 'foo' \(paper-3d\.toml, set by --set "
+         r"controller\.scheme\)$"),
+    ],
+)  # fmt: skip
+def test_a_bad_override_is_blamed_on_the_override(name: str, sets: list, message: str) -> None:
+    from slaft.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(name, sets)
+
+
+def test_feasibility_uses_the_airframe_stall_speed() -> None:
+    small = _checks()["maneuver.feasibility"]
+    assert "stall speed 7 m/s (margin 7.438 m/s) (the stall speed of airframe 'small-uav')" in (
+        small.detail
+    )
+    assert small.value == pytest.approx(14.438, abs=1e-3)
+    paper = load_scenario("paper-3d").check()["maneuver.feasibility"]
+    assert "stall speed 3 m/s" in paper.detail and "default sim.v_min of plant" in paper.detail
+    # sim.v_min wins over the preset
+    own = _checks("sim.v_min=5")["maneuver.feasibility"]
+    assert "stall speed 5 m/s" in own.detail and "(sim.v_min)" in own.detail
+
+
+def test_design_failure_says_whether_lambda_is_negative_or_round_off() -> None:
+    from slaft.formation.design import _small_lambda
+
+    assert _small_lambda(-2.098e-17, 1e-7) == "zero to solver precision"
+    assert _small_lambda(9e-7, 1e-7) == "zero to solver precision"
+    assert _small_lambda(-0.2, 1e-7).startswith("negative: every equilibrium stress")

@@ -697,7 +697,7 @@ def run(
     from .errors import OutputError
     from .rundir import RunDirectory
 
-    scn = _load(scenario, sets, ignore_limits=force)  # the cost guards of [limits], too
+    scn = _load_designed(scenario, sets, ignore_limits=force)  # the [limits] guards, too
     if out is None:
         name = check_run_name(scn.name, "the run name", error=OutputError)
         outdir = Path("runs") / name
@@ -754,7 +754,7 @@ def check(
     """
     from .scenario import ADVISORY_CHECKS
 
-    scn = _load(scenario, sets)
+    scn = _load_designed(scenario, sets)
     rep = scn.check()
     required = [c for c in rep if c.name not in ADVISORY_CHECKS]
     ok = all(c.passed for c in required)
@@ -802,6 +802,18 @@ def check(
 # ------------------------------------------------------------------------------- design
 #: At most this many edges are added by the proposal of a failed ``slaft design``.
 _MAX_PROPOSED_EDGES = 40
+
+
+def _load_designed(scenario: str, sets: list[str] | None, **kw: Any) -> Any:
+    """:func:`_load`; a failed stress design says which edges make it succeed (the remedy
+    ``slaft design`` prints, for ``run`` and ``check`` as well)."""
+    try:
+        return _load(scenario, sets, **kw)
+    except SlaftError as exc:
+        if "stress design failed" not in str(exc):
+            raise
+        raise SlaftError(f"{_one_line(exc)}; {_propose_edges(scenario, sets)}",
+                         key=exc.key) from None  # fmt: skip
 
 
 def _propose_edges(scenario: str, sets: list[str] | None) -> str:
@@ -873,12 +885,7 @@ def design(
 
     if write is not None:
         write_new_file(write, "", force=force, check_only=True)  # refuse before the SDP
-    try:
-        scn = _load(scenario, sets, force_design=True)
-    except SlaftError as exc:
-        if "stress design failed" not in str(exc):
-            raise
-        raise SlaftError(f"{_one_line(exc)}; {_propose_edges(scenario, sets)}") from None
+    scn = _load_designed(scenario, sets, force_design=True)
     f, des, opt = scn.formation, scn.design, scn.config.design
     m = len(scn.config.formation.edges)
     edges = f.edges[:m].tolist()

@@ -43,6 +43,7 @@ __all__ = [
     "ADVISORY_CHECKS",
     "closed_loop_checks",
     "effective_v_min",
+    "stall_speed",
     "target_feasibility",
     "target_sensing_weights",
     "target_times",
@@ -66,11 +67,30 @@ def target_times(sim: SimConfig) -> NDArray[np.float64]:
     return np.linspace(0.0, sim.t_end, k)
 
 
+def stall_speed(sim: SimConfig, plant: str, plant_config: Any = None) -> tuple[float, str]:
+    """The speed floor of ``maneuver.feasibility`` [m/s] and where it comes from:
+    ``sim.v_min`` if set, else the stall speed of the ``plant.airframe`` preset
+    (``slaft.models.envelope.PRESET_STALL_SPEEDS``), else the plant's default."""
+    from ..models.envelope import PRESET_STALL_SPEEDS
+
+    if sim.v_min is not None:
+        return float(sim.v_min), "sim.v_min"
+    preset = getattr(plant_config, "airframe", None)
+    if isinstance(preset, str) and preset in PRESET_STALL_SPEEDS:
+        return PRESET_STALL_SPEEDS[preset], f"the stall speed of airframe {preset!r}"
+    return effective_v_min(sim, plant), f"the default sim.v_min of plant {plant!r}"
+
+
 def target_feasibility(
-    formation: Formation, maneuver: AffineManeuver, sim: SimConfig, plant: str
+    formation: Formation,
+    maneuver: AffineManeuver,
+    sim: SimConfig,
+    plant: str,
+    plant_config: Any = None,
 ) -> FeasibilityReport:
-    """:func:`slaft.maneuver.feasibility` over [0, t_end] with the run's stall speed."""
-    vmin = effective_v_min(sim, plant)
+    """:func:`slaft.maneuver.feasibility` over [0, t_end] with the run's stall speed
+    (:func:`stall_speed`)."""
+    vmin, _ = stall_speed(sim, plant, plant_config)
     return feasibility(
         maneuver,
         formation.nominal,
@@ -210,7 +230,7 @@ def closed_loop_checks(
             f"{dist[k]:.4g} m apart {'>' if ok else '<='} the safety distance {iota:g} m",
         )
     )
-    rep = target_feasibility(f, maneuver, sim, plant)
+    rep = target_feasibility(f, maneuver, sim, plant, plant_config)
     i, j = rep.min_distance_pair
     ok = rep.min_distance > 0 and not rep.degenerate_edge
     checks.append(
@@ -315,9 +335,9 @@ def closed_loop_checks(
             )
         )
     lines = rep.lines()
-    checks.append(
-        Check("maneuver.feasibility", rep.ok(), rep.min_speed, " ".join(lines[:2]).rstrip("."))
-    )
+    origin = f" ({stall_speed(sim, plant, plant_config)[1]})" if rep.stall_speed else ""
+    detail = " ".join(lines[:2]).rstrip(".") + origin
+    checks.append(Check("maneuver.feasibility", rep.ok(), rep.min_speed, detail))
     # Proposition 1 with δ(0), p̃(0), e_v(0) from the initial conditions
     _, _, _, om_ff = stress_blocks(f)
     lam_ff = float(np.linalg.eigvalsh(om_ff)[0])

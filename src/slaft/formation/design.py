@@ -565,6 +565,20 @@ def _check_options(
         raise FormationError(f"tol must be a number in (0, 1), got {tol!r}", key="tol")
 
 
+def _small_lambda(t_unit: float, tol: float) -> str:
+    """Why λ_min(QᵀΩQ) = ``t_unit`` × trace Ω is not above ``tol`` × trace Ω, in words.
+
+    >>> _small_lambda(-2e-17, 1e-7), _small_lambda(3e-8, 1e-7)
+    ('zero to solver precision', 'zero to solver precision')
+    >>> _small_lambda(-0.2, 1e-7)[:45]
+    'negative: every equilibrium stress of this gr'
+    """
+    if abs(t_unit) <= 10 * tol:
+        return "zero to solver precision"
+    return ("negative: every equilibrium stress of this graph has a negative eigenvalue off "
+            "the trivial null space, none is positive semidefinite")  # fmt: skip
+
+
 def design_stress(
     nominal: ArrayLike,
     edges: ArrayLike | Sequence[Sequence[int]],
@@ -751,12 +765,12 @@ def _design(
     w, omega = finish(w)
     lam_rank, t_unit = rank_value(omega)
     if t_unit <= tol:
+        why = _small_lambda(t_unit, tol)
         raise FormationError(
             f"no positive semidefinite stress of rank n-d-1 = {kk} exists on this graph: the "
             f"equilibrium-stress space has dimension {k}, and the best smallest nonzero "
             f"eigenvalue is λ_min(QᵀΩQ) = {lam_rank:.3e} = {t_unit:.3e} x trace Ω, which is "
-            f"not above the required {tol:g} x trace Ω (zero to solver precision"
-            f"{', the sign is round-off' if t_unit < 0 else ''}): the graph is not "
+            f"not above the required {tol:g} x trace Ω ({why}): the graph is not "
             "universally rigid on this configuration"
         )
     lam_obj = lam_rank

@@ -258,6 +258,11 @@ AIRFRAME_PRESETS: dict[str, tuple[Airframe, Envelope]] = {
 }
 
 
+#: Stall speed of a preset [m/s] (PX4's FW_AIRSPD_STALL for ``small-uav``): the speed floor
+#: ``maneuver.feasibility`` checks when ``sim.v_min`` is not set (docs/envelope.md).
+PRESET_STALL_SPEEDS: dict[str, float] = {"small-uav": 7.0}
+
+
 def airframe_preset(name: str) -> tuple[Airframe, Envelope]:
     """The ``(Airframe, Envelope)`` of a preset name (``plant.airframe`` in a scenario).
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -95,6 +96,26 @@ def load_scenario(
     )  # fmt: skip
 
 
+def _check_plant_dimension(src: Source, data: Any) -> None:
+    """The error of a ``plant.kind`` of the other dimension (``dim``, else the nominal
+    positions' width), before the keys its config does not know (``plant.airframe`` of a
+    3-D file is no key of the 2-D unicycle) are reported."""
+    plant = data.get("plant") if isinstance(data, dict) else None
+    kind = plant.get("kind") if isinstance(plant, dict) else None
+    dim = data.get("dim")
+    if dim is None:
+        nominal = (data.get("formation") or {}).get("nominal") if isinstance(
+            data.get("formation"), dict) else None  # fmt: skip
+        if isinstance(nominal, list) and nominal and isinstance(nominal[0], list):
+            dim = len(nominal[0])
+    if dim == 3 and kind == "unicycle":
+        raise src.error(("plant", "kind"), '"unicycle" is a 2-D plant; a 3-D scenario uses '
+                        '"matrix" or "sixstate"')  # fmt: skip
+    if dim == 2 and kind in ("matrix", "sixstate"):
+        raise src.error(("plant", "kind"), f'"{kind}" is a 3-D plant; a 2-D scenario uses '
+                        '"unicycle"')  # fmt: skip
+
+
 def parse_scenario(
     text: str,
     *,
@@ -124,6 +145,7 @@ def parse_scenario(
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
+        _check_plant_dimension(src, data)  # a plant of the other dimension explains the rest
         raise from_validation_error(src, exc) from None
     return build_scenario(
         src, cfg, name=cfg.name or name, text=text, path=path, overrides=tuple(overrides),

@@ -135,10 +135,13 @@ def from_validation_error(src: Source, exc: ValidationError) -> ScenarioError:
             continue
         loc.append(part)
     msg = _PYDANTIC_MESSAGES.get(err["type"], str(err["msg"]).removeprefix("Value error, "))
-    if err["type"] == "union_tag_invalid" and tuple(loc) in {(t,) for t in COMPONENT_TABLES}:
-        tag = "scheme" if loc[0] == "controller" else "kind"
-        loc.append(tag)
+    if err["type"] == "union_tag_invalid":  # the tag is the key at fault: name it
         ctx = err.get("ctx", {})
+        if tuple(loc) in {(t,) for t in COMPONENT_TABLES}:
+            loc.append("scheme" if loc[0] == "controller" else "kind")
+        else:  # a stage's kind (pydantic quotes the discriminator's name)
+            tag = str(ctx.get("discriminator", "kind")).strip("'\"")
+            loc.append(tag if tag.isidentifier() else "kind")
         msg = f"must be one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag', '?')!r}"
     if err["type"] == "extra_forbidden":
         key = _clip(repr(loc[-1]))

@@ -125,8 +125,11 @@ class Scenario:
         return _target_times(self.sim)
 
     def feasibility(self) -> FeasibilityReport:
-        """:func:`slaft.maneuver.feasibility` over [0, t_end] with the stall speed v_min."""
-        return target_feasibility(self.formation, self.maneuver, self.sim, self.plant)
+        """:func:`slaft.maneuver.feasibility` over [0, t_end] with the stall speed
+        (:func:`slaft.analysis.checks.stall_speed`)."""
+        return target_feasibility(
+            self.formation, self.maneuver, self.sim, self.plant, self.config.plant
+        )
 
     def check(self) -> CheckReport:
         """Every a-priori check of the scenario (:func:`slaft.analysis.closed_loop_checks`)."""

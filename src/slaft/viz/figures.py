@@ -903,35 +903,68 @@ def plot_eigenvalues(ds: xr.Dataset, *, run: int = 0) -> Figure:
     r = as_run(ds, run)
     if "eig_LBff" not in r.ds:
         raise SlaftError("the dataset has no eig_LBff (not recorded for large swarms)")
-    ev = np.asarray(r.ds["eig_LBff"].values, dtype=float).reshape(r.t.size, -1)
+    ideal = np.asarray(r.ds["eig_LBff"].values, dtype=float).reshape(r.t.size, -1)
+    ev = measured_eigenvalues(r.ds)
+    measured = ev is not None
+    if ev is None:
+        ev = ideal
     q = ev.shape[1]
+    what = " of the bearings measured (presence averaged over 1 s)" if measured else ""
     with mpl.rc_context(STYLE):
         fig = _new_figure((8.6, 4.4))
         ax = fig.add_subplot()
         shade_stages(ax, r)
         cmap = mpl.colormaps["viridis"]
         cols = [cmap(x) for x in np.linspace(0.0, 0.9, q)] if q > 1 else [cmap(0.0)]
+        ax.axhline(0.0, color="0.55", lw=0.7, ls=(0, (4, 3)), zorder=1)
         lines = []
         for k in range(q):
-            (ln,) = ax.plot(r.t, ev[:, k], color=cols[k], lw=1.6, zorder=2,
+            (ln,) = ax.plot(r.t, ev[:, k], color=cols[k], lw=1.6, zorder=3,
                             label=rf"$\lambda_{{{k + 1}}}$")  # fmt: skip
             lines.append(ln)
-        ax.axhline(0.0, color="0.3", lw=0.8, zorder=1)
+        if measured:  # what ideal sensing would give: the smallest eigenvalue, for contrast
+            (ln,) = ax.plot(r.t, ideal[:, 0], color="0.35", lw=1.1, ls="--", zorder=2,
+                            label=r"$\lambda_1$, every edge")  # fmt: skip
+            lines.append(ln)
         finish_time_axis(ax, r)
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(r"eigenvalues of $L_{Bff}(t)$")
-        ax.set_title(r"Eigenvalues of $L_{Bff}(t)$, ascending" + stop_note(r))
-        _stage_legend(fig, r, "Eigenvalues of L_Bff — " + r.header())
-        if q <= 10:
-            fig.legend(handles=lines, loc="outside right upper", frameon=False,
-                       title="ascending")  # fmt: skip
-        else:
+        _stage_legend(fig, r, r"Eigenvalues of $L_{Bff}(t)$" + what + stop_note(r)
+                      + ("\n" if measured else " — ") + r.header(wrap=True))  # fmt: skip
+        if q <= 10 or measured:
+            fig.legend(handles=lines if q <= 10 else lines[-1:], loc="outside right center",
+                       frameon=False, title="ascending" if q <= 10 else None)  # fmt: skip
+        if q > 10:
             sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(0.5, q + 0.5),
                                        cmap=mpl.colors.ListedColormap(cols))  # fmt: skip
             cb = fig.colorbar(sm, ax=ax, pad=0.01, aspect=30)
             cb.set_label("eigenvalue index k (ascending)")
             cb.set_ticks(sorted({1, *range(5, q + 1, 5), q}))
     return fig
+
+
+def measured_eigenvalues(ds: xr.Dataset) -> NDArray[np.float64] | None:
+    """Eigenvalues (time × q, ascending) of the L_Bff of the bearings a single run measured
+    (:func:`slaft.formation.measured_laplacian_ff`, each directed edge weighted by its
+    ``edge_present`` averaged over 1 s; docs/sensing.md "The sensing graph a run has"), or
+    None without ``edge_present`` (ideal sensing)."""
+    if "edge_present" not in ds or "sensing_edge_from" not in ds.coords:
+        return None
+    from ..formation.bearing import measured_laplacian_ff
+    from ..sim.results import formation_from_result
+
+    f = formation_from_result(ds)
+    w = np.asarray(ds["edge_present"].values, dtype=float)
+    t = ds["time"].values
+    if t.size > 2:  # a centred moving average over 1 s (the samples' losses flicker)
+        half = max(0, round(0.5 / float(np.median(np.diff(t)))))
+        c = np.cumsum(np.vstack([np.zeros((1, w.shape[1])), w]), axis=0)
+        lo = np.clip(np.arange(t.size) - half, 0, t.size)
+        hi = np.clip(np.arange(t.size) + half + 1, 0, t.size)
+        w = (c[hi] - c[lo]) / (hi - lo)[:, None]
+    lff = measured_laplacian_ff(f, ds["position"].values, ds["sensing_edge_from"].values,
+                                ds["sensing_edge_to"].values, w)  # fmt: skip
+    return np.linalg.eigvalsh(lff)
 
 
 _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
