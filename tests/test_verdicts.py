@@ -219,3 +219,40 @@ def test_design_failure_says_whether_lambda_is_negative_or_round_off() -> None:
     assert _small_lambda(-2.098e-17, 1e-7) == "zero to solver precision"
     assert _small_lambda(9e-7, 1e-7) == "zero to solver precision"
     assert _small_lambda(-0.2, 1e-7).startswith("negative: every equilibrium stress")
+
+
+# ----------------------------------------------------------------------------- progress
+def test_eta_is_measured_after_the_compile(monkeypatch, capsys) -> None:
+    import slaft.cli as cli
+
+    clock = iter([20.0, 26.0, 27.0, 32.0])  # the compile ends at 20 s, then the loop
+    monkeypatch.setattr(cli.time, "monotonic", lambda: next(clock))
+    progress = cli._plain_progress("x", 170.0)
+    progress(1000, 10000)  # the first chunk's report comes after a 20 s compile: no line
+    progress(4000, 10000)  # 3000 steps in 6 s: 12 s to go (not 20 + 6 s worth of steps)
+    progress(4500, 10000)  # 1 s later: no line (one every PROGRESS_EVERY_S)
+    progress(7000, 10000)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["simulating x: 40% (t = 68 of 170 s), ETA 12 s",
+                     "simulating x: 70% (t = 119 of 170 s), ETA 6 s"]  # fmt: skip
+
+
+def test_figure_and_check_progress_lines(monkeypatch, capsys) -> None:
+    import slaft.cli as cli
+
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.0)
+    report = cli._figure_progress(quiet=False)
+    assert cli._figure_progress(quiet=True) is None
+    for k, name in enumerate(["topology", "errors"]):
+        report(name, k, 2)
+    report(None, 2, 2)
+    err = capsys.readouterr().err.splitlines()
+    assert err[:2] == ["writing figures: topology (1 of 2)", "writing figures: errors (2 of 2)"]
+    assert err[2].startswith("wrote 2 figures in ")
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.05)
+    import time
+
+    with cli._working("checking y"):
+        time.sleep(0.12)
+    ticks = capsys.readouterr().err.splitlines()
+    assert len(ticks) >= 1 and all(t.startswith("checking y: ") for t in ticks)

@@ -13,6 +13,7 @@ on stderr, without a traceback unless ``--debug`` is given; 3 a bug; 130 SIGINT;
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -20,10 +21,11 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import uuid
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -384,21 +386,40 @@ def _kernels_cold() -> bool:
 
 
 def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
-    """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal)."""
-    start = time.monotonic()
-    last = [start]
+    """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal).
+
+    The rate is measured from the first report on, so the compile before it (the first
+    chunk's call compiles the loop) does not inflate the ETA."""
+    first: list[tuple[float, int]] = []
+    last = [0.0]
 
     def progress(done: int, total: int) -> None:
         now = time.monotonic()
+        if not first:
+            first.append((now, done))
+            last[0] = now
+            return
         if now - last[0] < PROGRESS_EVERY_S or done >= total:
             return
         last[0] = now
-        frac = done / max(total, 1)
-        eta = (now - start) * (1 - frac) / max(frac, 1e-12)
-        print(f"simulating {name}: {100 * frac:.0f}% (t = {frac * t_end:.4g} of {t_end:g} s), "
-              f"ETA {eta:.0f} s", file=sys.stderr, flush=True)  # fmt: skip
+        print(f"simulating {name}: {_progress_text(done, total, now, first[0], t_end)}",
+              file=sys.stderr, flush=True)  # fmt: skip
 
     return progress
+
+
+def _progress_text(done: int, total: int, now: float, ref: tuple[float, int],
+                   t_end: float) -> str:  # fmt: skip
+    """``42% (t = 71.4 of 170 s), ETA 3 s``: the ETA at the rate since ``ref`` (time, done).
+
+    >>> _progress_text(60, 100, 12.0, (10.0, 20), 170.0)
+    '60% (t = 102 of 170 s), ETA 2 s'
+    """
+    frac = done / max(total, 1)
+    rate = (done - ref[1]) / max(now - ref[0], 1e-9)
+    eta = (total - done) / rate if rate > 0 else math.inf
+    eta_text = f"{eta:.0f} s" if math.isfinite(eta) else "unknown"
+    return f"{100 * frac:.0f}% (t = {frac * t_end:.4g} of {t_end:g} s), ETA {eta_text}"
 
 
 def _simulate(scn: Any, quiet: bool) -> Any:
@@ -430,16 +451,79 @@ def _simulate(scn: Any, quiet: bool) -> Any:
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=console, transient=True) as prog:
-        task = prog.add_task(f"simulating {escape(scn.name)}", total=scn.sim.n_steps)
+        label = f"simulating {escape(scn.name)}"
+        task = prog.add_task(label, total=scn.sim.n_steps)
+        started = [False]
 
         def progress(done: int, total: int) -> None:
+            if not started[0]:  # the rate (and the ETA) from here: the compile is over
+                started[0] = True
+                prog.reset(task, total=total, completed=done, description=label)
+                return
             prog.update(task, completed=done, total=total)
 
         return scn.simulate(progress=progress)
 
 
+@contextlib.contextmanager
+def _working(label: str) -> Iterator[None]:
+    """Say that ``label`` is still running: a spinner on a terminal, otherwise a plain line on
+    stderr every PROGRESS_EVERY_S seconds (nothing for work shorter than that)."""
+    console = Console(stderr=True)
+    if console.is_terminal:
+        with console.status(escape(label)):
+            yield
+        return
+    done = threading.Event()
+    start = time.monotonic()
+
+    def tick() -> None:
+        while not done.wait(PROGRESS_EVERY_S):
+            print(f"{label}: {time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
+
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
+def _figure_progress(quiet: bool) -> Callable[[str | None, int, int], None] | None:
+    """Progress of :func:`slaft.viz.save_figures` on stderr: the figure being drawn (a
+    terminal: one transient line, rewritten; otherwise the first figure and then a plain line
+    every PROGRESS_EVERY_S seconds)."""
+    if quiet:
+        return None
+    console = Console(stderr=True)
+    last = [-math.inf]
+    start = time.monotonic()
+
+    def progress(name: str | None, k: int, total: int) -> None:
+        now = time.monotonic()
+        if console.is_terminal:
+            text = "" if name is None else f"writing figures: {name} ({k + 1} of {total})"
+            console.file.write(f"\r\x1b[2K{text}")
+            console.file.flush()
+            return
+        if name is None:
+            if now - start >= PROGRESS_EVERY_S:
+                print(f"wrote {total} figures in {now - start:.1f} s", file=sys.stderr,
+                      flush=True)  # fmt: skip
+            return
+        if now - last[0] >= PROGRESS_EVERY_S:
+            last[0] = now
+            print(f"writing figures: {name} ({k + 1} of {total})", file=sys.stderr, flush=True)
+
+    return progress
+
+
 def _figures(
-    ds: Any, folder: Path, formats: tuple[str, ...] = ("png",)
+    ds: Any,
+    folder: Path,
+    formats: tuple[str, ...] = ("png",),
+    progress: Callable[[str | None, int, int], None] | None = None,
 ) -> tuple[list[Path], str | None]:
     """Draw the figures with :func:`slaft.viz.save_figures`; (paths, reason if skipped)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -448,7 +532,7 @@ def _figures(
     except ImportError as exc:
         return [], f"slaft.viz.save_figures is not available ({exc})"
     try:
-        paths = save_figures(ds, folder, formats=formats)
+        paths = save_figures(ds, folder, formats=formats, progress=progress)
     except OSError:
         raise  # disk full, permissions: an output error, not a drawing problem
     except Exception as exc:
@@ -622,7 +706,7 @@ def _run_cost(scn: Any) -> Any:
 
 
 def _write_outputs(
-    scn: Any, ds: Any, folder: Path, run_id: str
+    scn: Any, ds: Any, folder: Path, run_id: str, quiet: bool = True
 ) -> tuple[dict[str, Any], list[str], list[Path], str | None]:
     """Write result.nc, trajectories.csv, figures/ and (last) summary.json into ``folder``."""
     from .analysis import summarize
@@ -652,7 +736,7 @@ def _write_outputs(
     skipped: str | None = "disabled in the scenario (outputs.figures = false)"
     figures: list[Path] = []
     if opts.figures:
-        figures, skipped = _figures(ds, folder / "figures")
+        figures, skipped = _figures(ds, folder / "figures", progress=_figure_progress(quiet))
     summary["figures"] = [str(p.relative_to(folder)) if p.is_relative_to(folder) else str(p)
                           for p in figures]  # fmt: skip
     summary["figures_skipped"] = skipped
@@ -710,7 +794,7 @@ def run(
         ds = _simulate(scn, quiet)
         run_id = uuid.uuid4().hex
         try:
-            summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id)
+            summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id, quiet)
         except OSError as exc:
             from .rundir import output_error
 
@@ -755,7 +839,8 @@ def check(
     from .scenario import ADVISORY_CHECKS
 
     scn = _load_designed(scenario, sets)
-    rep = scn.check()
+    with _working(f"checking {scn.name}"):
+        rep = scn.check()
     required = [c for c in rep if c.name not in ADVISORY_CHECKS]
     ok = all(c.passed for c in required)
     if as_json:

@@ -1560,6 +1560,7 @@ def save_figures(
     run: int = 0,
     dpi: int = 150,
     formats: Sequence[str] = ("png",),
+    progress: Any = None,
 ) -> list[pathlib.Path]:
     """Write the figures of a result as image files.
 
@@ -1581,6 +1582,9 @@ def save_figures(
         Resolution of the PNGs.
     formats : sequence of str
         Any of ``"png"``, ``"svg"``, ``"pdf"``.
+    progress : callable, optional
+        Called as ``progress(name, k, total)`` before figure k (0-based) of ``total`` is
+        drawn, and as ``progress(None, total, total)`` when all are written.
 
     Returns
     -------
@@ -1606,10 +1610,14 @@ def save_figures(
     if has_availability(r.ds):
         jobs.append(("availability", lambda: plot_availability(r.ds)))
     paths: list[pathlib.Path] = []
-    for name, make in jobs:
+    for k, (name, make) in enumerate(jobs):
+        if progress is not None:
+            progress(name, k, len(jobs))
         fig = make()
         for fmt in fmts:
             path = out / f"{name}.{fmt}"
             write_new_file(path, figure_bytes(fig, fmt, dpi), force=True)
             paths.append(path)
+    if progress is not None:
+        progress(None, len(jobs), len(jobs))
     return paths
