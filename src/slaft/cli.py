@@ -431,7 +431,8 @@ def _simulate(scn: Any, quiet: bool) -> Any:
         return scn.simulate()
     _STATE["scenario"] = scn
     if scn.sim.method == "rk4" and _kernels_cold():
-        print("compiling kernels (first run only, ~20 s)", file=sys.stderr, flush=True)
+        print("compiling kernels (first run only, cached afterwards)", file=sys.stderr,
+              flush=True)  # fmt: skip
     if not console.is_terminal:
         return scn.simulate(progress=_plain_progress(scn.name, scn.sim.t_end))
     from rich.progress import (
