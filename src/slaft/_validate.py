@@ -15,7 +15,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from .errors import FormationError, Key, KeyLike, SlaftError, parse_key
 
@@ -263,7 +262,7 @@ def as_nominal(
     if n < d + 2:
         raise error(f"nominal configuration needs at least d+2 = {d + 2} agents, got {n}", key=key)
     scale = max(float(np.abs(a).max()), 1.0)
-    pairs = cKDTree(a).query_pairs(1e-9 * scale, output_type="ndarray")
+    pairs = close_pairs(a, 1e-9 * scale)
     if pairs.size:
         i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
         raise error(
@@ -271,6 +270,27 @@ def as_nominal(
             key=(*parse_key(key), j),
         )
     return a
+
+
+#: Up to this many points :func:`close_pairs` compares all pairs with numpy (and scipy.spatial,
+#: a third of a second to import, is not loaded).
+DENSE_PAIRS_MAX = 256
+
+
+def close_pairs(a: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
+    """The pairs (i, j), i < j, of rows of ``a`` at most ``radius`` apart, shape (k, 2).
+
+    >>> close_pairs(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]), 1e-9).tolist()
+    [[0, 2]]
+    """
+    n = a.shape[0]
+    if n > DENSE_PAIRS_MAX:
+        from scipy.spatial import cKDTree
+
+        return cKDTree(a).query_pairs(radius, output_type="ndarray")
+    i, j = np.triu_indices(n, 1)
+    near = np.linalg.norm(a[j] - a[i], axis=1) <= radius
+    return np.stack([i[near], j[near]], axis=1)
 
 
 def as_edges(

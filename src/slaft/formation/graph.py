@@ -13,14 +13,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
 
 from .._validate import as_edges, as_finite_array, as_leaders, as_nominal
 from ..errors import FormationError
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = ["Formation"]
 
@@ -85,11 +89,10 @@ class Formation:
             s = np.asarray(self.sensing)
             if s.shape != (m,) or s.dtype != bool:
                 raise FormationError(f"sensing must be {m} booleans, one per edge", key="sensing")
-        g = nx.Graph()
-        g.add_nodes_from(range(n))
-        g.add_edges_from(e.tolist())
-        if not nx.is_connected(g):
-            comps = sorted((sorted(c) for c in nx.connected_components(g)), key=len)
+        adj = sp.coo_array((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(n, n))
+        n_comp, label = connected_components(adj, directed=False)
+        if n_comp > 1:  # components in the order of their first agent, smallest first
+            comps = sorted((np.flatnonzero(label == c).tolist() for c in range(n_comp)), key=len)
             raise FormationError(
                 f"the graph is disconnected: {len(comps)} components, e.g. agents {comps[0]}",
                 key="edges",
@@ -245,6 +248,8 @@ class Formation:
     def to_networkx(self) -> nx.Graph:
         """Graph with node attributes ``pos``, ``leader`` and edge attributes ``stress``,
         ``sensing``."""
+        import networkx as nx
+
         g = nx.Graph()
         for i in range(self.n):
             g.add_node(i, pos=self.nominal[i].copy(), leader=bool(self.is_leader[i]))

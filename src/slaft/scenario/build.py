@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
+from .._validate import close_pairs
 from ..analysis.checks import effective_v_min
 from ..control import ControllerSettings
 from ..errors import ScenarioError, SlaftError, format_key
@@ -137,7 +137,7 @@ class _Builder:
                 f"follower), got {n}",
             )  # fmt: skip
         scale = max(float(np.abs(r).max()), 1.0)
-        pairs = cKDTree(r).query_pairs(1e-9 * scale, output_type="ndarray")
+        pairs = close_pairs(r, 1e-9 * scale)
         if pairs.size:
             i, j = sorted(int(v) for v in pairs[np.lexsort(pairs.T[::-1])][0])
             gap = float(np.linalg.norm(r[i] - r[j]))
