@@ -256,3 +256,21 @@ def test_figure_and_check_progress_lines(monkeypatch, capsys) -> None:
         time.sleep(0.12)
     ticks = capsys.readouterr().err.splitlines()
     assert len(ticks) >= 1 and all(t.startswith("checking y: ") for t in ticks)
+
+
+def test_figures_drawn_in_processes_are_the_same_bytes(tmp_path) -> None:
+    from slaft.viz.figures import save_figures
+
+    ds = load_scenario("paper-2d", ["sim.t_end=12"]).simulate()
+    calls: list = []
+    one = save_figures(ds, tmp_path / "a", workers=1)
+    two = save_figures(ds, tmp_path / "b", workers=2, progress=lambda *a: calls.append(a))
+    assert (
+        [p.name for p in one]
+        == [p.name for p in two]
+        == ["topology.png", "trajectories.png", "eigenvalues.png", "errors.png", "inputs.png"]
+    )
+    for a, b in zip(one, two, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    assert calls == [("topology", 0, 5), ("trajectories", 1, 5), ("eigenvalues", 2, 5),
+                     ("errors", 3, 5), ("inputs", 4, 5), (None, 5, 5)]  # fmt: skip

@@ -1561,6 +1561,7 @@ def save_figures(
     dpi: int = 150,
     formats: Sequence[str] = ("png",),
     progress: Any = None,
+    workers: int | None = None,
 ) -> list[pathlib.Path]:
     """Write the figures of a result as image files.
 
@@ -1584,7 +1585,11 @@ def save_figures(
         Any of ``"png"``, ``"svg"``, ``"pdf"``.
     progress : callable, optional
         Called as ``progress(name, k, total)`` before figure k (0-based) of ``total`` is
-        drawn, and as ``progress(None, total, total)`` when all are written.
+        drawn (with ``workers`` > 1: when the figure before it is written), and as
+        ``progress(None, total, total)`` when all are written.
+    workers : int, optional
+        Processes that draw the figures (forked from this one: the same code, the same
+        bytes); default :func:`figure_workers`.  1 draws them here, one after the other.
 
     Returns
     -------
@@ -1609,15 +1614,63 @@ def save_figures(
     jobs.append(("inputs", lambda: plot_inputs(r.ds)))
     if has_availability(r.ds):
         jobs.append(("availability", lambda: plot_availability(r.ds)))
+    n_work = figure_workers(len(jobs)) if workers is None else max(1, int(workers))
     paths: list[pathlib.Path] = []
-    for k, (name, make) in enumerate(jobs):
-        if progress is not None:
-            progress(name, k, len(jobs))
-        fig = make()
-        for fmt in fmts:
-            path = out / f"{name}.{fmt}"
-            write_new_file(path, figure_bytes(fig, fmt, dpi), force=True)
+    for k, encoded in enumerate(_drawn(jobs, fmts, dpi, n_work, progress)):
+        for fmt, data in zip(fmts, encoded, strict=True):
+            path = out / f"{jobs[k][0]}.{fmt}"
+            write_new_file(path, data, force=True)
             paths.append(path)
     if progress is not None:
         progress(None, len(jobs), len(jobs))
     return paths
+
+
+#: The figures a forked worker of :func:`save_figures` draws (set before the fork).
+_JOBS: list[tuple[Any, Sequence[str], int]] = []
+
+
+def _draw_job(k: int) -> list[bytes]:
+    make, fmts, dpi = _JOBS[k]
+    fig = make()
+    return [figure_bytes(fig, fmt, dpi) for fmt in fmts]
+
+
+def figure_workers(n_figures: int) -> int:
+    """Processes :func:`save_figures` uses by default: one per available core, at most one per
+    figure (and 1 where processes cannot be forked)."""
+    import multiprocessing as mp
+    import os
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, n_figures))
+
+
+def _drawn(jobs: list[tuple[str, Any]], fmts: list[str], dpi: int, workers: int,
+           progress: Any) -> Any:  # fmt: skip
+    """The encoded figures of ``jobs``, in order (one list of bytes per figure)."""
+    if workers <= 1 or len(jobs) <= 1:
+        for k, (name, make) in enumerate(jobs):
+            if progress is not None:
+                progress(name, k, len(jobs))
+            fig = make()
+            yield [figure_bytes(fig, fmt, dpi) for fmt in fmts]
+        return
+    import multiprocessing as mp
+
+    _JOBS[:] = [(make, fmts, dpi) for _, make in jobs]
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            if progress is not None:
+                progress(jobs[0][0], 0, len(jobs))
+            for k, encoded in enumerate(pool.imap(_draw_job, range(len(jobs)))):
+                if progress is not None and k + 1 < len(jobs):
+                    progress(jobs[k + 1][0], k + 1, len(jobs))
+                yield encoded
+    finally:
+        _JOBS.clear()
