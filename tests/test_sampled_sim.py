@@ -170,7 +170,12 @@ def test_cli_run_check_and_bad_keys(tmp_path) -> None:
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert {"steady_tracking_rms", "steady_localization_rms", "edge_availability"} <= set(summary)
     assert 0.0 < summary["edge_availability"] < 1.0
+    # the 220° cone loses follower 5's second leader after the shear (docs/sensing.md "The
+    # sensing graph a run has"): judged on the edges it leaves, the target is not localizable
     res = runner.invoke(app, ["check", "paper-3d-realistic"])
+    assert res.exit_code == 1, res.output
+    assert "(bearing.target, pe.target)" in " ".join(res.output.split())
+    res = runner.invoke(app, ["check", "paper-3d-realistic", "--set", "sensing.fov_deg=300"])
     assert res.exit_code == 0, res.output  # advisory: a warning, not a failure
     assert "WARN  sampling.period" in res.output
     for key, value in (("sensing.rate_hz", "3"), ("sensing.latency_s", "0.0123"),
