@@ -55,8 +55,8 @@ _STATE: dict[str, Any] = {"debug": False}
 #: Keys of the summary printed by ``slaft run`` (label, unit).
 _SUMMARY_ROWS = (
     ("status", "status", ""),
-    ("verdict", "verdict (final errors against the thresholds)", ""),
-    ("loc_threshold", "verdict thresholds (localized / tracked)", "m"),
+    ("verdict", "verdict (final errors)", ""),
+    ("loc_threshold", "thresholds (localized / tracked)", "m"),
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
