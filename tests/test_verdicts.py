@@ -274,3 +274,23 @@ def test_figures_drawn_in_processes_are_the_same_bytes(tmp_path) -> None:
         assert a.read_bytes() == b.read_bytes(), a.name
     assert calls == [("topology", 0, 5), ("trajectories", 1, 5), ("eigenvalues", 2, 5),
                      ("errors", 3, 5), ("inputs", 4, 5), (None, 5, 5)]  # fmt: skip
+
+
+def test_availability_marks_a_hairline_edge_and_names_agents_by_plant() -> None:
+    from slaft.viz.figures import plot_availability, plot_errors
+
+    ds = load_scenario("paper-3d-realistic", ["sim.t_end=3", "sim.record_eigenvalues=false"]
+                       ).simulate()  # fmt: skip
+    ds = ds.drop_vars("edge_present")  # panel (b) from edge_availability
+    a = ds["edge_availability"].values.copy()
+    a[:2] = [0.0018, 0.0]
+    ds["edge_availability"] = (ds["edge_availability"].dims, a)
+    ax_e = plot_availability(ds).axes[1]
+    rare = [ln for ln in ax_e.get_lines() if ln.get_gid() == "availability:rare"]
+    never = [ln for ln in ax_e.get_lines() if ln.get_gid() == "availability:never"]
+    zero = int((a == 0).sum())
+    assert len(rare) == 1 and rare[0].get_xdata().size == 1
+    assert len(never) == 1 and never[0].get_xdata().size == zero
+    assert f"{zero} of 28 never taken (×); 1 below 2 % (△)" in ax_e.get_title()
+    labels = {ln.get_label() for ln in plot_errors(ds).axes[0].get_lines()}
+    assert "UAV 4" in labels and not any(x.startswith("agent") for x in labels)

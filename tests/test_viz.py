@@ -300,9 +300,10 @@ def test_errors_floor_styles_and_labels(ds2):
     # all at the floor: a flat line, linear axis (< 1 decade); the tracking error spans decades
     assert ax_loc.get_yscale() == "linear" and ax_trk.get_yscale() == "log"
     assert "drawn at it" in ax_loc.get_ylabel()
-    lines = [ln for ln in ax_loc.get_lines() if ln.get_label().startswith("UAV")]
+    lines = [ln for ln in ax_loc.get_lines() if ln.get_label().startswith("agent")]
     fol = np.flatnonzero(ds.is_leader.values == 0)
-    assert [ln.get_label() for ln in lines] == [f"UAV {i}" for i in fol]  # 0-based
+    # 0-based; a 2-D unicycle is an "agent", a fixed-wing a "UAV"
+    assert [ln.get_label() for ln in lines] == [f"agent {i}" for i in fol]
     assert np.all(lines[0].get_ydata() == floor)
     # symmetric followers stay distinguishable: no two share colour, dashes and marker
     styles = {(ln.get_color(), str(ln.get_linestyle()), ln.get_marker()) for ln in lines}
@@ -316,7 +317,7 @@ def test_errors_floor_styles_and_labels(ds2):
     # values below the floor of real data become the floor, not spikes
     fig = plot_errors(ds2)
     y = np.concatenate([ln.get_ydata() for ln in fig.axes[0].get_lines()
-                        if ln.get_label().startswith("UAV")])  # fmt: skip
+                        if ln.get_label().startswith("agent")])  # fmt: skip
     assert np.nanmin(y) >= roundoff_floor(ds2)
     with pytest.raises(SlaftError, match="floor"):
         plot_errors(ds2, floor=0.0)

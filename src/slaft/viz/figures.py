@@ -104,6 +104,12 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
     return Figure(figsize=figsize, layout="constrained")
 
 
+def _agent_name(run: Run, i: int) -> str:
+    """``UAV 3`` for a fixed-wing plant, ``agent 3`` for the 2-D unicycle (a ground or
+    generic agent: the paper's 2-D study has no airframe)."""
+    return f"{'agent' if run.plant == 'unicycle' else 'UAV'} {i}"
+
+
 def _root_figure(ax: Axes) -> Figure:
     try:
         return ax.get_figure(root=True)  # type: ignore[call-arg,return-value]
@@ -967,6 +973,10 @@ def measured_eigenvalues(ds: xr.Dataset) -> NDArray[np.float64] | None:
     return np.linalg.eigvalsh(lff)
 
 
+#: Availability below which a directed edge's bar is marked (a hairline otherwise).
+_RARE_AVAILABILITY = 0.02
+
+
 _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
@@ -1065,7 +1075,7 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> 
             lines = []
             for j, i in enumerate(fol):
                 (ln,) = ax.plot(r.t, vals[:, j], color=colors[i], lw=1.3, zorder=2 + 0.01 * j,
-                                label=f"UAV {i}", ms=4.0, mfc="none", mew=0.9,
+                                label=_agent_name(r, i), ms=4.0, mfc="none", mew=0.9,
                                 markevery=_markevery(r.t.size, j), **agent_style(j))  # fmt: skip
                 lines.append(ln)
             if log:
@@ -1275,7 +1285,7 @@ def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
             handles = []
             for i in order:
                 lead = bool(r.is_leader[i])
-                name = f"UAV {i}" + (" (leader)" if lead else "")
+                name = _agent_name(r, i) + (" (leader)" if lead else "")
                 (ln,) = ax.plot(r.t, vals[:, i], color=colors[i], lw=1.0 if lead else 1.3,
                                 ls=(0, (2.5, 2.0)) if lead else "-", zorder=3 if lead else 2,
                                 label=name)  # fmt: skip
@@ -1456,7 +1466,7 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
             if meas.size <= _MAX_FOLLOWER_LINES:
                 for k, i in enumerate(meas):
                     (ln,) = ax_t.plot(r.t, per[:, k], color=colors[i], lw=0.8, alpha=0.6,
-                                      zorder=2 + 0.01 * k, label=f"UAV {i}",
+                                      zorder=2 + 0.01 * k, label=_agent_name(r, i),
                                       gid=f"availability:follower:{i}")  # fmt: skip
                     handles.append(ln)
             else:
@@ -1483,7 +1493,7 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
                       bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})  # fmt: skip
             title = "(a) bearings present over time: not recorded"
         if not handles and 0 < meas.size <= _MAX_FOLLOWER_LINES:  # the bars' colours
-            handles = [Patch(facecolor=colors[i], label=f"UAV {i}") for i in meas]
+            handles = [Patch(facecolor=colors[i], label=_agent_name(r, i)) for i in meas]
         ax_t.set_ylim(-0.03, 1.03)
         finish_time_axis(ax_t, r)
         ax_t.set_xlabel("time t (s)")
@@ -1520,13 +1530,20 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
             ax_e.plot(x[zero], np.zeros(never), ls="none", marker="x", ms=5.0, mew=1.2,
                       color=NEG_STRESS_COLOR, clip_on=False, zorder=4,
                       gid="availability:never")  # fmt: skip
+        rare = np.flatnonzero((a_sorted > 0.0) & (a_sorted < _RARE_AVAILABILITY))
+        if rare.size:  # a bar below 2 % is a hairline: mark it too
+            ax_e.plot(x[rare], np.zeros(rare.size), ls="none", marker="^", ms=5.0,
+                      color=NEG_STRESS_COLOR, mfc="none", clip_on=False, zorder=4,
+                      gid="availability:rare")  # fmt: skip
         ax_e.set_xlim(-0.6, max(m, 1) - 0.4)
         ax_e.set_ylim(0.0, 1.03)
         ax_e.grid(True, axis="y")
         ax_e.set_xlabel(xlabel)
         ax_e.set_ylabel("availability")
         ax_e.set_title("(b) availability per directed edge (" + avail_src + ")"
-                       + (f"; {never} of {m} never taken (×)" if never else ""))  # fmt: skip
+                       + (f"; {never} of {m} never taken (×)" if never else "")
+                       + (f"; {rare.size} below {100 * _RARE_AVAILABILITY:g} % (△)"
+                          if rare.size else ""))  # fmt: skip
         _stage_legend(fig, r, "Bearing availability — " + r.header(wrap=True) + stop_note(r)
                       + (f"\nsampled sensing: {note}" if note else ""))  # fmt: skip
         if handles:
