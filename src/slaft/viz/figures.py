@@ -1388,6 +1388,8 @@ def _sensing_note(r: Run) -> str:
         parts.append(f"dropout {cfg['dropout']:g}" + (f" (bursts {burst:g})" if burst > 1 else ""))
     if cfg.get("latency_s"):
         parts.append(f"latency {1e3 * cfg['latency_s']:g} ms")
+    if cfg.get("noise_deg"):
+        parts.append(f"noise σ = {cfg['noise_deg']:g}°")
     return ", ".join(parts)
 
 
