@@ -13,6 +13,7 @@ on stderr, without a traceback unless ``--debug`` is given; 3 a bug; 130 SIGINT;
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -20,10 +21,11 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import uuid
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -53,6 +55,8 @@ _STATE: dict[str, Any] = {"debug": False}
 #: Keys of the summary printed by ``slaft run`` (label, unit).
 _SUMMARY_ROWS = (
     ("status", "status", ""),
+    ("verdict", "verdict (final errors)", ""),
+    ("loc_threshold", "thresholds (localized / tracked)", "m"),
     ("final_localization_error", "final localization error", "m"),
     ("final_tracking_error", "final tracking error", "m"),
     ("max_tracking_error", "max tracking error", "m"),
@@ -61,8 +65,6 @@ _SUMMARY_ROWS = (
     ("edge_availability", "bearing availability", ""),
     ("t_localized", "localized (error < loc_threshold) after", "s"),
     ("t_tracked", "on target (error < track_threshold) after", "s"),
-    ("localized", "verdict: localized (final error < loc_thr.)", ""),
-    ("tracked", "verdict: tracked (final error < track_thr.)", ""),
     ("min_neighbor_distance", "min neighbour distance", "m"),
     ("pe_alpha", "PE α", ""),
     ("rate_bound", "Theorem 1 rate bound γ", "1/s"),
@@ -362,21 +364,40 @@ PROGRESS_EVERY_S = 5.0
 
 
 def _plain_progress(name: str, t_end: float) -> Callable[[int, int], None]:
-    """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal)."""
-    start = time.monotonic()
-    last = [start]
+    """Progress as a plain line every PROGRESS_EVERY_S seconds (stderr is not a terminal).
+
+    The rate is measured from the first report on, so the compile before it (the first
+    chunk's call compiles the loop) does not inflate the ETA."""
+    first: list[tuple[float, int]] = []
+    last = [0.0]
 
     def progress(done: int, total: int) -> None:
         now = time.monotonic()
+        if not first:
+            first.append((now, done))
+            last[0] = now
+            return
         if now - last[0] < PROGRESS_EVERY_S or done >= total:
             return
         last[0] = now
-        frac = done / max(total, 1)
-        eta = (now - start) * (1 - frac) / max(frac, 1e-12)
-        print(f"simulating {name}: {100 * frac:.0f}% (t = {frac * t_end:.4g} of {t_end:g} s), "
-              f"ETA {eta:.0f} s", file=sys.stderr, flush=True)  # fmt: skip
+        print(f"simulating {name}: {_progress_text(done, total, now, first[0], t_end)}",
+              file=sys.stderr, flush=True)  # fmt: skip
 
     return progress
+
+
+def _progress_text(done: int, total: int, now: float, ref: tuple[float, int],
+                   t_end: float) -> str:  # fmt: skip
+    """``42% (t = 71.4 of 170 s), ETA 3 s``: the ETA at the rate since ``ref`` (time, done).
+
+    >>> _progress_text(60, 100, 12.0, (10.0, 20), 170.0)
+    '60% (t = 102 of 170 s), ETA 2 s'
+    """
+    frac = done / max(total, 1)
+    rate = (done - ref[1]) / max(now - ref[0], 1e-9)
+    eta = (total - done) / rate if rate > 0 else math.inf
+    eta_text = f"{eta:.0f} s" if math.isfinite(eta) else "unknown"
+    return f"{100 * frac:.0f}% (t = {frac * t_end:.4g} of {t_end:g} s), ETA {eta_text}"
 
 
 def _simulate(scn: Any, quiet: bool) -> Any:
@@ -407,16 +428,79 @@ def _simulate(scn: Any, quiet: bool) -> Any:
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=console, transient=True) as prog:
-        task = prog.add_task(f"simulating {escape(scn.name)}", total=scn.sim.n_steps)
+        label = f"simulating {escape(scn.name)}"
+        task = prog.add_task(label, total=scn.sim.n_steps)
+        started = [False]
 
         def progress(done: int, total: int) -> None:
+            if not started[0]:  # the rate (and the ETA) from here: the compile is over
+                started[0] = True
+                prog.reset(task, total=total, completed=done, description=label)
+                return
             prog.update(task, completed=done, total=total)
 
         return scn.simulate(progress=progress)
 
 
+@contextlib.contextmanager
+def _working(label: str) -> Iterator[None]:
+    """Say that ``label`` is still running: a spinner on a terminal, otherwise a plain line on
+    stderr every PROGRESS_EVERY_S seconds (nothing for work shorter than that)."""
+    console = Console(stderr=True)
+    if console.is_terminal:
+        with console.status(escape(label)):
+            yield
+        return
+    done = threading.Event()
+    start = time.monotonic()
+
+    def tick() -> None:
+        while not done.wait(PROGRESS_EVERY_S):
+            print(f"{label}: {time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
+
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
+def _figure_progress(quiet: bool) -> Callable[[str | None, int, int], None] | None:
+    """Progress of :func:`slaft.viz.save_figures` on stderr: the figure being drawn (a
+    terminal: one transient line, rewritten; otherwise the first figure and then a plain line
+    every PROGRESS_EVERY_S seconds)."""
+    if quiet:
+        return None
+    console = Console(stderr=True)
+    last = [-math.inf]
+    start = time.monotonic()
+
+    def progress(name: str | None, k: int, total: int) -> None:
+        now = time.monotonic()
+        if console.is_terminal:
+            text = "" if name is None else f"writing figures: {name} ({k + 1} of {total})"
+            console.file.write(f"\r\x1b[2K{text}")
+            console.file.flush()
+            return
+        if name is None:
+            if now - start >= PROGRESS_EVERY_S:
+                print(f"wrote {total} figures in {now - start:.1f} s", file=sys.stderr,
+                      flush=True)  # fmt: skip
+            return
+        if now - last[0] >= PROGRESS_EVERY_S:
+            last[0] = now
+            print(f"writing figures: {name} ({k + 1} of {total})", file=sys.stderr, flush=True)
+
+    return progress
+
+
 def _figures(
-    ds: Any, folder: Path, formats: tuple[str, ...] = ("png",)
+    ds: Any,
+    folder: Path,
+    formats: tuple[str, ...] = ("png",),
+    progress: Callable[[str | None, int, int], None] | None = None,
 ) -> tuple[list[Path], str | None]:
     """Draw the figures with :func:`slaft.viz.save_figures`; (paths, reason if skipped)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -427,7 +511,7 @@ def _figures(
     from .errors import OutputError
 
     try:
-        paths = save_figures(ds, folder, formats=formats)
+        paths = save_figures(ds, folder, formats=formats, progress=progress)
     except (OSError, OutputError):
         raise  # disk full, permissions, a link: a failed output, not a drawing problem
     except Exception as exc:
@@ -507,25 +591,61 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
 
     for key, label, unit in _SUMMARY_ROWS:
         v = summary.get(key)
+        if key == "verdict":
+            text, failed = _verdict_text(summary)
+            shown = f"[bold red]{escape(text)}[/]" if failed else escape(text)
+            table.add_row(f"[bold red]{label}[/]" if failed else label, shown, unit)
+            continue
         text = tfmt(v) if key in ("t_localized", "t_tracked") else _fmt(v)
+        if key == "loc_threshold":
+            text = f"{_fmt(v)} / {_fmt(summary.get('track_threshold'))}"
+            if summary.get("threshold_rule") == "noise floor":
+                from .analysis.summary import NOISE_FLOOR_MULTIPLE as k
+
+                text += f" ({k:g} × noise floor {_fmt(summary.get('noise_floor'))} m)"
         if key == "min_neighbor_distance" and v is not None:
             i, j = summary.get("min_neighbor_distance_pair", ("?", "?"))
             text += f" ({i}-{j}, t = {tfmt(summary.get('min_neighbor_distance_time'))} s)"
         if key == "pe_alpha" and v is not None:
+            if summary.get("pe_graph") == "measured":
+                text += f" measured, {_fmt(summary.get('pe_alpha_ideal'))} with every edge"
             text += f" (T = {_fmt(summary.get('pe_window'))} s)"
-        if key in ("localized", "tracked") and v is False:
-            table.add_row(f"[bold red]{label}[/]", "[bold red]NO[/]", unit)
-            continue
+            if summary.get("pe_holds") is False:
+                text += ": PE fails"
+                table.add_row(f"[bold red]{label}[/]", f"[bold red]{escape(text)}[/]", unit)
+                continue
+        if key == "rate_bound" and v is not None and summary.get("pe_holds") is False:
+            text += " (PE fails: Theorem 1 gives no rate)"
+        if key == "measured_rate" and v is not None and v < 0:
+            text += " (‖δ_f‖ grows: a log-linear fit over the run, no exponential decay)"
         table.add_row(label, escape(text), unit)
     for limit, row in (summary.get("saturation") or {}).items():
         n_ag = len(row.get("agents") or [])
-        text = f"{100 * row['fraction']:.3g} % ({n_ag} agent{'s' if n_ag != 1 else ''})"
+        what = "guidance active " if limit in _FLOWN else ""
+        text = f"{what}{100 * row['fraction']:.3g} % ({n_ag} agent{'s' if n_ag != 1 else ''})"
         if row.get("time_outside"):
             text += f", {_fmt(row['time_outside'])} s outside"
         if row.get("peak_demanded") is not None:
-            text += f", peak {_fmt(row['peak_demanded'])}"
+            text += f", {_FLOWN.get(limit, 'peak demanded')} {_fmt(row['peak_demanded'])}"
         table.add_row(f"saturated: {limit}", escape(text), _LIMIT_UNITS.get(limit, ""))
     return table
+
+
+#: The guidance limits (docs/envelope.md): the extreme flown, not demanded, is reported.
+_FLOWN = {"speed_min": "lowest speed flown", "speed_max": "highest speed flown",
+          "flight_path_max_deg": "largest |flight-path angle| flown"}  # fmt: skip
+
+
+def _verdict_text(summary: dict[str, Any]) -> tuple[str, bool]:
+    """``localized: yes (0.46 m), tracked: NO (0.5 m)`` and whether a verdict is NO."""
+    parts, failed = [], False
+    for key, err in (("localized", "final_localization_error"),
+                     ("tracked", "final_tracking_error")):  # fmt: skip
+        v = summary.get(key)
+        word = "-" if v is None else ("yes" if v else "NO")
+        failed |= v is False
+        parts.append(f"{key}: {word} ({_fmt(summary.get(err))} m)")
+    return ", ".join(parts), failed
 
 
 #: Units of the peak demands of ``saturation.<limit>`` (docs/envelope.md).
@@ -565,7 +685,7 @@ def _run_cost(scn: Any) -> Any:
 
 
 def _write_outputs(
-    scn: Any, ds: Any, folder: Path, run_id: str
+    scn: Any, ds: Any, folder: Path, run_id: str, quiet: bool = True
 ) -> tuple[dict[str, Any], list[str], list[Path], str | None]:
     """Write result.nc, trajectories.csv, figures/ and (last) summary.json into ``folder``."""
     from .analysis import summarize
@@ -595,7 +715,7 @@ def _write_outputs(
     skipped: str | None = "disabled in the scenario (outputs.figures = false)"
     figures: list[Path] = []
     if opts.figures:
-        figures, skipped = _figures(ds, folder / "figures")
+        figures, skipped = _figures(ds, folder / "figures", progress=_figure_progress(quiet))
     summary["figures"] = [str(p.relative_to(folder)) if p.is_relative_to(folder) else str(p)
                           for p in figures]  # fmt: skip
     summary["figures_skipped"] = skipped
@@ -640,7 +760,7 @@ def run(
     from .errors import OutputError
     from .rundir import RunDirectory
 
-    scn = _load(scenario, sets, ignore_limits=force)  # the cost guards of [limits], too
+    scn = _load_designed(scenario, sets, ignore_limits=force)  # the [limits] guards, too
     if out is None:
         name = check_run_name(scn.name, "the run name", error=OutputError)
         outdir = Path("runs") / name
@@ -653,7 +773,7 @@ def run(
         ds = _simulate(scn, quiet)
         run_id = uuid.uuid4().hex
         try:
-            summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id)
+            summary, written, figures, skipped = _write_outputs(scn, ds, rd.tmp, run_id, quiet)
         except OSError as exc:
             from .rundir import output_error
 
@@ -697,8 +817,9 @@ def check(
     """
     from .scenario import ADVISORY_CHECKS
 
-    scn = _load(scenario, sets)
-    rep = scn.check()
+    scn = _load_designed(scenario, sets)
+    with _working(f"checking {scn.name}"):
+        rep = scn.check()
     required = [c for c in rep if c.name not in ADVISORY_CHECKS]
     ok = all(c.passed for c in required)
     if as_json:
@@ -745,6 +866,18 @@ def check(
 # ------------------------------------------------------------------------------- design
 #: At most this many edges are added by the proposal of a failed ``slaft design``.
 _MAX_PROPOSED_EDGES = 40
+
+
+def _load_designed(scenario: str, sets: list[str] | None, **kw: Any) -> Any:
+    """:func:`_load`; a failed stress design says which edges make it succeed (the remedy
+    ``slaft design`` prints, for ``run`` and ``check`` as well)."""
+    try:
+        return _load(scenario, sets, **kw)
+    except SlaftError as exc:
+        if "stress design failed" not in str(exc):
+            raise
+        raise SlaftError(f"{_one_line(exc)}; {_propose_edges(scenario, sets)}",
+                         key=exc.key) from None  # fmt: skip
 
 
 def _propose_edges(scenario: str, sets: list[str] | None) -> str:
@@ -816,12 +949,7 @@ def design(
 
     if write is not None:
         write_new_file(write, "", force=force, check_only=True)  # refuse before the SDP
-    try:
-        scn = _load(scenario, sets, force_design=True)
-    except SlaftError as exc:
-        if "stress design failed" not in str(exc):
-            raise
-        raise SlaftError(f"{_one_line(exc)}; {_propose_edges(scenario, sets)}") from None
+    scn = _load_designed(scenario, sets, force_design=True)
     f, des, opt = scn.formation, scn.design, scn.config.design
     m = len(scn.config.formation.edges)
     edges = f.edges[:m].tolist()

@@ -26,7 +26,11 @@ from numpy.typing import NDArray
 
 from ..checks import Check, CheckReport
 from ..control import ControllerConfig
-from ..formation.bearing import bearing_laplacian_ff, bearing_localizability
+from ..formation.bearing import (
+    bearing_localizability,
+    directed_edges,
+    measured_laplacian_ff,
+)
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.feasibility import FeasibilityReport, feasibility
@@ -39,7 +43,9 @@ __all__ = [
     "ADVISORY_CHECKS",
     "closed_loop_checks",
     "effective_v_min",
+    "stall_speed",
     "target_feasibility",
+    "target_sensing_weights",
     "target_times",
 ]
 
@@ -61,11 +67,30 @@ def target_times(sim: SimConfig) -> NDArray[np.float64]:
     return np.linspace(0.0, sim.t_end, k)
 
 
+def stall_speed(sim: SimConfig, plant: str, plant_config: Any = None) -> tuple[float, str]:
+    """The speed floor of ``maneuver.feasibility`` [m/s] and where it comes from:
+    ``sim.v_min`` if set, else the stall speed of the ``plant.airframe`` preset
+    (``slaft.models.envelope.PRESET_STALL_SPEEDS``), else the plant's default."""
+    from ..models.envelope import PRESET_STALL_SPEEDS
+
+    if sim.v_min is not None:
+        return float(sim.v_min), "sim.v_min"
+    preset = getattr(plant_config, "airframe", None)
+    if isinstance(preset, str) and preset in PRESET_STALL_SPEEDS:
+        return PRESET_STALL_SPEEDS[preset], f"the stall speed of airframe {preset!r}"
+    return effective_v_min(sim, plant), f"the default sim.v_min of plant {plant!r}"
+
+
 def target_feasibility(
-    formation: Formation, maneuver: AffineManeuver, sim: SimConfig, plant: str
+    formation: Formation,
+    maneuver: AffineManeuver,
+    sim: SimConfig,
+    plant: str,
+    plant_config: Any = None,
 ) -> FeasibilityReport:
-    """:func:`slaft.maneuver.feasibility` over [0, t_end] with the run's stall speed."""
-    vmin = effective_v_min(sim, plant)
+    """:func:`slaft.maneuver.feasibility` over [0, t_end] with the run's stall speed
+    (:func:`stall_speed`)."""
+    vmin, _ = stall_speed(sim, plant, plant_config)
     return feasibility(
         maneuver,
         formation.nominal,
@@ -75,16 +100,65 @@ def target_feasibility(
     )
 
 
+def target_sensing_weights(
+    formation: Formation, p: NDArray[np.float64], v: NDArray[np.float64], sensing: Any
+) -> NDArray[np.float64]:
+    """Expected presence of each directed edge (:func:`slaft.formation.directed_edges`) when
+    the formation flies the target: (T, E).
+
+    An edge i→j is present if ‖e_ij*‖ ≤ ``max_range`` and g_ij*·h_i ≥ cos(``fov_deg``/2)
+    with the heading h_i = ṗ_i*/‖ṗ_i*‖ (the gating of docs/sensing.md at the target
+    geometry; a target at rest is seen all around), weighted by 1 − ``dropout`` (its expected
+    availability).  Ideal sensing (``sensing`` None): every edge, weight 1.
+    """
+    frm, to = directed_edges(formation)
+    w = np.ones((p.shape[0], frm.size))
+    if sensing is None or getattr(sensing, "rate_hz", None) is None:
+        return w
+    e = p[:, to] - p[:, frm]
+    dist = np.linalg.norm(e, axis=-1)
+    if getattr(sensing, "max_range", None) is not None:
+        w *= dist <= sensing.max_range
+    fov = float(getattr(sensing, "fov_deg", 360.0))
+    if fov < 360.0:
+        vi = v[:, frm]
+        speed = np.linalg.norm(vi, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = (e * vi).sum(-1) / (dist * speed)
+        w *= (speed == 0) | (cos >= np.cos(np.deg2rad(0.5 * fov)))
+    return w * (1.0 - float(getattr(sensing, "dropout", 0.0)))
+
+
 def _lbff_min(
-    f: Formation, maneuver: AffineManeuver, t: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """λ_min(L_Bff(p*(t))) on the grid, and the stack L_Bff(p*(t)) itself."""
-    p, _, _ = maneuver.targets(f.nominal, t)
+    f: Formation, maneuver: AffineManeuver, t: NDArray[np.float64], sensing: Any = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """λ_min of L_Bff(p*(t)) on the grid of the edges the sensing model leaves
+    (:func:`target_sensing_weights`), the stack itself and the weights (T, E)."""
+    p, v, _ = maneuver.targets(f.nominal, t)
+    w = target_sensing_weights(f, p, v, sensing)
+    frm, to = directed_edges(f)
     size = (f.d * f.n) ** 2
     block = max(1, 4_000_000 // size)
-    parts = [bearing_laplacian_ff(f, p[k : k + block]) for k in range(0, t.size, block)]
+    parts = [measured_laplacian_ff(f, p[k : k + block], frm, to, w[k : k + block])
+             for k in range(0, t.size, block)]  # fmt: skip
     lff = np.concatenate(parts, axis=0)
-    return np.linalg.eigvalsh(lff)[:, 0], lff
+    return np.linalg.eigvalsh(lff)[:, 0], lff, w
+
+
+def _sensing_note(f: Formation, sensing: Any, w: NDArray[np.float64]) -> str:
+    """What the sensing model leaves of the directed edges along the target ("" if ideal)."""
+    if sensing is None or getattr(sensing, "rate_hz", None) is None:
+        return ""
+    frm, to = directed_edges(f)
+    seen = w > 0
+    never = [f"{i}→{j}" for i, j, s in zip(frm, to, seen.any(axis=0), strict=True) if not s]
+    gate = f"fov {float(sensing.fov_deg):g}°" + (
+        f", range {sensing.max_range:g} m" if sensing.max_range is not None else ""
+    )
+    out = f" (sensed edges only: {gate}"
+    if never:
+        out += f"; {len(never)} of {frm.size} directed edges never in view: {', '.join(never)}"
+    return out + ")"
 
 
 def closed_loop_checks(
@@ -156,7 +230,7 @@ def closed_loop_checks(
             f"{dist[k]:.4g} m apart {'>' if ok else '<='} the safety distance {iota:g} m",
         )
     )
-    rep = target_feasibility(f, maneuver, sim, plant)
+    rep = target_feasibility(f, maneuver, sim, plant, plant_config)
     i, j = rep.min_distance_pair
     ok = rep.min_distance > 0 and not rep.degenerate_edge
     checks.append(
@@ -184,7 +258,8 @@ def closed_loop_checks(
     b = bearing_localizability(f)
     checks.append(Check("bearing.nominal", b.passed, b.value, b.detail))
     t = target_times(sim)
-    lam, lff = _lbff_min(f, maneuver, t)
+    lam, lff, w = _lbff_min(f, maneuver, t, sensing)
+    note = _sensing_note(f, sensing, w)
     kk = int(np.argmin(lam))
     ok = bool(lam[kk] > 1e-9)
     checks.append(
@@ -198,7 +273,8 @@ def closed_loop_checks(
                 "bearing localizable along the whole target"
                 if ok
                 else "L_Bff is singular on the target there (bearing localizability fails)"
-            ),
+            )
+            + note,
         )
     )
     periods = [
@@ -244,7 +320,8 @@ def closed_loop_checks(
                     f"; Theorem 1 rate bound γ ≥ {gamma:.3g} 1/s"
                     if pe.holds
                     else ": the PE condition fails, the estimator need not converge"
-                ),
+                )
+                + note,
             )
         )
     else:
@@ -258,9 +335,9 @@ def closed_loop_checks(
             )
         )
     lines = rep.lines()
-    checks.append(
-        Check("maneuver.feasibility", rep.ok(), rep.min_speed, " ".join(lines[:2]).rstrip("."))
-    )
+    origin = f" ({stall_speed(sim, plant, plant_config)[1]})" if rep.stall_speed else ""
+    detail = " ".join(lines[:2]).rstrip(".") + origin
+    checks.append(Check("maneuver.feasibility", rep.ok(), rep.min_speed, detail))
     # Proposition 1 with δ(0), p̃(0), e_v(0) from the initial conditions
     _, _, _, om_ff = stress_blocks(f)
     lam_ff = float(np.linalg.eigvalsh(om_ff)[0])

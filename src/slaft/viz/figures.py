@@ -104,6 +104,12 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
     return Figure(figsize=figsize, layout="constrained")
 
 
+def _agent_name(run: Run, i: int) -> str:
+    """``UAV 3`` for a fixed-wing plant, ``agent 3`` for the 2-D unicycle (a ground or
+    generic agent: the paper's 2-D study has no airframe)."""
+    return f"{'agent' if run.plant == 'unicycle' else 'UAV'} {i}"
+
+
 def _root_figure(ax: Axes) -> Figure:
     try:
         return ax.get_figure(root=True)  # type: ignore[call-arg,return-value]
@@ -903,35 +909,72 @@ def plot_eigenvalues(ds: xr.Dataset, *, run: int = 0) -> Figure:
     r = as_run(ds, run)
     if "eig_LBff" not in r.ds:
         raise SlaftError("the dataset has no eig_LBff (not recorded for large swarms)")
-    ev = np.asarray(r.ds["eig_LBff"].values, dtype=float).reshape(r.t.size, -1)
+    ideal = np.asarray(r.ds["eig_LBff"].values, dtype=float).reshape(r.t.size, -1)
+    ev = measured_eigenvalues(r.ds)
+    measured = ev is not None
+    if ev is None:
+        ev = ideal
     q = ev.shape[1]
+    what = " of the bearings measured (presence averaged over 1 s)" if measured else ""
     with mpl.rc_context(STYLE):
         fig = _new_figure((8.6, 4.4))
         ax = fig.add_subplot()
         shade_stages(ax, r)
         cmap = mpl.colormaps["viridis"]
         cols = [cmap(x) for x in np.linspace(0.0, 0.9, q)] if q > 1 else [cmap(0.0)]
+        ax.axhline(0.0, color="0.55", lw=0.7, ls=(0, (4, 3)), zorder=1)
         lines = []
         for k in range(q):
-            (ln,) = ax.plot(r.t, ev[:, k], color=cols[k], lw=1.6, zorder=2,
+            (ln,) = ax.plot(r.t, ev[:, k], color=cols[k], lw=1.6, zorder=3,
                             label=rf"$\lambda_{{{k + 1}}}$")  # fmt: skip
             lines.append(ln)
-        ax.axhline(0.0, color="0.3", lw=0.8, zorder=1)
+        if measured:  # what ideal sensing would give: the smallest eigenvalue, for contrast
+            (ln,) = ax.plot(r.t, ideal[:, 0], color="0.35", lw=1.1, ls="--", zorder=2,
+                            label=r"$\lambda_1$, every edge")  # fmt: skip
+            lines.append(ln)
         finish_time_axis(ax, r)
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(r"eigenvalues of $L_{Bff}(t)$")
-        ax.set_title(r"Eigenvalues of $L_{Bff}(t)$, ascending" + stop_note(r))
-        _stage_legend(fig, r, "Eigenvalues of L_Bff — " + r.header())
-        if q <= 10:
-            fig.legend(handles=lines, loc="outside right upper", frameon=False,
-                       title="ascending")  # fmt: skip
-        else:
+        _stage_legend(fig, r, r"Eigenvalues of $L_{Bff}(t)$" + what + stop_note(r)
+                      + ("\n" if measured else " — ") + r.header(wrap=True))  # fmt: skip
+        if q <= 10 or measured:
+            fig.legend(handles=lines if q <= 10 else lines[-1:], loc="outside right center",
+                       frameon=False, title="ascending" if q <= 10 else None)  # fmt: skip
+        if q > 10:
             sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(0.5, q + 0.5),
                                        cmap=mpl.colors.ListedColormap(cols))  # fmt: skip
             cb = fig.colorbar(sm, ax=ax, pad=0.01, aspect=30)
             cb.set_label("eigenvalue index k (ascending)")
             cb.set_ticks(sorted({1, *range(5, q + 1, 5), q}))
     return fig
+
+
+def measured_eigenvalues(ds: xr.Dataset) -> NDArray[np.float64] | None:
+    """Eigenvalues (time × q, ascending) of the L_Bff of the bearings a single run measured
+    (:func:`slaft.formation.measured_laplacian_ff`, each directed edge weighted by its
+    ``edge_present`` averaged over 1 s; docs/sensing.md "The sensing graph a run has"), or
+    None without ``edge_present`` (ideal sensing)."""
+    if "edge_present" not in ds or "sensing_edge_from" not in ds.coords:
+        return None
+    from ..formation.bearing import measured_laplacian_ff
+    from ..sim.results import formation_from_result
+
+    f = formation_from_result(ds)
+    w = np.asarray(ds["edge_present"].values, dtype=float)
+    t = ds["time"].values
+    if t.size > 2:  # a centred moving average over 1 s (the samples' losses flicker)
+        half = max(0, round(0.5 / float(np.median(np.diff(t)))))
+        c = np.cumsum(np.vstack([np.zeros((1, w.shape[1])), w]), axis=0)
+        lo = np.clip(np.arange(t.size) - half, 0, t.size)
+        hi = np.clip(np.arange(t.size) + half + 1, 0, t.size)
+        w = (c[hi] - c[lo]) / (hi - lo)[:, None]
+    lff = measured_laplacian_ff(f, ds["position"].values, ds["sensing_edge_from"].values,
+                                ds["sensing_edge_to"].values, w)  # fmt: skip
+    return np.linalg.eigvalsh(lff)
+
+
+#: Availability below which a directed edge's bar is marked (a hairline otherwise).
+_RARE_AVAILABILITY = 0.02
 
 
 _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
@@ -1032,7 +1075,7 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> 
             lines = []
             for j, i in enumerate(fol):
                 (ln,) = ax.plot(r.t, vals[:, j], color=colors[i], lw=1.3, zorder=2 + 0.01 * j,
-                                label=f"UAV {i}", ms=4.0, mfc="none", mew=0.9,
+                                label=_agent_name(r, i), ms=4.0, mfc="none", mew=0.9,
                                 markevery=_markevery(r.t.size, j), **agent_style(j))  # fmt: skip
                 lines.append(ln)
             if log:
@@ -1242,7 +1285,7 @@ def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
             handles = []
             for i in order:
                 lead = bool(r.is_leader[i])
-                name = f"UAV {i}" + (" (leader)" if lead else "")
+                name = _agent_name(r, i) + (" (leader)" if lead else "")
                 (ln,) = ax.plot(r.t, vals[:, i], color=colors[i], lw=1.0 if lead else 1.3,
                                 ls=(0, (2.5, 2.0)) if lead else "-", zorder=3 if lead else 2,
                                 label=name)  # fmt: skip
@@ -1345,6 +1388,8 @@ def _sensing_note(r: Run) -> str:
         parts.append(f"dropout {cfg['dropout']:g}" + (f" (bursts {burst:g})" if burst > 1 else ""))
     if cfg.get("latency_s"):
         parts.append(f"latency {1e3 * cfg['latency_s']:g} ms")
+    if cfg.get("noise_deg"):
+        parts.append(f"noise σ = {cfg['noise_deg']:g}°")
     return ", ".join(parts)
 
 
@@ -1423,7 +1468,7 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
             if meas.size <= _MAX_FOLLOWER_LINES:
                 for k, i in enumerate(meas):
                     (ln,) = ax_t.plot(r.t, per[:, k], color=colors[i], lw=0.8, alpha=0.6,
-                                      zorder=2 + 0.01 * k, label=f"UAV {i}",
+                                      zorder=2 + 0.01 * k, label=_agent_name(r, i),
                                       gid=f"availability:follower:{i}")  # fmt: skip
                     handles.append(ln)
             else:
@@ -1450,7 +1495,7 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
                       bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})  # fmt: skip
             title = "(a) bearings present over time: not recorded"
         if not handles and 0 < meas.size <= _MAX_FOLLOWER_LINES:  # the bars' colours
-            handles = [Patch(facecolor=colors[i], label=f"UAV {i}") for i in meas]
+            handles = [Patch(facecolor=colors[i], label=_agent_name(r, i)) for i in meas]
         ax_t.set_ylim(-0.03, 1.03)
         finish_time_axis(ax_t, r)
         ax_t.set_xlabel("time t (s)")
@@ -1487,13 +1532,20 @@ def plot_availability(ds: xr.Dataset, *, run: int = 0) -> Figure:
             ax_e.plot(x[zero], np.zeros(never), ls="none", marker="x", ms=5.0, mew=1.2,
                       color=NEG_STRESS_COLOR, clip_on=False, zorder=4,
                       gid="availability:never")  # fmt: skip
+        rare = np.flatnonzero((a_sorted > 0.0) & (a_sorted < _RARE_AVAILABILITY))
+        if rare.size:  # a bar below 2 % is a hairline: mark it too
+            ax_e.plot(x[rare], np.zeros(rare.size), ls="none", marker="^", ms=5.0,
+                      color=NEG_STRESS_COLOR, mfc="none", clip_on=False, zorder=4,
+                      gid="availability:rare")  # fmt: skip
         ax_e.set_xlim(-0.6, max(m, 1) - 0.4)
         ax_e.set_ylim(0.0, 1.03)
         ax_e.grid(True, axis="y")
         ax_e.set_xlabel(xlabel)
         ax_e.set_ylabel("availability")
         ax_e.set_title("(b) availability per directed edge (" + avail_src + ")"
-                       + (f"; {never} of {m} never taken (×)" if never else ""))  # fmt: skip
+                       + (f"; {never} of {m} never taken (×)" if never else "")
+                       + (f"; {rare.size} below {100 * _RARE_AVAILABILITY:g} % (△)"
+                          if rare.size else ""))  # fmt: skip
         _stage_legend(fig, r, "Bearing availability — " + r.header(wrap=True) + stop_note(r)
                       + (f"\nsampled sensing: {note}" if note else ""))  # fmt: skip
         if handles:
@@ -1527,6 +1579,8 @@ def save_figures(
     run: int = 0,
     dpi: int = 150,
     formats: Sequence[str] = ("png",),
+    progress: Any = None,
+    workers: int | None = None,
 ) -> list[pathlib.Path]:
     """Write the figures of a result as image files.
 
@@ -1548,6 +1602,13 @@ def save_figures(
         Resolution of the PNGs.
     formats : sequence of str
         Any of ``"png"``, ``"svg"``, ``"pdf"``.
+    progress : callable, optional
+        Called as ``progress(name, k, total)`` before figure k (0-based) of ``total`` is
+        drawn (with ``workers`` > 1: when the figure before it is written), and as
+        ``progress(None, total, total)`` when all are written.
+    workers : int, optional
+        Processes that draw the figures (forked from this one: the same code, the same
+        bytes); default :func:`figure_workers`.  1 draws them here, one after the other.
 
     Returns
     -------
@@ -1572,11 +1633,63 @@ def save_figures(
     jobs.append(("inputs", lambda: plot_inputs(r.ds)))
     if has_availability(r.ds):
         jobs.append(("availability", lambda: plot_availability(r.ds)))
+    n_work = figure_workers(len(jobs)) if workers is None else max(1, int(workers))
     paths: list[pathlib.Path] = []
-    for name, make in jobs:
-        fig = make()
-        for fmt in fmts:
-            path = out / f"{name}.{fmt}"
-            write_new_file(path, figure_bytes(fig, fmt, dpi), force=True)
+    for k, encoded in enumerate(_drawn(jobs, fmts, dpi, n_work, progress)):
+        for fmt, data in zip(fmts, encoded, strict=True):
+            path = out / f"{jobs[k][0]}.{fmt}"
+            write_new_file(path, data, force=True)
             paths.append(path)
+    if progress is not None:
+        progress(None, len(jobs), len(jobs))
     return paths
+
+
+#: The figures a forked worker of :func:`save_figures` draws (set before the fork).
+_JOBS: list[tuple[Any, Sequence[str], int]] = []
+
+
+def _draw_job(k: int) -> list[bytes]:
+    make, fmts, dpi = _JOBS[k]
+    fig = make()
+    return [figure_bytes(fig, fmt, dpi) for fmt in fmts]
+
+
+def figure_workers(n_figures: int) -> int:
+    """Processes :func:`save_figures` uses by default: one per available core, at most one per
+    figure (and 1 where processes cannot be forked)."""
+    import multiprocessing as mp
+    import os
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, n_figures))
+
+
+def _drawn(jobs: list[tuple[str, Any]], fmts: list[str], dpi: int, workers: int,
+           progress: Any) -> Any:  # fmt: skip
+    """The encoded figures of ``jobs``, in order (one list of bytes per figure)."""
+    if workers <= 1 or len(jobs) <= 1:
+        for k, (name, make) in enumerate(jobs):
+            if progress is not None:
+                progress(name, k, len(jobs))
+            fig = make()
+            yield [figure_bytes(fig, fmt, dpi) for fmt in fmts]
+        return
+    import multiprocessing as mp
+
+    _JOBS[:] = [(make, fmts, dpi) for _, make in jobs]
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            if progress is not None:
+                progress(jobs[0][0], 0, len(jobs))
+            for k, encoded in enumerate(pool.imap(_draw_job, range(len(jobs)))):
+                if progress is not None and k + 1 < len(jobs):
+                    progress(jobs[k + 1][0], k + 1, len(jobs))
+                yield encoded
+    finally:
+        _JOBS.clear()
