@@ -360,3 +360,48 @@ def test_a_kernel_has_no_python_wrapper_and_a_python_call_uses_a_twin() -> None:
     from slaft.models.plants import matrix
 
     assert type(pickle.loads(pickle.dumps(matrix.rates))) is Kernel
+
+
+# ------------------------------------------------------------------------------------ from a file
+@pytest.mark.parametrize(
+    ("table", "registry"), [("sensing", SENSORS), ("communication", COMMUNICATION)]
+)
+def test_sensing_and_communication_kinds_come_from_the_registries(table: str, registry) -> None:
+    """``[sensing] kind`` / ``[communication] kind`` choose any registered component; a table
+    without ``kind`` is the sampled one (as before kinds); a wrong kind or a key of another
+    kind is one keyed line."""
+    from slaft.errors import ScenarioError
+    from slaft.scenario import load_scenario
+    from slaft.scenario.schema import scenario_json_schema
+
+    base = load_scenario("paper-2d")
+    assert getattr(base, table) is None  # no table: ideal
+    for kind in registry:
+        scn = load_scenario("paper-2d", [f"{table}.kind={kind}"])
+        assert type(getattr(scn, table)) is registry[kind].Config
+    scn = load_scenario("paper-2d", [f"{table}.rate_hz=20"])
+    assert type(getattr(scn, table)) is registry["sampled"].Config
+    with pytest.raises(ScenarioError, match=rf"^{table}\.kind: must be one of .*got 'nope'"):
+        load_scenario("paper-2d", [f"{table}.kind=nope"])
+    with pytest.raises(ScenarioError, match=rf"^{table}\.rate_hz: unknown key 'rate_hz'"):
+        load_scenario("paper-2d", [f"{table}.kind=ideal", f"{table}.rate_hz=20"])
+    schema = scenario_json_schema()
+    text = str(schema)
+    for kind in registry:
+        assert f"'{kind}'" in text
+
+
+def test_ideal_sensing_from_a_file_is_the_default() -> None:
+    """``--set sensing.kind=ideal --set communication.kind=ideal`` runs the same numbers as no
+    table at all."""
+    sets = ["sim.t_end=2"]
+    a = load_scenario_sim(sets)
+    b = load_scenario_sim([*sets, "sensing.kind=ideal", "communication.kind=ideal"])
+    np.testing.assert_array_equal(a.position.values, b.position.values)
+    np.testing.assert_array_equal(a.estimate.values, b.estimate.values)
+
+
+def load_scenario_sim(sets: list[str]):
+    from slaft.scenario import load_scenario
+
+    return load_scenario("paper-2d", sets).simulate()

@@ -277,10 +277,10 @@ def closed_loop_checks(
             + note,
         )
     )
-    periods = [
+    periods = [  # the sampled parts (a rate_hz; None: every step)
         1.0 / p.rate_hz if p.rate_hz is not None else sim.dt
         for p in (sensing, communication)
-        if p is not None
+        if p is not None and hasattr(p, "rate_hz")
     ]
     if periods:
         lam_max = float(np.linalg.eigvalsh(lff)[:, -1].max())

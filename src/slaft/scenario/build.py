@@ -307,15 +307,19 @@ class _Builder:
     def sampled(self, sim: SimConfig, f: Formation) -> tuple[Any, Any]:
         """The [sensing] / [communication] tables, their timing checked against sim.dt and
         their buffers of pending samples against the cost limits (docs/cli.md)."""
+        from ..sim.communication import COMMUNICATION
+        from ..sim.sensors import SENSORS
+
         out: list[Any] = []
-        for table in ("sensing", "communication"):
+        for table, registry in (("sensing", SENSORS), ("communication", COMMUNICATION)):
             part = getattr(self.cfg, table)
-            if part is not None:
-                try:
-                    timing = part.timing(sim.dt)
-                except SlaftError as exc:  # keyed "<table>.rate_hz" / "<table>.latency_s"
-                    raise self.place(exc, (), default=(table,)) from None
-                self.check_buffer(table, part.latency_s, timing.depth, f, sim)
+            if part is not None and registry[part.kind].STEP_START:  # sampled at step starts
+                if hasattr(part, "timing"):  # a rate and a latency (slaft.sensing.config)
+                    try:
+                        timing = part.timing(sim.dt)
+                    except SlaftError as exc:  # keyed "<table>.rate_hz" / "<table>.latency_s"
+                        raise self.place(exc, (), default=(table,)) from None
+                    self.check_buffer(table, part.latency_s, timing.depth, f, sim)
                 if sim.method != "rk4":
                     raise self.fail(
                         (table,), "sampled sensing and messages need sim.method = 'rk4'"

@@ -39,8 +39,8 @@ from .._validate import _RUN_NAME
 from ..analysis.summary import DEFAULT_STEADY_WINDOW
 from ..control import CONTROLLERS, ControllerSettings
 from ..models.plants import PLANTS, PlantSettings
-from ..sim.communication import sampled as sampled_comm
-from ..sim.sensors import sampled as sampled_sensor
+from ..sim.communication import COMMUNICATION, CommunicationSettings
+from ..sim.sensors import SENSORS, SensorSettings
 
 __all__ = [
     "COMPONENT_TABLES",
@@ -280,11 +280,14 @@ class ManeuverSpec(_Model):
 
 
 # ----------------------------------------------------------------------------- components
-# [plant] and [controller] are the components' own configs (slaft.models.plants,
-# slaft.control): their keys, defaults and checks are defined there, once.
+# [plant], [controller], [sensing] and [communication] are the components' own configs
+# (slaft.models.plants, slaft.control, slaft.sim.sensors, slaft.sim.communication): their
+# keys, defaults and checks are defined there, once.
 COMPONENT_TABLES: dict[str, tuple[str, ...]] = {
     "plant": tuple(PLANTS),
     "controller": tuple(CONTROLLERS),
+    "sensing": tuple(SENSORS),
+    "communication": tuple(COMMUNICATION),
 }
 
 
@@ -549,15 +552,17 @@ class ScenarioConfig(_Model):
     limits: LimitsSpec = Field(
         default_factory=LimitsSpec, description="Cost guards of `slaft run`."
     )
-    sensing: sampled_sensor.Config | None = Field(
+    sensing: SensorSettings | None = Field(
         default=None,
-        description="Sampled bearing sensing (docs/sensing.md). Default: none (the paper's "
-        "ideal, continuous sensing).",
+        description='The bearing sensor (`kind`, a key of slaft.sim.sensors.SENSORS; a table '
+        'without `kind` is "sampled", docs/sensing.md). Default: none (the paper\'s ideal, '
+        "continuous sensing).",
     )
-    communication: sampled_comm.Config | None = Field(
+    communication: CommunicationSettings | None = Field(
         default=None,
-        description="Sampled messages between neighbours (docs/sensing.md). Default: none "
-        "(ideal, continuous communication).",
+        description="Messages between neighbours (`kind`, a key of "
+        'slaft.sim.communication.COMMUNICATION; a table without `kind` is "sampled", '
+        "docs/sensing.md). Default: none (ideal, continuous communication).",
     )
     analysis: AnalysisSpec = Field(
         default_factory=AnalysisSpec, description="Settings of the summary."
