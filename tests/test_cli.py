@@ -203,7 +203,7 @@ BAD = {
     "stall": (BASE + "[maneuver]\nA0 = 10.0\n[[maneuver.stages]]\nkind = \"scaling\"\n"
               "t0 = 10.0\nt1 = 20.0\nfactor = 0.5\n[sim]\nv_min = 14.0\n",
               "maneuver.stages[0]", 10),
-    "stage_kind": (stage('kind = "spin"\nt0 = 1.0\nt1 = 2.0\n'), "maneuver.stages[0]", 8),
+    "stage_kind": (stage('kind = "spin"\nt0 = 1.0\nt1 = 2.0\n'), "maneuver.stages[0].kind", 9),
     "stage_missing_field": (stage('kind = "translation"\nt0 = 1.0\nt1 = 2.0\n'),
                             "maneuver.stages[0].offset", 8),
     "stage_window": (stage('kind = "rotation"\nt0 = 5.0\nt1 = 2.0\nangle_deg = 3.0\n'),
