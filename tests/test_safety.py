@@ -623,8 +623,9 @@ def test_progress_lines_when_stderr_is_not_a_terminal(tmp_path: Path, monkeypatc
     notice = "slaft: compiling the simulation kernels for plant 'unicycle', controller 'slaft'"
     assert lines[0].startswith(notice), lines
     assert lines[1].startswith("slaft: compiled in ") and lines[1].endswith(" s")
-    assert [ln.split(":")[0] for ln in lines[2:]] == ["simulating base"] * 3
-    assert lines[2].startswith("simulating base: 25% (t = 0.5 of 2 s), ETA ")
+    # 4 chunks: the first report starts the rate (after the compile), the last is the end
+    assert [ln.split(":")[0] for ln in lines[2:]] == ["simulating base"] * 2
+    assert lines[2].startswith("simulating base: 50% (t = 1 of 2 s), ETA ")
     res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "o", "-q")
     assert res.stderr == ""
 
@@ -1060,7 +1061,7 @@ def test_long_exports_report_progress_and_quiet_sweeps_say_nothing(outputs: Path
 
     monkeypatch.setattr(sweep_run, "run_block", compiling)
     notices: list[str] = []
-    monkeypatch.setitem(compile_module.NOTICE, 0, notices.append)
+    monkeypatch.setattr(compile_module, "NOTICE", [notices.append])
     res = invoke("sweep", write_sweep(tmp_path), "--out", tmp_path / "S", "-q")
     assert res.exit_code == 0 and res.output == "", res.output
     assert notices == [] and compile_module.NOTICE[0] == notices.append  # restored after

@@ -359,7 +359,7 @@ def test_status_diverged(monkeypatch) -> None:
     # (test_stiff_gains_are_refused); with that check and the stall test bypassed (so that
     # the negative speed commands that follow do not stop it first) the estimate blows up
     # and the kernel reports it
-    monkeypatch.setattr(engine, "_check_step", lambda *a: None)
+    monkeypatch.setattr(engine, "_check_step", lambda *a, **k: None)
     sim = SimConfig(t_end=10, dt=0.01)
     object.__setattr__(sim, "v_min", -1e300)  # below what SimConfig accepts
     ds = simulate(
