@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,7 +11,7 @@ from pydantic import Field
 from .._config import ConfigModel
 from .laws import FF_FULL, FF_NONE, FF_PAPER, HFF_DESIRED, HFF_PAPER
 
-__all__ = ["FF_CODES", "HFF_CODES", "STATE", "SlaftGains"]
+__all__ = ["FF_CODES", "HFF_CODES", "STATE", "SlaftGains", "TrackingGains"]
 
 #: The on-board estimator's state: p̂_i (the first d names are used).
 STATE = ("phat_x", "phat_y", "phat_z")
@@ -29,10 +29,10 @@ class Workspace(NamedTuple):
     kap: NDArray[np.float64]  # κ(t) (3,)
 
 
-class SlaftGains(ConfigModel):
-    """Gains and options of the SLAFT laws (eq. SLAF_ori, eq. 2D_LAF)."""
+class TrackingGains(ConfigModel):
+    """Gains and options of the SLAFT tracking laws (eq. SLAF_ori, eq. 2D_LAF), without the
+    estimator's."""
 
-    k_delta: float = Field(default=1.0, gt=0, description="Estimator gain k_δ [1/s]. Default: 1.")
     k_p: float = Field(default=1.0, gt=0, description="Position gain k_p [1/s]. Default: 1.")
     k_v: float = Field(
         default=2.0, gt=0, description="Velocity gain k_v (3-D only) [1/s]. Default: 2."
@@ -60,6 +60,59 @@ class SlaftGains(ConfigModel):
         return self.scheme  # type: ignore[attr-defined,no-any-return]
 
 
+class SlaftGains(TrackingGains):
+    """Gains and options of the SLAFT laws with the estimator eq. pos_esti."""
+
+    k_delta: float = Field(default=1.0, gt=0, description="Estimator gain k_δ [1/s]. Default: 1.")
+
+
 def initial_state(estimates: np.ndarray) -> np.ndarray:
     """The estimator's columns (B, n_f, d) from the initial estimates p̂_i(0)."""
     return np.asarray(estimates, dtype=float)
+
+
+def tracking_modes(
+    config: TrackingGains, formation: Any, first_order: bool
+) -> list[tuple[str, float, bool]]:
+    """The fastest mode of the tracking error under the SLAFT feedback, linearised at t = 0.
+
+    p̃̇ = -k_p Ω_ff p̃ (a velocity command: the unicycle), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇
+    (an acceleration: fixed-wing, double integrator).
+
+    Returns
+    -------
+    list of (str, float, bool)
+        (what, |λ| [1/s], real): the mode, its modulus and whether it is real.
+    """
+    from ..formation.stress import stress_blocks
+
+    with np.errstate(all="ignore"):
+        mu = float(np.linalg.eigvalsh(stress_blocks(formation)[3])[-1])
+    c = config
+    if first_order:  # eq. 2D_LAF (a velocity command): first order
+        return [("k_p·λ_max(Ω_ff)", c.k_p * mu, True)]
+    disc = (c.k_v * mu) ** 2 - 4 * c.k_p * mu
+    root = abs((-c.k_v * mu - complex(disc) ** 0.5) / 2)
+    return [("the fastest root of s² + k_v μ s + k_p μ (μ = λ_max(Ω_ff))", root, disc >= 0)]
+
+
+def estimator_modes(
+    config: SlaftGains, formation: Any, positions: np.ndarray
+) -> list[tuple[str, float, bool]]:
+    """The fastest mode of the estimator error δ̇ = -k_δ L_Bff δ (eq. pos_esti) at the
+    positions ``positions`` (n, d) of every agent: [(what, |λ|, real)]."""
+    from ..formation.bearing import bearing_laplacian_ff
+
+    with np.errstate(all="ignore"):
+        lam = float(np.linalg.eigvalsh(bearing_laplacian_ff(formation, positions[None])[0])[-1])
+    return [("k_δ·λ_max(L_Bff)", config.k_delta * lam, True)]
+
+
+def slaft_step_modes(
+    config: SlaftGains, formation: Any, positions: np.ndarray, first_order: bool
+) -> list[tuple[str, float, bool]]:
+    """The closed loop's fastest modes of a SLAFT controller (estimator and tracking) at
+    t = 0, for the engine's RK4 step check: [(what, |λ| [1/s], real)]."""
+    return estimator_modes(config, formation, positions) + tracking_modes(
+        config, formation, first_order
+    )

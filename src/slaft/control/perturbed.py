@@ -9,6 +9,7 @@ from pydantic import Field
 
 from .._jit import inline
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, initial_state
+from ._gains import slaft_step_modes as step_modes
 from .laws import (
     add_relative_velocity_term,
     bearing_mismatch,
@@ -32,6 +33,7 @@ __all__ = [
     "estimator",
     "initial_state",
     "params",
+    "step_modes",
     "workspace",
 ]
 
@@ -43,7 +45,8 @@ class Config(SlaftGains):
     """``[controller] scheme = "perturbed"``: the gains of ``slaft`` plus ð_i's options."""
 
     scheme: Literal["perturbed"] = Field(
-        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF) or "perturbed" (eq. LAF_per).'
+        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF), "perturbed" (eq. LAF_per) or '
+        '"oracle" (the SLAFT law on the true positions, no estimator).'
     )
     kappa_scale: float = Field(
         default=0.9,

@@ -10,6 +10,7 @@ from pydantic import Field
 
 from .._jit import inline
 from ._gains import FF_CODES, HFF_CODES, STATE, SlaftGains, Workspace, initial_state
+from ._gains import slaft_step_modes as step_modes
 from .laws import (
     acceleration_command,
     estimate_rates,
@@ -31,6 +32,7 @@ __all__ = [
     "estimator",
     "initial_state",
     "params",
+    "step_modes",
     "workspace",
 ]
 
@@ -43,8 +45,8 @@ class Config(SlaftGains):
 
     scheme: Literal["slaft"] = Field(
         default="slaft",
-        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF) or "perturbed" (eq. LAF_per). '
-        'Default: "slaft".',
+        description='"slaft" (eq. SLAF_ori / eq. 2D_LAF), "perturbed" (eq. LAF_per) or '
+        '"oracle" (the SLAFT law on the true positions, no estimator). Default: "slaft".',
     )
 
 
@@ -129,8 +131,9 @@ def estimator(t, G, par, bus, meas, nb, ws, c0, d, dX):
 
 
 @inline
-def estimates(X, c0, followers, d, PHAT):
-    """The followers' estimates p̂_i (state columns c0 .. c0+d-1) into their rows of PHAT."""
+def estimates(X, c0, followers, d, P, PHAT):
+    """The followers' estimates p̂_i (state columns c0 .. c0+d-1) into their rows of PHAT
+    (``P``, the true positions, unused)."""
     B = X.shape[2]
     for k in range(followers.shape[0]):
         a = followers[k]

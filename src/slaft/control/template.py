@@ -14,7 +14,8 @@ INPUTS : tuple of str
     :data:`slaft.models.plants.template.COMMANDS`); for each, a kernel ``command_<input>``.
     ``slaft check`` and ``slaft run`` refuse a plant whose ``INPUT`` is not among them.
 STATE : tuple of str
-    Names of its state columns (the first d are used in d-D).
+    Names of its state columns (the first d are used in d-D); empty for a controller
+    without an estimator (then the result has no ``estimate`` and no ``loc_error``).
 Config : pydantic model
     Its ``[controller]`` table, discriminated on ``scheme``.
 
@@ -26,7 +27,11 @@ Python functions
 ----------------
 params(config) -> NamedTuple
     Parameters by name for the compiled kernels.
-initial_state(estimates) -> ndarray (B, n_f, d)
+initial_state(estimates) -> ndarray (B, n_f, len(STATE[:d]))
+step_modes(config, formation, positions, first_order) -> list of (str, float, bool), optional
+    The closed loop's fastest modes at t = 0 (``positions`` (n, d) of every agent;
+    ``first_order``: a velocity command): (what, |λ| [1/s], real).  The engine refuses a
+    ``sim.dt`` for which RK4 is unstable on one of them; without it nothing is checked.
 
 Compiled kernels (``@kernel``; arrays with the run axis last)
 -------------------------------------------------------------
@@ -51,8 +56,9 @@ Arguments shared by the kernels:
 
 workspace(n, B) -> tuple
     Scratch arrays of one block of runs.
-estimates(X, c0, followers, d, PHAT)
-    Write the followers' estimates (state columns c0 ..) into their rows of ``PHAT``.
+estimates(X, c0, followers, d, P, PHAT)
+    Write the followers' estimates (state columns c0 ..) into their rows of ``PHAT``;
+    ``P`` holds the true positions (a controller without an estimator copies them).
 command_<input>(t, T, G, par, bus, meas, nb, ws, CMD)
     The command ``CMD[k, :, b]`` of every follower; ``T`` = (p*, ṗ*, p̈*) of all agents (3, n, 3).
 estimator(t, G, par, bus, meas, nb, ws, c0, d, dX)

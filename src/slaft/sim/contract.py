@@ -268,17 +268,17 @@ def _controller_workspace(pc, n, B):  # type: ignore[no-untyped-def]
     return impl
 
 
-def controller_estimates(pc, X, c0, followers, d, PHAT):  # type: ignore[no-untyped-def]
-    """The controller's ``estimates(X, c0, followers, d, PHAT)``."""
+def controller_estimates(pc, X, c0, followers, d, P, PHAT):  # type: ignore[no-untyped-def]
+    """The controller's ``estimates(X, c0, followers, d, P, PHAT)``."""
     _uncompiled()
 
 
 @overload(controller_estimates, inline="always")
-def _controller_estimates(pc, X, c0, followers, d, PHAT):  # type: ignore[no-untyped-def]
+def _controller_estimates(pc, X, c0, followers, d, P, PHAT):  # type: ignore[no-untyped-def]
     f = component("controller", pc).estimates
 
-    def impl(pc, X, c0, followers, d, PHAT):  # type: ignore[no-untyped-def]
-        f(X, c0, followers, d, PHAT)
+    def impl(pc, X, c0, followers, d, P, PHAT):  # type: ignore[no-untyped-def]
+        f(X, c0, followers, d, P, PHAT)
 
     return impl
 

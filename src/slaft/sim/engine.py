@@ -34,9 +34,8 @@ from .._validate import (
 )
 from ..control import CONTROLLERS, ControllerConfig, ControllerSettings
 from ..errors import SimulationError
-from ..formation.bearing import bearing_laplacian_ff
 from ..formation.graph import Formation
-from ..formation.stress import check_assumption1, stress_blocks
+from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
@@ -397,7 +396,8 @@ def _prepare(
         raise SimulationError(
             f"an initial speed is at or below sim.v_min = {v_min} m/s", key="initial.speeds"
         )
-    _check_step(f, maneuver, initial, controller, sim, first_order=COMMANDS[P.INPUT][1] == 1)
+    _check_step(f, maneuver, initial, C, controller, sim,
+                first_order=COMMANDS[P.INPUT][1] == 1)  # fmt: skip
     sens = f.sensing_edges
     on = stresses != 0
     strs = f.edges[on]
@@ -440,30 +440,25 @@ RK4_STABILITY_RADIUS = 2.96
 
 
 def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditions,
-                c: Any, sim: SimConfig, first_order: bool) -> None:  # fmt: skip
+                C: ModuleType, c: Any, sim: SimConfig, first_order: bool) -> None:  # fmt: skip
     """Refuse a step for which the linearised closed loop at t = 0 is RK4-unstable.
 
-    The estimator error obeys δ̇ = -k_δ L_Bff δ (eq. pos_esti) and the tracking error
-    p̃̇ = -k_p Ω_ff p̃ (a velocity command: the unicycle), p̃̈ = -k_p Ω_ff p̃ - k_v Ω_ff p̃̇
-    (an acceleration: fixed-wing, double integrator): with gains this stiff the
-    run would blow up in its first steps and end with a misleading event.
+    The controller module ``C`` says its closed loop's fastest modes (its optional
+    ``step_modes(config, formation, positions, first_order)`` -> [(what, |λ|, real)];
+    ``first_order``: a velocity command, the unicycle): with gains this stiff the run would
+    blow up in its first steps and end with a misleading event.  A controller without
+    ``step_modes`` is not checked.
     """
-    if f.d * f.n_f > MAX_EIG_SIZE:
+    modes = getattr(C, "step_modes", None)
+    if modes is None or f.d * f.n_f > MAX_EIG_SIZE:
         return
     pos = maneuver.targets(f.nominal, [0.0])[0][0]  # leaders on their targets at t = 0
     pos[f.followers] = initial.positions[0]
-    with np.errstate(all="ignore"):
-        lam_b = float(np.linalg.eigvalsh(bearing_laplacian_ff(f, pos[None])[0])[-1])
-        mu = float(np.linalg.eigvalsh(stress_blocks(f)[3])[-1])
-    # (name, |λ|, limit of |λ|·dt): the symmetric L_Bff and Ω_ff have real modes
-    rates = [("k_δ·λ_max(L_Bff)", c.k_delta * lam_b, RK4_REAL_LIMIT)]
-    if first_order:  # eq. 2D_LAF (a velocity command): first order
-        rates.append(("k_p·λ_max(Ω_ff)", c.k_p * mu, RK4_REAL_LIMIT))
-    else:
-        disc = (c.k_v * mu) ** 2 - 4 * c.k_p * mu
-        root = abs((-c.k_v * mu - complex(disc) ** 0.5) / 2)
-        rates.append(("the fastest root of s² + k_v μ s + k_p μ (μ = λ_max(Ω_ff))", root,
-                      RK4_REAL_LIMIT if disc >= 0 else RK4_STABILITY_RADIUS))  # fmt: skip
+    # (name, |λ|, limit of |λ|·dt): a real mode against the real axis, any other the disc
+    rates = [(what, rate, RK4_REAL_LIMIT if real else RK4_STABILITY_RADIUS)
+             for what, rate, real in modes(c, f, pos, first_order)]  # fmt: skip
+    if not rates:
+        return
     what, rate, limit = max(rates, key=lambda x: x[1] * sim.dt / x[2])
     if np.isfinite(rate) and rate * sim.dt > limit:
         raise SimulationError(
@@ -677,7 +672,7 @@ def simulate(
     seeds: ArrayLike | None = None,
     indices: ArrayLike | None = None,
 ) -> xr.Dataset:
-    """Simulate the SLAFT closed loop (sensor, estimator + controller, plant) of a formation.
+    """Simulate the closed loop (sensor, controller with its estimator, plant) of a formation.
 
     Parameters
     ----------

@@ -82,7 +82,8 @@ def targets(A, dA, ddA, b, db, ddb, r, T):
 @_glue
 def leaders_and_estimates(T, G, X, c0, par, W):
     """Bus rows of the leaders (from the target) and the followers' estimates (from the
-    controller's columns c0 .. of ``X``)."""
+    controller's columns c0 .. of ``X``, or, for a controller without an estimator, from the
+    followers' true positions, which the bus already holds)."""
     D = dim(par)
     n = T.shape[1]
     B = X.shape[2]
@@ -93,14 +94,15 @@ def leaders_and_estimates(T, G, X, c0, par, W):
                     W[B_P, a, c, b] = T[T_P, a, c]
                     W[B_PHAT, a, c, b] = T[T_P, a, c]
                     W[B_VEL, a, c, b] = T[T_V, a, c]
-    controller_estimates(par.controller, X, c0, G.followers, D, W[B_PHAT])
+    controller_estimates(par.controller, X, c0, G.followers, D, W[B_P], W[B_PHAT])
 
 
 @_glue
 def gather(X, T, G, par, W):
-    """The bus: leaders from the target, followers from the plant and the estimator."""
-    leaders_and_estimates(T, G, X, plant_columns(par), par, W)
+    """The bus: followers from the plant, then leaders from the target and the followers'
+    estimates from the controller (the two write disjoint rows)."""
     plant_kinematics(par.plant, X, G.followers, W[B_P], W[B_VEL], W[B_H], W[B_SPD])
+    leaders_and_estimates(T, G, X, plant_columns(par), par, W)
 
 
 @inline

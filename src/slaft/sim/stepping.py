@@ -115,7 +115,8 @@ def simulate_stepping(
     S_p = len(plant.STATE)
     X0 = s.X0[0]
     plant.reset(X0[:, :S_p].copy())
-    phat = np.ascontiguousarray(X0[:, S_p:, None])  # (n_f, d, 1): the estimator's state
+    phat = np.ascontiguousarray(X0[:, S_p:, None])  # (n_f, n_e, 1): the estimator's state
+    n_e = phat.shape[1]  # d, or 0 for a controller without an estimator
     fol = f.followers
     W = np.zeros((loop.N_BUS, n, 3, 1))
     ms = f.sensing_edges.shape[0]
@@ -133,10 +134,10 @@ def simulate_stepping(
     streams = run_streams(*s.keys) if (s.sensor.PURPOSES or s.comm.PURPOSES) else None
     N, re, dt = sim.n_steps, sim.record_every, sim.dt
     t_rec = record_times(sim)
-    recX = np.full((1, t_rec.size, nf, S_p + d), np.nan)
+    recX = np.full((1, t_rec.size, nf, S_p + n_e), np.nan)
     recU = np.full((1, t_rec.size, nf, len(plant.INPUTS)), np.nan)
     status, ev_t, ev = ST_OK, np.nan, (-1, -1)
-    k = [np.zeros((nf, d, 1)) for _ in range(4)]
+    k = [np.zeros((nf, n_e, 1)) for _ in range(4)]
     cmd = np.zeros((nf, 4))
     grid = _grid(maneuver, 0.5 * dt * np.arange(2 * N + 1))
     safety2 = sim.safety_distance**2
@@ -145,12 +146,13 @@ def simulate_stepping(
 
     def bus_at(i_half: int, est: NDArray) -> None:
         loop.targets(*(a[i_half] for a in grid), s.r, T)
-        loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)
         P, V, H, SPD = plant.signals(cmd)
         W[loop.B_P, fol, :d, 0] = P[:, :d]
         W[loop.B_VEL, fol, :d, 0] = V[:, :d]
         W[loop.B_H, fol, :, 0] = H
         W[loop.B_SPD, fol, 0, 0] = SPD
+        loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)  # after P: an estimator-less
+        # controller's estimates are the true positions
 
     def rate(t: float, est: NDArray, out: NDArray) -> None:
         loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)
