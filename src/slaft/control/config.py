@@ -9,12 +9,16 @@ from pydantic import Discriminator, Tag, TypeAdapter, ValidationError
 
 from .._config import error_key, error_message
 from ..errors import SimulationError
-from . import perturbed, slaft
+from . import oracle, perturbed, slaft
 
 __all__ = ["CONTROLLERS", "ControllerConfig", "ControllerSettings"]
 
 #: scheme → controller module (contract: slaft.control.template).
-CONTROLLERS: dict[str, ModuleType] = {slaft.KIND: slaft, perturbed.KIND: perturbed}
+CONTROLLERS: dict[str, ModuleType] = {
+    slaft.KIND: slaft,
+    perturbed.KIND: perturbed,
+    oracle.KIND: oracle,
+}
 
 
 def _scheme(v: Any) -> Any:

@@ -117,6 +117,23 @@ def _check_plant_dimension(src: Source, data: Any) -> None:
                         '"unicycle"')  # fmt: skip
 
 
+def _drop_keys_of_the_file_scheme(data: Any, overridden: set) -> None:
+    """With ``--set controller.scheme=X``, the file's ``[controller]`` keys that scheme X
+    has no use for (``k_delta`` of a scheme without an estimator) are left out; a key set
+    with ``--set`` is always validated (an unknown one is an error)."""
+    table = data.get("controller") if isinstance(data, dict) else None
+    if ("controller", "scheme") not in overridden or not isinstance(table, dict):
+        return
+    from ..control import CONTROLLERS
+
+    module = CONTROLLERS.get(table.get("scheme"))  # type: ignore[arg-type]
+    if module is None:
+        return
+    known = set(module.Config.model_fields)
+    for key in [k for k in table if k not in known and ("controller", k) not in overridden]:
+        del table[key]
+
+
 def parse_scenario(
     text: str,
     *,
@@ -143,6 +160,7 @@ def parse_scenario(
     except Exception:  # pragma: no cover - line numbers are a courtesy, never an obstacle
         lines = {}
     overridden = apply_overrides(data, overrides)
+    _drop_keys_of_the_file_scheme(data, overridden)
     src = Source(label, text, frozenset(overridden), lines)
     check_magnitudes(src, data)
     try:
