@@ -73,6 +73,10 @@ _SUMMARY_ROWS = (
     ("steps", "RK4 steps", ""),
 )
 
+#: Rows of the table a run without an estimator (``localization_skipped``) leaves out.
+_LOCALIZATION_ROWS = ("final_localization_error", "steady_localization_rms", "t_localized",
+                      "rate_bound", "measured_rate")  # fmt: skip
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -535,7 +539,8 @@ def write_trajectories_csv(ds: Any, path: Path) -> None:
     """Long-format CSV of a single-run result: one row per (time, agent).
 
     Columns: ``time, agent, leader, stage, x, y[, z], est_x, est_y[, est_z], target_x, ...,
-    loc_error, track_error, speed`` and the inputs of the run (:data:`CSV_INPUTS`), in SI
+    loc_error, track_error, speed`` (without ``est_*`` and ``loc_error`` for a controller
+    without an estimator) and the inputs of the run (:data:`CSV_INPUTS`), in SI
     units like the NetCDF file; angle columns are in radians and say so (``bank_rad``,
     ``turn_rate_rad_s``).  ``stage`` indexes the result's ``stage_names``.
     """
@@ -552,12 +557,16 @@ def write_trajectories_csv(ds: Any, path: Path) -> None:
         names.append("stage")
         fmts.append("%d")
     for var, prefix in (("position", ""), ("estimate", "est_"), ("target", "target_")):
+        if var not in ds:  # no estimate: a controller without an estimator
+            continue
         vals = ds[var].values.reshape(T * n, d)
         for k, a in enumerate(axes):
             cols.append(vals[:, k])
             names.append(f"{prefix}{a}")
             fmts.append("%.12g")
     for var in ("loc_error", "track_error", "speed"):
+        if var not in ds:
+            continue
         cols.append(ds[var].values.reshape(-1))
         names.append(var)
         fmts.append("%.6e")
@@ -589,14 +598,20 @@ def _summary_table(name: str, summary: dict[str, Any], time_decimals: int | None
             return _fmt(v)
         return f"{v:.{time_decimals}f}"
 
+    no_estimator = summary.get("localization_skipped") is not None
     for key, label, unit in _SUMMARY_ROWS:
         v = summary.get(key)
+        if no_estimator and key in _LOCALIZATION_ROWS:
+            continue
         if key == "verdict":
             text, failed = _verdict_text(summary)
             shown = f"[bold red]{escape(text)}[/]" if failed else escape(text)
             table.add_row(f"[bold red]{label}[/]" if failed else label, shown, unit)
             continue
         text = tfmt(v) if key in ("t_localized", "t_tracked") else _fmt(v)
+        if key == "loc_threshold" and no_estimator:
+            table.add_row("threshold (tracked)", _fmt(summary.get("track_threshold")), unit)
+            continue
         if key == "loc_threshold":
             text = f"{_fmt(v)} / {_fmt(summary.get('track_threshold'))}"
             if summary.get("threshold_rule") == "noise floor":
@@ -637,11 +652,15 @@ _FLOWN = {"speed_min": "lowest speed flown", "speed_max": "highest speed flown",
 
 
 def _verdict_text(summary: dict[str, Any]) -> tuple[str, bool]:
-    """``localized: yes (0.46 m), tracked: NO (0.5 m)`` and whether a verdict is NO."""
+    """``localized: yes (0.46 m), tracked: NO (0.5 m)`` and whether a verdict is NO
+    (``localized: no estimator`` for a controller without one)."""
     parts, failed = [], False
     for key, err in (("localized", "final_localization_error"),
                      ("tracked", "final_tracking_error")):  # fmt: skip
         v = summary.get(key)
+        if key == "localized" and summary.get("localization_skipped") is not None:
+            parts.append("localized: no estimator")
+            continue
         word = "-" if v is None else ("yes" if v else "NO")
         failed |= v is False
         parts.append(f"{key}: {word} ({_fmt(summary.get(err))} m)")

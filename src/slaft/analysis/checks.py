@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..checks import Check, CheckReport
-from ..control import ControllerConfig
+from ..control import CONTROLLERS, ControllerConfig
 from ..formation.bearing import (
     bearing_localizability,
     directed_edges,
@@ -183,7 +183,8 @@ def closed_loop_checks(
     initial : InitialConditions
         One run (the first of a batch is checked).
     controller : ControllerConfig
-        ``k_delta`` (rate bound) and ``k_p`` (Proposition 1) are used.
+        ``k_delta`` (rate bound, sampling period) and ``k_p`` (Proposition 1) are used; a
+        controller without an estimator (no ``STATE``) gets no estimator checks and δ(0) = 0.
     sim : SimConfig
         ``t_end``, ``record_interval`` (target grid), ``pe_window``, ``safety_distance``,
         ``v_min``.
@@ -209,6 +210,10 @@ def closed_loop_checks(
     """
     f = formation
     d, fol = f.d, f.followers
+    # the estimator's checks (sampling period, Theorem 1's rate) need its gain; a controller
+    # without an estimator (no state columns) uses the true positions: δ ≡ 0
+    estimated = bool(CONTROLLERS[controller.kind].STATE)
+    k_delta = getattr(controller, "k_delta", None) if estimated else None
     checks: list[Check] = [
         Check(f"assumption1.{c.name}", c.passed, c.value, c.detail) for c in check_assumption1(f)
     ]
@@ -282,10 +287,9 @@ def closed_loop_checks(
         for p in (sensing, communication)
         if p is not None and hasattr(p, "rate_hz")
     ]
-    if periods:
+    if periods and k_delta is not None:
         lam_max = float(np.linalg.eigvalsh(lff)[:, -1].max())
         period = max(periods)
-        k_delta = controller.k_delta
         num = sampling_number(period, k_delta, lam_max)
         ok = num < SAMPLING_LIMIT
         checks.append(
@@ -308,7 +312,7 @@ def closed_loop_checks(
     window = sim.pe_window
     if t[-1] - t[0] >= window:
         pe = pe_alpha(t, lff, window)
-        gamma = rate_bound(pe.alpha, window, pe.l_bm, controller.k_delta)
+        gamma = None if k_delta is None else rate_bound(pe.alpha, window, pe.l_bm, k_delta)
         checks.append(
             Check(
                 "pe.target",
@@ -317,7 +321,11 @@ def closed_loop_checks(
                 f"PE along the target: min_t λ_min(∫_t^(t+T) L_Bff(p*) dτ) = {pe.alpha:.4g} "
                 f"(T = {window:g} s, worst window at t = {pe.t_worst:.4g} s)"
                 + (
-                    f"; Theorem 1 rate bound γ ≥ {gamma:.3g} 1/s"
+                    (
+                        f"; Theorem 1 rate bound γ ≥ {gamma:.3g} 1/s"
+                        if gamma is not None
+                        else "; no estimator: Theorem 1 does not apply"
+                    )
                     if pe.holds
                     else ": the PE condition fails, the estimator need not converge"
                 )
@@ -342,6 +350,8 @@ def closed_loop_checks(
     _, _, _, om_ff = stress_blocks(f)
     lam_ff = float(np.linalg.eigvalsh(om_ff)[0])
     delta0 = initial.estimates[0] - initial.positions[0]
+    if not estimated:  # the controller uses the true positions
+        delta0 = np.zeros_like(delta0)
     ptilde0 = initial.positions[0] - p0[0][fol]
     if d == 3 and initial.speeds is not None:
         h = initial.headings[0]

@@ -26,6 +26,7 @@ __all__ = [
     "DEFAULT_STEADY_WINDOW",
     "DEFAULT_TRACK_THRESHOLD",
     "NOISE_FLOOR_MULTIPLE",
+    "NO_ESTIMATOR",
     "PE_SAMPLES_PER_WINDOW",
     "edge_availability",
     "formation_from_result",
@@ -43,6 +44,9 @@ PE_SAMPLES_PER_WINDOW = 20
 #: not set) [m].
 DEFAULT_LOC_THRESHOLD = 1e-3
 DEFAULT_TRACK_THRESHOLD = 1e-2
+
+#: ``localization_skipped`` of a run whose controller has no estimator (no ``loc_error``).
+NO_ESTIMATOR = "no estimator: the controller uses the true positions"
 
 #: Unset verdict thresholds are this multiple of the predicted noise floor
 #: (:func:`verdict_thresholds`, docs/results.md "Verdicts").
@@ -224,6 +228,11 @@ def summarize(
         ``steady_window``,
         ``edge_availability`` (mean fraction of the directed sensing edges' samples that were
         taken; 1 for ideal sensing),
+        ``localization_skipped`` (None; for a controller without an estimator — a result
+        without ``loc_error`` — :data:`NO_ESTIMATOR`, and the localization keys
+        ``final_localization_error``, ``steady_localization_rms``, ``t_localized``,
+        ``localized``, ``loc_threshold``, ``noise_floor``, ``measured_rate``,
+        ``rate_bound`` and ``rate_bound_ideal`` are None),
         ``t_localized``, ``t_tracked``, ``localized``, ``tracked`` (the final errors are
         below the thresholds), ``min_neighbor_distance`` (+ ``_pair``, ``_time``),
         ``pe_alpha``, ``pe_window``, ``pe_holds`` (None, with the reason in ``pe_skipped``,
@@ -247,7 +256,7 @@ def summarize(
                          "position and status)")  # fmt: skip
     missing = [k for k in ("nominal", "edges", "leaders", "stresses", "sensing", "sim",
                            "controller", "status") if k not in ds.attrs]  # fmt: skip
-    if missing or "position" not in ds or "loc_error" not in ds:
+    if missing or "position" not in ds or "track_error" not in ds:
         what = ", ".join(missing) or "its variables"
         raise SlaftError(f"summarize() needs a result of slaft.sim.simulate (missing {what})")
     thresholds = _checked(loc_threshold, track_threshold, steady_window, pe_window)
@@ -315,37 +324,45 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     (:func:`~slaft.analysis.envelope.saturation_of`), attributes (``info``), measured
     directed edges (from, to; None for ideal sensing) and sensing settings."""
     fol = f.followers
-    loc = values["loc_error"][:, fol]
+    # a controller without an estimator has no p̂_i: its localization keys are None and
+    # localization_skipped says why
+    estimated = "loc_error" in values
+    loc = values["loc_error"][:, fol] if estimated else None
     trk = values["track_error"][:, fol]
-    loc_max = loc.max(axis=1)
+    loc_max = loc.max(axis=1) if loc is not None else None
     trk_max = trk.max(axis=1)
     pos = values["position"]
     e = f.edges
     k_t, k_e = np.unravel_index(int(np.argmin(dist)), dist.shape)
     window = float(pe_window if pe_window is not None else info.sim["pe_window"])
-    floor = noise_floor(float(sensing.get("noise_deg", 0.0)),
-                        float(sensing.get("velocity_noise", 0.0)),
-                        float(info.controller.get("k_delta", 1.0)),
-                        _target_lengths(values, f, dist))  # fmt: skip
+    k_delta = info.controller.get("k_delta")  # the estimator's gain (None: no estimator)
+    floor = (
+        noise_floor(float(sensing.get("noise_deg", 0.0)),
+                    float(sensing.get("velocity_noise", 0.0)), float(k_delta),
+                    _target_lengths(values, f, dist))
+        if estimated and k_delta is not None
+        else 0.0
+    )  # fmt: skip
     loc_threshold, track_threshold, rule = verdict_thresholds(loc_threshold, track_threshold, floor)
     out: dict[str, Any] = {
         "status": info.status,
         "status_message": info.status_message,
-        "final_localization_error": float(loc_max[-1]),
+        "final_localization_error": float(loc_max[-1]) if loc_max is not None else None,
         "final_tracking_error": float(trk_max[-1]),
         "max_tracking_error": float(trk_max.max()),
         "steady_tracking_rms": steady_rms(t, trk, steady_window),
-        "steady_localization_rms": steady_rms(t, loc, steady_window),
+        "steady_localization_rms": steady_rms(t, loc, steady_window) if estimated else None,
         "steady_window": float(steady_window),
         "edge_availability": _availability(values),
-        "t_localized": _first_time_below(t, loc_max, loc_threshold),
+        "localization_skipped": None if estimated else NO_ESTIMATOR,
+        "t_localized": _first_time_below(t, loc_max, loc_threshold) if estimated else None,
         "t_tracked": _first_time_below(t, trk_max, track_threshold),
-        "loc_threshold": loc_threshold,
+        "loc_threshold": loc_threshold if estimated else None,
         "track_threshold": track_threshold,
-        "noise_floor": floor,
+        "noise_floor": floor if estimated else None,
         "threshold_rule": rule,
         # verdicts: the run ends below the thresholds (False for paper-2d-prism: 2.8 m)
-        "localized": bool(loc_max[-1] < loc_threshold),
+        "localized": bool(loc_max[-1] < loc_threshold) if loc_max is not None else None,
         "tracked": bool(trk_max[-1] < track_threshold),
         "min_neighbor_distance": float(dist[k_t, k_e]),
         "min_neighbor_distance_pair": [int(e[k_e, 0]), int(e[k_e, 1])],
@@ -371,7 +388,6 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     elif f.d * f.n_f > MAX_EIG_SIZE:
         out["pe_skipped"] = f"d·n_f = {f.d * f.n_f} > {MAX_EIG_SIZE} (dense L_Bff not evaluated)"
     if "pe_skipped" not in out:
-        k_delta = info.controller["k_delta"]
         ideal = pe_alpha(t, bearing_laplacian_ff(f, pos), window)
         pe = ideal
         if directed is not None:  # eq. PECondition on the bearings the run had
@@ -379,19 +395,23 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
             if weight is not None:
                 lff = measured_laplacian_ff(f, pos, *directed, np.asarray(weight, dtype=float))
                 pe = pe_alpha(t, lff, window)
+
+        def bound(r: Any) -> float | None:  # Theorem 1's rate (None: no estimator)
+            if k_delta is None:
+                return None
+            return rate_bound(r.alpha if r.holds else 0.0, window, r.l_bm, k_delta)
+
         out.update(
             pe_alpha=pe.alpha,
             pe_window=window,
             pe_holds=bool(pe.holds),
             pe_t_worst=pe.t_worst,
             l_bm=pe.l_bm,
-            rate_bound=rate_bound(pe.alpha if pe.holds else 0.0, window, pe.l_bm, k_delta),
+            rate_bound=bound(pe),
             pe_graph="ideal" if pe is ideal else "measured",
             pe_alpha_ideal=ideal.alpha,
             pe_holds_ideal=bool(ideal.holds),
-            rate_bound_ideal=rate_bound(
-                ideal.alpha if ideal.holds else 0.0, window, ideal.l_bm, k_delta
-            ),
+            rate_bound_ideal=bound(ideal),
         )
     out.setdefault("pe_skipped", None)
     out.setdefault("pe_alpha", None)
@@ -400,10 +420,10 @@ def _summary(t: np.ndarray, values: dict[str, np.ndarray], dist: np.ndarray,
     out.setdefault("rate_bound", None)
     for key in ("pe_graph", "pe_alpha_ideal", "pe_holds_ideal", "rate_bound_ideal"):
         out.setdefault(key, None)
-    delta_f = np.sqrt((loc**2).sum(axis=1))
-    out["measured_rate"] = measured_decay_rate(t, delta_f)
-    if not np.isfinite(out["measured_rate"]):
-        out["measured_rate"] = None
+    out["measured_rate"] = None
+    if loc is not None:
+        rate = measured_decay_rate(t, np.sqrt((loc**2).sum(axis=1)))
+        out["measured_rate"] = rate if np.isfinite(rate) else None
     out["wall_time_s"] = info.wall_time_s
     out["steps"] = info.steps
     out["speed_range"] = _rng(values, "speed")

@@ -33,6 +33,7 @@ __all__ = [
     "attr_json",
     "build_dataset",
     "formation_from_result",
+    "has_estimator",
     "open_result",
     "result_bytes",
     "save_result",
@@ -92,7 +93,10 @@ def build_dataset(
     vel = np.broadcast_to(v_star, (B, R, n, d)).copy()
     pos[:, :, fol] = recX[..., :d]
     c0 = len(plant.STATE)
-    est[:, :, fol] = recX[..., c0 : c0 + d]
+    # a controller without an estimator (no state columns) has no estimate, no loc_error
+    estimated = recX.shape[-1] >= c0 + d
+    if estimated:
+        est[:, :, fol] = recX[..., c0 : c0 + d]
     vel[:, :, fol] = plant.record_velocity(recX, recU)
     # a run that stopped at an event has no state afterwards: leaders' rows too
     stopped = ~np.isfinite(recX).all(axis=(2, 3))  # (B, R)
@@ -111,10 +115,6 @@ def build_dataset(
         "target": (("time", "agent", "axis"), p_star, {"units": "m", "long_name": "target p_i*"}),
         "velocity": (dims3, sq(vel), {"units": "m/s", "long_name": "velocity ṗ_i"}),
         "speed": (dims2, sq(speed), {"units": "m/s", "long_name": "speed v_i"}),
-        "loc_error": (
-            dims2, sq(norm_last(est - pos)),
-            {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
-        ),
         "track_error": (
             dims2, sq(norm_last(pos - p_star)),
             {"units": "m", "long_name": "tracking error ‖p̃_i‖ = ‖p_i - p_i*‖"},
@@ -122,6 +122,13 @@ def build_dataset(
         "stage": (("time",), st.stage, {"long_name": "active stage (index into stage_names)"}),
         "is_leader": (("agent",), f.is_leader.astype(np.int8), {"long_name": "1 for leaders"}),
     }  # fmt: skip
+    if estimated:
+        data["loc_error"] = (
+            dims2, sq(norm_last(est - pos)),
+            {"units": "m", "long_name": "localization error ‖δ_i‖ = ‖p̂_i - p_i‖"},
+        )  # fmt: skip
+    else:
+        del data["estimate"]
     extra = plant.result_variables(recX, recU, star, fol, stopped, speed, vel, plant_config)
     for name, (arr, attrs) in extra.items():
         data[name] = (dims2, sq(arr), attrs)
@@ -322,15 +329,25 @@ DIM_ORDER = ("run", "time", "agent", "sensing_edge", "eig", "axis")
 
 #: What every result has: variable -> its dimensions (without ``run``).
 REQUIRED = {"time": ("time",), "position": ("time", "agent", "axis"),
-            "estimate": ("time", "agent", "axis"), "loc_error": ("time", "agent"),
             "track_error": ("time", "agent")}  # fmt: skip
+
+#: What a result of a controller with an estimator has too (both or neither): variable ->
+#: its dimensions (without ``run``).
+ESTIMATED = {"estimate": ("time", "agent", "axis"), "loc_error": ("time", "agent")}
+
+
+def has_estimator(ds: xr.Dataset) -> bool:
+    """True if the result has the estimate p̂_i (its controller has an estimator; the
+    variables ``estimate`` and ``loc_error``, docs/results.md)."""
+    return "loc_error" in ds.variables
 
 
 def open_result(path: str | Path) -> xr.Dataset:
     """Read a result written by :func:`save_result` (loaded into memory, file closed).
 
-    The file is checked against the result contract (:data:`REQUIRED`: variables and their
-    dimensions, in any order; dimensions are put in :data:`DIM_ORDER`).
+    The file is checked against the result contract (:data:`REQUIRED`, and :data:`ESTIMATED`
+    if it has either of those: variables and their dimensions, in any order; dimensions are
+    put in :data:`DIM_ORDER`).
 
     Raises
     ------
@@ -341,7 +358,10 @@ def open_result(path: str | Path) -> xr.Dataset:
 
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         ds = ds.load()
-    for name, dims in REQUIRED.items():
+    required = dict(REQUIRED)
+    if any(name in ds.variables for name in ESTIMATED):
+        required.update(ESTIMATED)
+    for name, dims in required.items():
         if name not in ds.variables:
             raise SlaftError(f"{path}: not a slaft result (no variable {name!r})")
         have = set(ds[name].dims) - {"run"}

@@ -140,8 +140,11 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
         t = ds["time"].values
         idx = np.searchsorted(t, grid - 1e-9)
         ok = (idx < t.size) & (np.abs(t[np.minimum(idx, t.size - 1)] - grid) <= 1e-9 + 1e-6 * grid)
-        for name in RECORD_VARIABLES:
-            v = ds[name].values  # (B, time, ...)
+        B = ds.sizes["run"]
+        for name, (_, dims) in RECORD_VARIABLES.items():
+            # (B, time, ...); NaN when absent (loc_error: a controller without an estimator)
+            v = (ds[name].values if name in ds
+                 else np.full((B, t.size, *(ds.sizes[d] for d in dims)), np.nan))  # fmt: skip
             out = np.full((v.shape[0], grid.size, *v.shape[2:]), np.nan)
             out[:, ok] = v[:, idx[ok]]
             records[name] = out

@@ -123,6 +123,7 @@ def animation_frames(
     P, E, Tg = arr.position, arr.estimate, arr.target
     c = arr.centroid()[0]
     Q, Qe = P - c, E - c
+    ghosts = "estimate" in r.ds
     Qt = None if Tg is None else Tg - c
     pts = np.concatenate([Q[idx]] + ([] if Qt is None else [Qt[idx]]), axis=1).reshape(-1, d)
     pts = pts[np.isfinite(pts).all(axis=1)]
@@ -186,7 +187,8 @@ def animation_frames(
                     graph_lc.set_segments(np.stack([X[e[:, 0]], X[e[:, 1]]], axis=1))
                     if Qt is not None:
                         target_lc.set_segments(np.stack([Qt[k][e[:, 0]], Qt[k][e[:, 1]]], 1))
-                put(ghost, Qe[k][fol])
+                if ghosts:  # no estimator: no estimates to draw
+                    put(ghost, Qe[k][fol])
                 for line, g in zip(dots, groups, strict=True):
                     put(line, X[g])
                 stamp.set_text(f"t = {r.t[k]:7.2f} s  {r.stage_label(int(r.stage[k]))}")

@@ -8,12 +8,14 @@ topic               schema                      content, one message per record
 ``/scene``          ``foxglove.SceneUpdate``    entities ``aircraft`` (one arrow per agent, red
                                                 leaders, teal followers), ``sensing_edges``
                                                 (lines, blue present / red absent),
-                                                ``estimates`` (translucent spheres at p̂),
+                                                ``estimates`` (translucent spheres at p̂;
+                                                none without an estimator),
                                                 ``target`` (outline of the target formation)
 ``/tf``             ``foxglove.FrameTransforms``  ``world`` → ``uav_<i>`` (position, heading)
 ``/errors``         JSON                        ``t``, ``loc_error``, ``track_error`` (lists
                                                 over agents, m), ``max_loc_error``,
-                                                ``max_track_error`` (followers, m)
+                                                ``max_track_error`` (followers, m); no
+                                                ``*loc_error`` without an estimator
 ``/inputs``         JSON                        ``t`` and every input variable of the run
                                                 (lists over agents, SI; angles in degrees,
                                                 keys ending ``_deg``)
@@ -124,7 +126,8 @@ def mcap_bytes(
     if idx[-1] != ok[-1]:
         idx = np.r_[idx, ok[-1]]
     arr = r.arrays()
-    P3, E3 = _pad3(P), _pad3(arr.estimate)
+    P3 = _pad3(P)
+    E3 = _pad3(arr.estimate) if "estimate" in r.ds else None
     T3 = None if arr.target is None else _pad3(arr.target)
     H = unit_rows(_pad3(arr.velocity), np.array([1.0, 0.0, 0.0]))
     e = topo.edges
@@ -194,13 +197,15 @@ def mcap_bytes(
                 fm.SceneEntity(timestamp=stamp, frame_id="world", id="sensing_edges", lines=[
                     fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineList, points=pts,
                                      colors=cols, thickness=2.0, scale_invariant=True)]),
-                fm.SceneEntity(timestamp=stamp, frame_id="world", id="estimates", spheres=[
-                    fm.SpherePrimitive(pose=fm.Pose(position=vec(E3[k, i]),
-                                                    orientation=fm.Quaternion(w=1.0)),
-                                       size=fm.Vector3(x=0.3 * size, y=0.3 * size,
-                                                       z=0.3 * size), color=ghost_c)
-                    for i in fol]),
             ]  # fmt: skip
+            if E3 is not None:  # no estimator: no estimates entity
+                entities.append(fm.SceneEntity(
+                    timestamp=stamp, frame_id="world", id="estimates", spheres=[
+                        fm.SpherePrimitive(pose=fm.Pose(position=vec(E3[k, i]),
+                                                        orientation=fm.Quaternion(w=1.0)),
+                                           size=fm.Vector3(x=0.3 * size, y=0.3 * size,
+                                                           z=0.3 * size), color=ghost_c)
+                        for i in fol]))  # fmt: skip
             if T3 is not None and e.size:
                 tpts = [pt(T3[k, i]) for pair in e for i in pair]
                 entities.append(fm.SceneEntity(timestamp=stamp, frame_id="world", id="target",

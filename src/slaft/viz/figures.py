@@ -42,6 +42,7 @@ from ..analysis.summary import edge_availability
 from ..errors import SlaftError
 from ..rundir import write_new_file
 from ..sim.results import attr_json as _attr_json
+from ..sim.results import has_estimator
 from ._common import (
     FOLLOWER_COLOR,
     FOLLOWER_EDGE,
@@ -1025,7 +1026,8 @@ def _markevery(T: int, rank: int, count: int = 12) -> tuple[int, int]:
 
 def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> Figure:
     """Localization error ‖δ_i‖ and tracking error ‖p̃_i‖ of the followers over time
-    (Figs. 2D/3D_TrackLocalization_Error), stage windows shaded.
+    (Figs. 2D/3D_TrackLocalization_Error), stage windows shaded; a result without an
+    estimator (no ``loc_error``) has the tracking panel only.
 
     Values below the round-off floor (:func:`roundoff_floor`: 8 ε max‖p‖, where a
     difference of positions has no more digits) are drawn *at* the floor, which is marked as
@@ -1055,14 +1057,17 @@ def plot_errors(ds: xr.Dataset, *, run: int = 0, floor: float | None = None) -> 
     fol = r.followers
     colors = agent_colors(r.is_leader)
     with mpl.rc_context(STYLE):
-        fig = _new_figure((12.0, 4.8))
-        axes = fig.subplots(1, 2)
         spec = [
             ("loc_error", r"$\|\delta_i\| = \|\hat{p}_i - p_i\|$ (m)",
              r"(a) localization error $\|\delta_i\|$"),
             ("track_error", r"$\|\tilde{p}_i\| = \|p_i - p_i^*\|$ (m)",
              r"(b) formation tracking error $\|\tilde{p}_i\|$"),
         ]  # fmt: skip
+        if not has_estimator(r.ds):  # no estimator: the tracking panel only
+            spec = [(spec[1][0], spec[1][1], r"formation tracking error $\|\tilde{p}_i\|$ "
+                     "(no estimator)")]  # fmt: skip
+        fig = _new_figure((12.0, 4.8))  # the width of the header line
+        axes = np.atleast_1d(fig.subplots(1, len(spec)))
         lines: list[Any] = []
         for ax, (var, ylabel, title) in zip(axes, spec, strict=True):
             shade_stages(ax, r)
@@ -1152,11 +1157,15 @@ def plot_compare(datasets: Sequence[xr.Dataset], labels: Sequence[str]) -> Figur
             if fin.size and fin.max() >= 10.0 * fin.min():
                 ax.set_yscale("log")
                 _log_ticks(ax, fin)
+            if not allv:
+                ax.text(0.5, 0.5, "no estimator" if var == "loc_error" else f"no {var}",
+                        transform=ax.transAxes, ha="center", va="center", color="0.4")  # fmt: skip
             ax.axhline(floor, color="0.45", lw=0.7)
             ax.grid(True)
             ax.set_xlabel("time t (s)")
             ax.set_title(title)
-        handles, lab = axes[0].get_legend_handles_labels()
+        # every run has a tracking curve (a run without an estimator has no ‖δ_i‖)
+        handles, lab = axes[1].get_legend_handles_labels()
         fig.legend(handles, lab, loc="outside upper center", ncol=min(3, len(lab)),
                    frameon=False,
                    title=f"errors of {len(runs)} runs (floor {floor:.1e} m)")  # fmt: skip

@@ -169,6 +169,8 @@ def build_view(
     idx = np.unique(np.round(np.linspace(0, last, nf)).astype(np.int64))
     c = arr.centroid()[0] if frame == "centred" else np.zeros_like(P[:, :1])
     Q, Eq = P - c, E - c
+    if "estimate" not in r.ds:  # no estimator: no ghosts (NaN points are not drawn)
+        Eq = np.full_like(Q, np.nan)
     Tq = None if Tg is None else Tg - c
     sens = topo.edges[topo.sensing]
     present = _edge_states(r, idx, topo.edges)[:, topo.sensing]
@@ -186,6 +188,7 @@ def build_view(
     extra = np.stack([np.asarray(r.ds[v].values, float) * f if v in r.ds
                       else np.full((r.t.size, n), np.nan) for v, _, f in inp], axis=-1)  # fmt: skip
     # scene extent (equal axes) over the shown frames
+    ghosts = "estimate" in r.ds
     pts = np.concatenate([Q[idx], Eq[idx]] + ([] if Tq is None else [Tq[idx]]), axis=1)
     pts = pts.reshape(-1, d)
     pts = pts[np.isfinite(pts).all(axis=1)]
@@ -280,7 +283,7 @@ def build_view(
                        hovertemplate=hover, showlegend=False)  # fmt: skip
         init[4].update(mode="markers", marker={"size": 5, "color": FOLLOWER_COLOR,
                        "opacity": 0.35, "symbol": "circle"}, name="estimate p̂ (ghost)",
-                       hoverinfo="skip")  # fmt: skip
+                       hoverinfo="skip", showlegend=ghosts)  # fmt: skip
         j = 5
     else:
         init[0].update(mode="lines", line={"color": _EDGE_PRESENT, "width": 2},
@@ -292,7 +295,8 @@ def build_view(
                                "line": {"width": 1, "color": "#222"},
                                "angle": init[2].marker.angle})  # fmt: skip
         init[3].update(mode="markers", marker={"size": 10, "color": FOLLOWER_COLOR,
-                       "opacity": 0.35}, name="estimate p̂ (ghost)", hoverinfo="skip")  # fmt: skip
+                       "opacity": 0.35}, name="estimate p̂ (ghost)", hoverinfo="skip",
+                       showlegend=ghosts)  # fmt: skip
         j = 4
     if Tq is not None:
         init[j].update(mode="lines", line={"color": _TARGET, "width": 1.5, "dash": "dot"},
