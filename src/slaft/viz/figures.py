@@ -1658,6 +1658,16 @@ def save_figures(
 _JOBS: list[tuple[Any, Sequence[str], int]] = []
 
 
+def _worker_start() -> None:
+    """A forked worker ends at SIGTERM (``Pool.terminate`` at the end of
+    :func:`save_figures`) as multiprocessing expects, not through a handler it inherited
+    (``slaft run``'s raises an exception inside the pool's queue lock: a traceback on
+    stderr and, at worst, a pool that never joins)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _draw_job(k: int) -> list[bytes]:
     make, fmts, dpi = _JOBS[k]
     fig = make()
@@ -1693,7 +1703,7 @@ def _drawn(jobs: list[tuple[str, Any]], fmts: list[str], dpi: int, workers: int,
 
     _JOBS[:] = [(make, fmts, dpi) for _, make in jobs]
     try:
-        with mp.get_context("fork").Pool(workers) as pool:
+        with mp.get_context("fork").Pool(workers, initializer=_worker_start) as pool:
             if progress is not None:
                 progress(jobs[0][0], 0, len(jobs))
             for k, encoded in enumerate(pool.imap(_draw_job, range(len(jobs)))):
