@@ -136,7 +136,14 @@ def test_controller_contract(kind: str) -> None:
     cfg = ControllerConfig(scheme=kind)
     assert isinstance(cfg, C.Config) and cfg.kind == kind
     par = C.params(cfg)
-    assert set(par._fields) >= {"k_delta", "k_p"}
+    assert isinstance(par, C.Params)  # its own record, by name
+    assert all(C.Params is not M.Params for k, M in CONTROLLERS.items() if k != kind)
+    assert "k_p" in par._fields  # the tracking gain every SLAFT command reads
+    # the estimator's columns: d of them (p̂_i), or none (a controller without an estimator)
+    assert len(C.STATE) == 0 or len(C.STATE) >= 3
+    assert C.initial_state(np.zeros((2, 4, 3))).shape == (2, 4, min(len(C.STATE), 3))
+    if C.STATE:
+        assert "k_delta" in par._fields
 
 
 _PAIRS = [(c, p) for c in sorted(CONTROLLERS) for p in sorted(PLANTS)]
@@ -176,8 +183,8 @@ def test_invalid_pair_is_refused(kind: str, plant: str, tmp_path) -> None:
 
 @pytest.mark.parametrize(("kind", "plant"), _VALID)
 def test_every_controller_flies_every_plant(kind: str, plant: str) -> None:
-    """Each pair (controller, plant) whose command kinds match localizes and tracks on the
-    paper study."""
+    """Each pair (controller, plant) whose command kinds match localizes (one without an
+    estimator: tracks) on the paper study."""
     d = PLANTS[plant].DIM
     f = paper_2d_formation() if d == 2 else paper_3d_formation()
     m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()
@@ -185,6 +192,11 @@ def test_every_controller_flies_every_plant(kind: str, plant: str) -> None:
     ds = simulate(f, m, ic, plant=plant, controller=ControllerConfig(scheme=kind),
                   sim=SimConfig(t_end=20.0, dt=0.01, record_interval=0.5))  # fmt: skip
     assert ds.attrs["status"] == "ok" and ds.attrs["plant"] == plant
+    if not CONTROLLERS[kind].STATE:  # no estimator: no localization error, it tracks
+        assert "loc_error" not in ds and "estimate" not in ds
+        trk = ds.track_error.values[:, f.followers].max(axis=1)
+        assert trk[-1] < 1e-2
+        return
     loc = ds.loc_error.values[:, f.followers].max(axis=1)
     assert loc[-1] < 0.2 * loc[0]
 
