@@ -191,3 +191,26 @@ def test_cli_run_and_check_with_the_oracle(tmp_path: Path) -> None:
     assert "\n" not in err and err.startswith("error: controller.k_delta: unknown key")
     with pytest.raises(ScenarioError, match=r"controller\.k_delta"):
         load_scenario("paper-3d", ["controller.scheme=oracle", "controller.k_delta=1"])
+
+
+def test_sweep_over_the_scheme(tmp_path: Path) -> None:
+    """A sweep with ``controller.scheme`` as an axis: the oracle's grid point stores NaN
+    localization values (and record) and its report has no localized share, not 0."""
+    import xarray as xr
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "oracle-axis"\nscenario = "paper-3d"\nseeds = 1\n'
+                    'set = ["sim.t_end=12"]\nrecord = "decimated"\nrecord_interval = 1.0\n\n'
+                    '[[axes]]\nkey = "controller.scheme"\nvalues = ["slaft", "oracle"]\n',
+                    encoding="utf-8")  # fmt: skip
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = json.loads((out / "report.json").read_text(encoding="utf-8"))["points"]
+    by = {r["values"]["controller.scheme"]: r for r in rows}
+    assert by["slaft"]["localized_fraction"] == 1.0 and by["oracle"]["localized_fraction"] is None
+    assert by["oracle"]["successes"] == 1 and by["oracle"]["steady_tracking_rms_median"] > 0
+    with xr.open_zarr(out / "results.zarr") as ds:
+        o = ds.sel({"controller.scheme": "oracle"})
+        assert np.isnan(o["loc_error"].values).all() and np.isnan(o["t_localized"]).all()
+        assert np.isfinite(o["track_error"].values).any()

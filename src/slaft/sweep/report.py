@@ -83,9 +83,12 @@ def sweep_statistics(ds: xr.Dataset) -> list[dict[str, Any]]:
             v = cols[k][g][have]
             row[f"{k}_median"] = _q(v, 0.5)
             row[f"{k}_p90"] = _q(v, 0.9)
-        tl = cols["t_localized"][g][have]
+        # runs without an estimator (controller.scheme = "oracle": no localization values)
+        # neither localize nor fail to: the fraction is over the runs that have an estimate
+        est = np.isfinite(cols["steady_localization_rms"][g][have])
+        tl = cols["t_localized"][g][have][est]
         row["t_localized_median"] = _q(tl, 0.5)
-        row["localized_fraction"] = float(np.isfinite(tl).mean()) if n else None
+        row["localized_fraction"] = float(np.isfinite(tl).mean()) if est.any() else None
         fails: dict[str, int] = {}
         for s in status[g][have]:
             if s != "ok":
