@@ -554,7 +554,7 @@ class ScenarioConfig(_Model):
     )
     sensing: SensorSettings | None = Field(
         default=None,
-        description='The bearing sensor (`kind`, a key of slaft.sim.sensors.SENSORS; a table '
+        description="The bearing sensor (`kind`, a key of slaft.sim.sensors.SENSORS; a table "
         'without `kind` is "sampled", docs/sensing.md). Default: none (the paper\'s ideal, '
         "continuous sensing).",
     )
