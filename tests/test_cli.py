@@ -45,7 +45,14 @@ def invoke(*args: str, **kw: object):
 
 
 # ----------------------------------------------------------------------------- run
-@pytest.mark.parametrize("name", sorted(SHORT))
+# the fast tier runs one 2-D and one 3-D study end to end; the slow tier every bundled one
+_FAST_RUNS = {"paper-2d", "paper-3d"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [n if n in _FAST_RUNS else pytest.param(n, marks=pytest.mark.slow) for n in sorted(SHORT)],
+)
 def test_run_bundled(name: str, tmp_path: Path) -> None:
     out = tmp_path / name
     res = invoke("run", name, "--set", f"sim.t_end={SHORT[name]}", "--out", out)
@@ -451,6 +458,7 @@ def test_compare_two_runs(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- plot
+@pytest.mark.slow
 def test_plot_pdf_and_run_dir_only(tmp_path: Path) -> None:
     res = invoke("run", "gap-2d", "--set", "sim.t_end=2", "--out", tmp_path, "--quiet",
                  "--set", "outputs.figures=false")  # fmt: skip
@@ -485,6 +493,7 @@ def test_plot_redraws_the_figures(tmp_path: Path) -> None:
     assert_one_line_error(invoke("plot", broken), "cannot read the result", None)
 
 
+@pytest.mark.slow
 def test_run_and_plot_write_the_availability_figure_with_sampled_sensing(tmp_path: Path) -> None:
     out = tmp_path / "r"
     res = invoke("run", "paper-3d-realistic", "--set", "sim.t_end=3", "--set",

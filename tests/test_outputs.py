@@ -134,7 +134,7 @@ def test_the_probe_sees_errors(tmp_path: Path) -> None:
     assert any("boom" in e for e in rep["errors"])
 
 
-@pytest.mark.parametrize("name", ["paper-3d", "gap-2d"])
+@pytest.mark.parametrize("name", [pytest.param("paper-3d", marks=pytest.mark.slow), "gap-2d"])
 def test_view_renders_in_chromium(name: str, runs, tmp_path: Path) -> None:
     folder = runs[name]
     res = invoke("view", folder)
@@ -194,6 +194,7 @@ def test_view_structure_edges_and_decimation(runs) -> None:
         build_view(ds, frame="body")
 
 
+@pytest.mark.slow
 def test_view_size_for_ten_agents_over_300_s() -> None:
     # the synthetic 10-agent, 300 s result (0.1 s records) of benchmarks/bench_outputs.py
     import importlib.util
@@ -270,7 +271,8 @@ def test_export_needs_a_format_and_a_run(runs, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("name", "fps", "speed", "count"),
-                         [("gap-2d", 10, 2, 61), ("paper-3d", 5, 4, 16)])  # fmt: skip
+                         [pytest.param("gap-2d", 10, 2, 61, marks=pytest.mark.slow),
+                          ("paper-3d", 5, 4, 16)])  # fmt: skip
 def test_animate_mp4_frames_and_duration(name: str, fps: int, speed: int, count: int,
                                          runs) -> None:  # fmt: skip
     import imageio_ffmpeg

@@ -375,8 +375,10 @@ def test_a_signal_during_the_hold_is_delivered_after_it() -> None:
 
 @pytest.mark.parametrize(
     ("where", "sig", "code", "late"),
-    [("_write_outputs", signal.SIGINT, 130, False), ("commit", signal.SIGINT, 130, True),
-     ("commit", signal.SIGTERM, 143, True), ("_write_outputs", signal.SIGTERM, 143, False)],
+    [("_write_outputs", signal.SIGINT, 130, False),
+     *(pytest.param(*case, marks=pytest.mark.slow) for case in (
+         ("commit", signal.SIGINT, 130, True), ("commit", signal.SIGTERM, 143, True),
+         ("_write_outputs", signal.SIGTERM, 143, False)))],
 )  # fmt: skip
 def test_a_signal_before_or_during_the_swap(where: str, sig: int, code: int, late: bool,
                                             tmp_path: Path, monkeypatch) -> None:  # fmt: skip

@@ -137,6 +137,7 @@ def test_run_equals_single_run(reference: tuple[Path, Path]) -> None:
     np.testing.assert_array_equal(ic0.estimates[1], scn.initial.estimates[0])
 
 
+@pytest.mark.slow
 def test_local_cluster_gives_the_same_store(reference: tuple[Path, Path], tmp_path: Path) -> None:
     f, out = reference
     seen: list[str] = []
@@ -147,6 +148,7 @@ def test_local_cluster_gives_the_same_store(reference: tuple[Path, Path], tmp_pa
     assert_same_runs(comparable(out / "results.zarr"), comparable(tmp_path / "c/results.zarr"))
 
 
+@pytest.mark.slow
 def test_external_scheduler_gives_the_same_store(
     reference: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -199,6 +201,7 @@ def _wait_for_blocks(proc: subprocess.Popen, store: Path, n: int) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_every_run_once(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -449,6 +452,7 @@ if __name__ == "__main__":
 """
 
 
+@pytest.mark.slow
 def test_a_local_cluster_worker_compiles(tmp_path: Path) -> None:
     """A worker of slaft's LocalCluster launches numba's threads and then compiles.  A worker
     whose NUMBA_NUM_THREADS Dask set after its main module imported numba failed that

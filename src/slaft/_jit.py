@@ -34,7 +34,6 @@ from typing import Any
 
 import llvmlite
 import numba
-from numba import njit
 from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
 from numba.core.registry import CPUDispatcher
 
@@ -260,18 +259,18 @@ class Kernel(Compiled):
     """A cached kernel compiled without numba's CPython wrapper (:func:`kernel`).
 
     Compiled code calls it directly.  A call from Python (a test of the kernel) goes to a
-    twin compiled with the wrapper, in this process only (not cached).
+    twin compiled with the wrapper, cached beside the kernels (``twins/``) under the same
+    stamp when the kernel is.
     """
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         twin = self.__dict__.get("_python_twin")
         if twin is None:
-            opts = {
-                k: v
-                for k, v in self.targetoptions.items()
-                if k not in ("no_cpython_wrapper", "nopython")
-            }
-            twin = njit(**opts)(self.py_func)
+            opts = {k: v for k, v in self.targetoptions.items() if k != "no_cpython_wrapper"}
+            twin = Compiled(py_func=self.py_func, locals={}, targetoptions=opts)
+            if self.__dict__.get("_slaft_cache") is not None:
+                mod = self.py_func.__module__
+                twin = twin.cache_in("twins", mod, (mod,))
             self.__dict__["_python_twin"] = twin
         return twin(*args, **kwargs)
 
