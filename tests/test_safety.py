@@ -361,6 +361,48 @@ def test_a_signal_python_drops_is_still_reported(tmp_path: Path, monkeypatch) ->
     assert sys.unraisablehook is hook
 
 
+_HALF_BUILT = """
+import os, signal, sys, time
+from slaft import cli
+
+
+class HalfBuilt:  # a finalizer that fails when __init__ was cut short
+    def __init__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.5)  # the handler raises here, out of __init__
+        self._closed = False
+
+    def __del__(self):
+        if not self._closed:
+            pass
+
+
+real = cli._write_outputs
+
+
+def signalled(*a):
+    HalfBuilt()
+    return real(*a)
+
+
+cli._write_outputs = signalled
+cli.main(sys.argv[1:])
+"""
+
+
+def test_a_finalizer_failing_after_the_signal_prints_nothing(tmp_path: Path) -> None:
+    """Interrupted while an object is built: its failing ``__del__`` adds no traceback to the
+    one line (the signal corpus found h5netcdf's ``File.__del__``), in the ``slaft`` program
+    whose handlers and unraisable hook are its own."""
+    write_base(tmp_path)
+    p = subprocess.run(
+        [sys.executable, "-c", _HALF_BUILT, "run", str(tmp_path / "base.toml"), "--out",
+         str(tmp_path / "out"), "-q"], capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 143, p.stderr
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("error: terminated"), p.stderr
+
+
 def test_a_signal_during_the_hold_is_delivered_after_it() -> None:
     """The hold is a Python-level handler: a signal that another thread takes still waits."""
     done = []

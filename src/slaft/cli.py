@@ -143,6 +143,11 @@ class _Signals:
         if isinstance(info.exc_value, Interrupted | Terminated):
             self.decided = False
             return
+        if self.received is not None:
+            # a finalizer of an object the signal's exception left half-built (e.g.
+            # h5netcdf's File.__del__ before its __init__ set _closed): a consequence of the
+            # interruption, which gets its one line; not a second report
+            return
         self._hook(info)
 
     def install(self) -> dict[int, Any] | None:
