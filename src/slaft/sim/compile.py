@@ -43,7 +43,6 @@ __all__ = [
     "cache_dir",
     "cache_info",
     "compiled",
-    "is_cold",
     "loop_for",
     "loop_options",
 ]
@@ -87,13 +86,6 @@ def loop_for(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
 
 def _entry(parallel: bool) -> str:
     return "run_chunk_parallel" if parallel else "run_chunk"
-
-
-def is_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
-            comm: ModuleType, parallel: bool) -> bool:  # fmt: skip
-    """True if the loop of this combination is neither compiled in this process nor cached
-    on disk (its first run will compile)."""
-    return loop_for(plant, controller, sensor, comm).is_cold(_entry(parallel))
 
 
 def _say(text: str) -> None:
