@@ -29,7 +29,7 @@ from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
 from ..models.plants import PLANTS
 from ..sim.cost import Limits, check_cost, estimate_cost
-from ..sim.engine import InitialConditions, SimConfig, default_v_min
+from ..sim.engine import InitialConditions, SimConfig, check_command_kind, default_v_min
 from .locate import Source
 from .model import Scenario
 from .schema import ScenarioConfig
@@ -282,13 +282,11 @@ class _Builder:
             fits = ", ".join(f'"{k}"' for k, m in PLANTS.items() if m.DIM == d)
             raise self.fail(("plant", "kind"), f'"{kind}" is a {P.DIM}-D plant; a {d}-D '
                             f"scenario uses {fits}")  # fmt: skip
-        C = CONTROLLERS[self.cfg.controller.scheme]
-        if P.INPUT not in C.INPUTS:
+        try:
+            check_command_kind(P, CONTROLLERS[self.cfg.controller.scheme])
+        except SlaftError as exc:  # keyed controller.scheme; say where plant.kind comes from
             where = self.src.where(("plant", "kind"))
-            gives = ", ".join(f'"{c}"' for c in C.INPUTS)
-            raise self.fail(("controller", "scheme"), f'controller "{C.KIND}" cannot drive plant '
-                            f'"{kind}" (plant.kind: {where}): the plant takes "{P.INPUT}" '
-                            f"commands, the controller gives {gives}")  # fmt: skip
+            raise self.fail(("controller", "scheme"), f"{exc} (plant.kind: {where})") from None
         try:
             af = spec.make_airframe()
         except SlaftError as exc:

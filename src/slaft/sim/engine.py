@@ -55,6 +55,7 @@ __all__ = [
     "InitialConditions",
     "PlantKind",
     "SimConfig",
+    "check_command_kind",
     "default_v_min",
     "simulate",
 ]
@@ -351,11 +352,7 @@ def _prepare(
             key="plant",
         )
     C = CONTROLLERS[controller.scheme]
-    if P.INPUT not in C.INPUTS:
-        raise SimulationError(
-            f"controller {controller.scheme!r} cannot drive plant {pc.kind!r} (input {P.INPUT!r})",
-            key="controller.scheme",
-        )
+    check_command_kind(P, C)
     sc = sensor if sensor is not None else SENSORS["ideal"].Config()
     mc = communication if communication is not None else COMMUNICATION["ideal"].Config()
     Sn, M = SENSORS[sc.kind], COMMUNICATION[mc.kind]
@@ -437,6 +434,18 @@ def _rows(sensor: ModuleType, comm: ModuleType, f: Formation, sens: NDArray,
 #: disc |z| ≤ 2.96: a real mode with λ·dt beyond the first, any mode beyond the second grows.
 RK4_REAL_LIMIT = 2.785
 RK4_STABILITY_RADIUS = 2.96
+
+
+def check_command_kind(plant: ModuleType, controller: ModuleType) -> None:
+    """Refuse a controller that gives none of the commands the plant takes (its ``INPUT``
+    among the controller's ``INPUTS``; ``COMMANDS`` in ``models/plants/template.py``)."""
+    if plant.INPUT not in controller.INPUTS:
+        gives = ", ".join(f'"{c}"' for c in controller.INPUTS)
+        raise SimulationError(
+            f'controller "{controller.KIND}" cannot drive plant "{plant.KIND}": the plant takes '
+            f'"{plant.INPUT}" commands, the controller gives {gives}',
+            key="controller.scheme",
+        )
 
 
 def _check_step(f: Formation, maneuver: AffineManeuver, initial: InitialConditions,
