@@ -27,7 +27,7 @@ from ..maneuver.feasibility import feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
-from ..models.plants import PLANTS
+from ..models.plants import PLANTS, dimension_mismatch
 from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import InitialConditions, SimConfig, check_command_kind, default_v_min
 from .locate import Source
@@ -278,10 +278,9 @@ class _Builder:
         spec = self.cfg.plant
         kind = spec.kind or ("unicycle" if d == 2 else "matrix")
         P = PLANTS[kind]
-        if P.DIM != d:
-            fits = ", ".join(f'"{k}"' for k, m in PLANTS.items() if m.DIM == d)
-            raise self.fail(("plant", "kind"), f'"{kind}" is a {P.DIM}-D plant; a {d}-D '
-                            f"scenario uses {fits}")  # fmt: skip
+        why = dimension_mismatch(kind, d)
+        if why is not None:
+            raise self.fail(("plant", "kind"), why)
         try:
             check_command_kind(P, CONTROLLERS[self.cfg.controller.scheme])
         except SlaftError as exc:  # keyed controller.scheme; say where plant.kind comes from

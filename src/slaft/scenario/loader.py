@@ -38,6 +38,7 @@ from pydantic import ValidationError
 from .._validate import long_number_error
 from ..analysis.checks import ADVISORY_CHECKS
 from ..errors import ScenarioError
+from ..models.plants import dimension_mismatch
 from .build import build_scenario
 from .guards import check_key_depth, check_magnitudes
 from .locate import Source, from_validation_error
@@ -109,12 +110,9 @@ def _check_plant_dimension(src: Source, data: Any) -> None:
             data.get("formation"), dict) else None  # fmt: skip
         if isinstance(nominal, list) and nominal and isinstance(nominal[0], list):
             dim = len(nominal[0])
-    if dim == 3 and kind == "unicycle":
-        raise src.error(("plant", "kind"), '"unicycle" is a 2-D plant; a 3-D scenario uses '
-                        '"matrix" or "sixstate"')  # fmt: skip
-    if dim == 2 and kind in ("matrix", "sixstate"):
-        raise src.error(("plant", "kind"), f'"{kind}" is a 3-D plant; a 2-D scenario uses '
-                        '"unicycle"')  # fmt: skip
+    why = dimension_mismatch(kind, dim) if isinstance(kind, str) and dim in (2, 3) else None
+    if why is not None:
+        raise src.error(("plant", "kind"), why)
 
 
 def _drop_keys_of_the_file_scheme(data: Any, overridden: set) -> None:

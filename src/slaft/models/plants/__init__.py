@@ -13,7 +13,7 @@ from pydantic import Discriminator, Tag
 
 from . import double_integrator, matrix, sixstate, unicycle
 
-__all__ = ["PLANTS", "PlantSettings", "get_plant"]
+__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "get_plant"]
 
 #: kind → plant module.
 PLANTS: dict[str, ModuleType] = {
@@ -32,6 +32,17 @@ def get_plant(kind: str) -> ModuleType:
         return PLANTS[kind]
     except KeyError:
         raise SimulationError(f"plant must be one of {sorted(PLANTS)}, got {kind!r}") from None
+
+
+def dimension_mismatch(kind: str, d: int) -> str | None:
+    """Why plant ``kind`` does not fit a d-D scenario, naming the plants that do (None: it
+    fits, or ``kind`` is not registered)."""
+    P = PLANTS.get(kind)
+    if P is None or P.DIM == d:
+        return None
+    fits = [f'"{k}"' for k, m in PLANTS.items() if m.DIM == d]
+    names = fits[0] if len(fits) == 1 else f"{', '.join(fits[:-1])} or {fits[-1]}"
+    return f'"{kind}" is a {P.DIM}-D plant; a {d}-D scenario uses {names}'
 
 
 def _kind(v: Any) -> Any:
