@@ -103,7 +103,7 @@ def target_feasibility(
 def target_sensing_weights(
     formation: Formation, p: NDArray[np.float64], v: NDArray[np.float64], sensing: Any
 ) -> NDArray[np.float64]:
-    """Expected presence of each directed edge (:func:`slaft.formation.directed_edges`) when
+    """Expected presence of each directed edge (:func:`slaft.formation.bearing.directed_edges`) when
     the formation flies the target: (T, E).
 
     An edge i→j is present if ‖e_ij*‖ ≤ ``max_range`` and g_ij*·h_i ≥ cos(``fov_deg``/2)

@@ -239,7 +239,8 @@ def summarize(
         when the record is shorter than T or coarser than T/20), ``l_bm``, ``rate_bound``
         (Theorem 1, docs/clarifications.md §7) on the bearings the run measured
         (``pe_graph`` = ``"measured"``: sampled sensing, each directed edge weighted by its
-        presence, :func:`slaft.formation.measured_laplacian_ff`; ``"ideal"``: every edge) and
+        presence, :func:`slaft.formation.bearing.measured_laplacian_ff`; ``"ideal"``: every
+        edge) and
         ``pe_alpha_ideal``, ``pe_holds_ideal``, ``rate_bound_ideal`` on every sensing edge,
         ``noise_floor`` and ``threshold_rule`` (:func:`verdict_thresholds`),
         ``measured_rate`` (fitted decay of ‖δ_f‖),

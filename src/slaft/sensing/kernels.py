@@ -10,7 +10,7 @@ bearings the first agent measures (``dir_i`` measures the bearing to ``dir_j``),
 messages the first agent receives what the second sends.
 
 Random numbers are not drawn here: the caller passes, for each sample instant, the draws of
-:mod:`slaft.sensing.streams` (a fixed count per instant), so results do not depend on how
+:mod:`slaft.sim.randomness` (a fixed count per instant), so results do not depend on how
 the steps are cut into chunks.
 
 Examples

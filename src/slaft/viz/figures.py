@@ -952,7 +952,7 @@ def plot_eigenvalues(ds: xr.Dataset, *, run: int = 0) -> Figure:
 
 def measured_eigenvalues(ds: xr.Dataset) -> NDArray[np.float64] | None:
     """Eigenvalues (time × q, ascending) of the L_Bff of the bearings a single run measured
-    (:func:`slaft.formation.measured_laplacian_ff`, each directed edge weighted by its
+    (:func:`slaft.formation.bearing.measured_laplacian_ff`, each directed edge weighted by its
     ``edge_present`` averaged over 1 s; docs/sensing.md "The sensing graph a run has"), or
     None without ``edge_present`` (ideal sensing)."""
     if "edge_present" not in ds or "sensing_edge_from" not in ds.coords:
