@@ -37,7 +37,6 @@ import sys
 import tempfile
 import textwrap
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numba
@@ -247,7 +246,7 @@ def bench_throughput(quick: bool) -> None:
     print(f"{'record':14s} {'mode':24s} {'wall [s]':>9s} {'runs/s':>8s} {'loop [s]':>9s} "
           f"{'other [s]':>10s}")  # fmt: skip
     for eig in (True, False):
-        sim = replace(study.sim, record_eigenvalues=eig)
+        sim = study.sim.replace(record_eigenvalues=eig)
         t0 = time.perf_counter()
         ds = _sim(study, ic, sim)
         t_batch = time.perf_counter() - t0

@@ -138,10 +138,10 @@ def test_an_overridden_key_has_no_line() -> None:
 def test_the_line_comes_from_the_key_not_the_message(monkeypatch: pytest.MonkeyPatch) -> None:
     """A lower-layer error whose message names another key is placed by its ``key``."""
 
-    def fake_sim(**kwargs: object) -> SimConfig:
+    def fake_cost_guard(*args: object) -> None:
         raise SimulationError("sim.dt: a message naming another key", key=("sim", "pe_window"))
 
-    monkeypatch.setattr(build_module, "SimConfig", fake_sim)
+    monkeypatch.setattr(build_module, "check_cost", fake_cost_guard)
     text = MINIMAL + "[sim]\ndt = 0.01\npe_window = 5.0\n"
     exc = _error(text)
     assert exc.key == ("sim", "pe_window") and exc.line == 7

@@ -384,7 +384,7 @@ def test_stiff_gains_are_refused() -> None:
 
 def test_bad_setups_raise_simulation_error() -> None:
     f, man = paper_2d_formation(), paper_2d_maneuver()
-    with pytest.raises(SimulationError, match="does not fit a 2-D formation"):
+    with pytest.raises(SimulationError, match=r"^plant\.kind: \"matrix\" is a 3-D plant; a 2-D"):
         simulate(f, man, ic_2d(), plant="matrix")
     with pytest.raises(SimulationError, match="initial.estimates must have shape"):
         simulate(f, man, InitialConditions(FOLLOWERS_2D, np.zeros((2, 2)), np.zeros(3)))

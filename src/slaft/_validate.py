@@ -1,4 +1,6 @@
-"""Input checks, in one place.
+"""Checks of arguments that are not settings (arrays of a formation, a maneuver, initial
+conditions; function options), in one place.  Settings are pydantic models
+(:mod:`slaft._config`).
 
 Each function takes raw user input, returns it clean (a Python number, or a numpy array), and
 raises the given exception type (a :class:`slaft.errors.SlaftError`) with a message naming the
@@ -26,8 +28,6 @@ __all__ = [
     "as_nominal",
     "as_square_matrix",
     "as_vector",
-    "check_bool",
-    "check_choice",
     "check_int",
     "check_number",
     "check_run_name",
@@ -130,30 +130,6 @@ def check_int(
     if le is not None and v > le:
         raise error(f"{name} must be ≤ {le}, got {v}", key=_key(name, key))
     return v
-
-
-def check_bool(
-    x: object, name: str, *, error: type[SlaftError] = SlaftError, key: KeyLike | None = None
-) -> bool:
-    """A boolean (True/False; not 0/1, not a string)."""
-    if not isinstance(x, bool | np.bool_):
-        raise error(f"{name} must be true or false, got {x!r}", key=_key(name, key))
-    return bool(x)
-
-
-def check_choice(
-    x: object,
-    name: str,
-    choices: Sequence[str],
-    *,
-    error: type[SlaftError] = SlaftError,
-    key: KeyLike | None = None,
-) -> str:
-    """One of the given strings."""
-    if not isinstance(x, str) or x not in choices:
-        opts = ", ".join(repr(c) for c in choices)
-        raise error(f"{name} must be one of {opts}, got {x!r}", key=_key(name, key))
-    return x
 
 
 def check_type(x: object, name: str, cls: type | tuple[type, ...], *,

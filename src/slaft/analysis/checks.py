@@ -35,14 +35,14 @@ from ..formation.graph import Formation
 from ..formation.stress import check_assumption1, stress_blocks
 from ..maneuver.feasibility import FeasibilityReport, feasibility
 from ..maneuver.plan import AffineManeuver
-from ..sim.engine import InitialConditions, SimConfig, default_v_min
+from ..sim.config import SimConfig, effective_v_min
+from ..sim.engine import InitialConditions
 from .envelope import target_envelope_checks
 from .theory import SAMPLING_LIMIT, pe_alpha, proposition1, rate_bound, sampling_number
 
 __all__ = [
     "ADVISORY_CHECKS",
     "closed_loop_checks",
-    "effective_v_min",
     "stall_speed",
     "target_feasibility",
     "target_sensing_weights",
@@ -53,11 +53,6 @@ __all__ = [
 #: Proposition 1 is the paper's conservative *sufficient* condition
 #: (docs/clarifications.md, section 8).
 ADVISORY_CHECKS = frozenset({"proposition1", "sampling.period"})
-
-
-def effective_v_min(sim: SimConfig, plant: str) -> float:
-    """The stall speed of a run [m/s]: ``sim.v_min``, or the plant's default."""
-    return float(sim.v_min) if sim.v_min is not None else default_v_min(plant)
 
 
 def target_times(sim: SimConfig) -> NDArray[np.float64]:

@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import close_pairs
-from ..analysis.checks import effective_v_min
 from ..control import CONTROLLERS, ControllerSettings
 from ..errors import ScenarioError, SlaftError, format_key
 from ..formation.graph import Formation
@@ -27,9 +26,17 @@ from ..maneuver.feasibility import feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
-from ..models.plants import PLANTS, dimension_mismatch
+from ..models.plants import PLANTS
+from ..sim.config import SimConfig, effective_v_min
 from ..sim.cost import Limits, check_cost, estimate_cost
-from ..sim.engine import InitialConditions, SimConfig, check_command_kind, default_v_min
+from ..sim.engine import (
+    InitialConditions,
+    check_assumption1_holds,
+    check_command_kind,
+    check_initial_state,
+    check_plant_dimension,
+    velocity_angles,
+)
 from .locate import Source
 from .model import Scenario
 from .schema import ScenarioConfig
@@ -186,12 +193,12 @@ class _Builder:
         if w is None:
             design, w = self.design(r, e, lead)
         f = Formation.from_parts(r, e, lead, w, es if es.size else None)
-        rep = check_assumption1(f)
-        if not rep.ok:
-            bad = rep.failed[0]
-            what = "the designed stress" if design is not None else "the given stresses"
-            raise self.fail((*F, "stresses"), f"{what} violate Assumption 1 ({bad.name}): "
-                            f"{bad.detail}")  # fmt: skip
+        try:
+            check_assumption1_holds(
+                f, "the designed stress" if design is not None else "the given stresses"
+            )
+        except SlaftError as exc:  # keyed formation.stresses
+            raise self.place(exc, ()) from None
         return f, design
 
     def design(self, r: NDArray, e: NDArray, lead: list[int]) -> tuple[StressDesign, NDArray]:
@@ -275,12 +282,12 @@ class _Builder:
             raise self.place(exc, M, rename={("d",): ("dim",)}) from None
 
     def plant(self, d: int) -> tuple[str, Airframe]:
-        spec = self.cfg.plant
-        kind = spec.kind or ("unicycle" if d == 2 else "matrix")
-        P = PLANTS[kind]
-        why = dimension_mismatch(kind, d)
-        if why is not None:
-            raise self.fail(("plant", "kind"), why)
+        spec = self.cfg.plant  # its kind defaults by dimension (ScenarioConfig)
+        P = PLANTS[spec.kind]
+        try:
+            check_plant_dimension(P, d)
+        except SlaftError as exc:  # keyed plant.kind
+            raise self.place(exc, ()) from None
         try:
             check_command_kind(P, CONTROLLERS[self.cfg.controller.scheme])
         except SlaftError as exc:  # keyed controller.scheme; say where plant.kind comes from
@@ -290,16 +297,10 @@ class _Builder:
             af = spec.make_airframe()
         except SlaftError as exc:
             raise self.place(exc, ("plant",)) from None
-        return kind, af
+        return spec.kind, af
 
     def controller(self) -> ControllerSettings:
         return self.cfg.controller  # validated by the component's own config
-
-    def sim(self) -> SimConfig:
-        try:
-            return SimConfig(**self.cfg.sim.model_dump())
-        except SlaftError as exc:  # keyed "sim.<name>"
-            raise self.place(exc, (), default=("sim",)) from None
 
     def sampled(self, sim: SimConfig, f: Formation) -> tuple[Any, Any]:
         """The [sensing] / [communication] tables, their timing checked against sim.dt and
@@ -364,11 +365,10 @@ class _Builder:
             raise self.place(exc, (), default=("sim",)) from None
 
     def check_speed(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str) -> None:
-        if sim.v_min is not None:
-            vmin, origin = float(sim.v_min), f"sim.v_min = {sim.v_min:g} m/s"
-        else:
-            vmin = default_v_min(plant)
-            origin = f"sim.v_min = {vmin:g} m/s (the default of plant {plant!r})"
+        vmin = effective_v_min(sim, plant)
+        origin = f"sim.v_min = {vmin:g} m/s"
+        if sim.v_min is None:
+            origin += f" (the default of plant {plant!r})"
         if vmin <= 0:
             return
         try:
@@ -393,7 +393,7 @@ class _Builder:
             raise self.fail(("maneuver",), f"the desired positions of neighbours {i} and {j} "
                             f"coincide at t = {rep.min_distance_time:.3g} s")  # fmt: skip
 
-    def initial(self, f: Formation, man: AffineManeuver, plant: str, v_min: float
+    def initial(self, f: Formation, man: AffineManeuver, sim: SimConfig, plant: str
                 ) -> InitialConditions:  # fmt: skip
         spec = self.cfg.initial
         I: Loc = ("initial",)
@@ -428,6 +428,7 @@ class _Builder:
                 est = est + spec.estimate_offset_std * rng.standard_normal(est.shape)
         speed0 = np.linalg.norm(v0, axis=-1)
         at_rest = speed0 <= 1e-9
+        beta0, alpha0 = velocity_angles(v0)  # the target's, where not given
         if spec.headings_deg is not None:
             beta = np.radians(self.vector((*I, "headings_deg"), spec.headings_deg, nf,
                                           f"one per follower {fol.tolist()}"))  # fmt: skip
@@ -436,7 +437,7 @@ class _Builder:
             raise self.fail((*I, "headings_deg"), f"the target of follower {k} is at rest at "
                             "t = 0: give initial.headings_deg")  # fmt: skip
         else:
-            beta = np.arctan2(v0[:, 1], v0[:, 0])
+            beta = beta0
         speeds = None
         if d == 2:
             for key in ("flight_path_deg", "speeds"):
@@ -452,33 +453,22 @@ class _Builder:
                 raise self.fail((*I, "flight_path_deg"), "the target is at rest at t = 0: give "
                                 "initial.flight_path_deg")  # fmt: skip
             else:
-                alpha = np.arcsin(np.clip(v0[:, 2] / np.maximum(speed0, 1e-300), -1, 1))
+                alpha = alpha0
             if spec.speeds is not None:
                 speeds = self.vector((*I, "speeds"), spec.speeds, nf, "one per follower")
-                if np.any(speeds <= 0):
-                    raise self.fail((*I, "speeds"), "speeds must be positive")
             elif at_rest.any():
                 raise self.fail((*I, "speeds"), "the target is at rest at t = 0: give "
                                 "initial.speeds")  # fmt: skip
             else:
                 speeds = speed0
-            slow = np.flatnonzero(speeds <= v_min)
-            if slow.size:
-                k = int(slow[0])
-                raise self.fail(
-                    (*I, "speeds"), f"follower {int(fol[k])} starts at {speeds[k]:.3g} m/s, at or "
-                    f"below the stall speed sim.v_min = {v_min:g} m/s",
-                )  # fmt: skip
-            amax = self.cfg.sim.alpha_max_deg
-            if np.any(np.abs(np.degrees(alpha)) >= amax):
-                raise self.fail((*I, "flight_path_deg"), f"an initial flight-path angle is beyond "
-                                f"±{amax:g}° (sim.alpha_max_deg)")  # fmt: skip
             heads = np.stack([alpha, beta], -1)
         try:
-            return InitialConditions(pos, est, heads, speeds)
+            init = InitialConditions(pos, est, heads, speeds)
+            check_initial_state(f, init, sim, effective_v_min(sim, plant))
         except SlaftError as exc:  # keyed "initial.<name>"
             heads = ("initial", "headings_deg" if f.d == 2 else "flight_path_deg")
             raise self.place(exc, (), default=I, rename={("initial", "headings"): heads}) from None
+        return init
 
     def build(self, *, name: str, text: str, path: Path | None,
               overrides: tuple[str, ...]) -> Scenario:  # fmt: skip
@@ -486,11 +476,11 @@ class _Builder:
         man = self.maneuver(f.d)
         plant, af = self.plant(f.d)
         ctrl = self.controller()
-        sim = self.sim()
+        sim = self.cfg.sim
         sensing, communication = self.sampled(sim, f)
         self.check_cost(f, plant, sim)  # before the checks that sample [0, t_end]
         self.check_speed(f, man, sim, plant)
-        init = self.initial(f, man, plant, effective_v_min(sim, plant))
+        init = self.initial(f, man, sim, plant)
         return Scenario(
             name=name, text=text, path=path, config=self.cfg, formation=f, maneuver=man,
             plant=plant, airframe=af, controller=ctrl, sim=sim, initial=init, design=design,

@@ -44,7 +44,7 @@ from .guards import check_key_depth, check_magnitudes
 from .locate import Source, from_validation_error
 from .model import Scenario
 from .overrides import apply_overrides
-from .schema import ScenarioConfig
+from .schema import ScenarioConfig, scenario_dim
 from .sources import bundled_scenarios, read_scenario_file, resolve_scenario
 from .toml_lines import key_lines
 from .writer import replace_stresses
@@ -104,12 +104,7 @@ def _check_plant_dimension(src: Source, data: Any) -> None:
     3-D file is no key of the 2-D unicycle) are reported."""
     plant = data.get("plant") if isinstance(data, dict) else None
     kind = plant.get("kind") if isinstance(plant, dict) else None
-    dim = data.get("dim")
-    if dim is None:
-        nominal = (data.get("formation") or {}).get("nominal") if isinstance(
-            data.get("formation"), dict) else None  # fmt: skip
-        if isinstance(nominal, list) and nominal and isinstance(nominal[0], list):
-            dim = len(nominal[0])
+    dim = scenario_dim(data)
     why = dimension_mismatch(kind, dim) if isinstance(kind, str) and dim in (2, 3) else None
     if why is not None:
         raise src.error(("plant", "kind"), why)

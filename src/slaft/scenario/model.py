@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.checks import closed_loop_checks, effective_v_min, target_feasibility
+from ..analysis.checks import closed_loop_checks, target_feasibility
 from ..analysis.checks import target_times as _target_times
 from ..checks import CheckReport
 from ..control import ControllerSettings
@@ -17,7 +17,8 @@ from ..formation.graph import Formation
 from ..maneuver.feasibility import FeasibilityReport
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
-from ..sim.engine import InitialConditions, SimConfig, simulate
+from ..sim.config import SimConfig, effective_v_min
+from ..sim.engine import InitialConditions, simulate
 from ..sim.results import tag_scenario
 from .schema import ScenarioConfig
 from .sources import description

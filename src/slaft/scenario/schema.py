@@ -38,8 +38,9 @@ from .._config import ConfigModel
 from .._validate import _RUN_NAME
 from ..analysis.summary import DEFAULT_STEADY_WINDOW
 from ..control import CONTROLLERS, ControllerSettings
-from ..models.plants import PLANTS, PlantSettings
+from ..models.plants import PLANTS, PlantSettings, default_kind
 from ..sim.communication import COMMUNICATION, CommunicationSettings
+from ..sim.config import SimConfig
 from ..sim.sensors import SENSORS, SensorSettings
 
 __all__ = [
@@ -56,8 +57,8 @@ __all__ = [
     "ScalingStage",
     "ScenarioConfig",
     "ShearStage",
-    "SimSpec",
     "TranslationStage",
+    "scenario_dim",
     "scenario_json_schema",
 ]
 
@@ -354,69 +355,8 @@ class InitialSpec(_Model):
     )
 
 
-# ----------------------------------------------------------------------------- sim, outputs
-class SimSpec(_Model):
-    """``[sim]``: run settings (mirrors SimConfig)."""
-
-    t_end: float = Field(default=170.0, gt=0, description="Final time [s]. Default: 170.")
-    dt: float = Field(default=0.01, gt=0, description="Fixed RK4 step [s]. Default: 0.01.")
-    record_interval: float = Field(
-        default=0.1,
-        gt=0,
-        description="Time between recorded samples [s] (>= dt, rounded to a multiple of "
-        "dt). Default: 0.1.",
-    )
-    safety_distance: float = Field(
-        default=0.5,
-        gt=0,
-        description="Neighbours closer than this end the run with status collision [m]; also "
-        "ι of Proposition 1. Default: 0.5.",
-    )
-    v_min: float | None = Field(
-        default=None,
-        ge=0,
-        description="Stall speed [m/s]: a run ends with status stall at or below it, and the "
-        "maneuver's desired speed must stay above it. Default: 0 for the unicycle (not "
-        "checked along the maneuver), 3 for the fixed-wing plants.",
-    )
-    alpha_max_deg: float = Field(
-        default=85.0,
-        gt=0,
-        le=89,
-        description="|Flight-path angle| that ends a 3-D run with status singular [deg]. "
-        "Default: 85.",
-    )
-    method: Literal["rk4", "solve_ivp"] = Field(
-        default="rk4",
-        description='"rk4" (compiled fixed step) or "solve_ivp" (scipy DOP853, for accuracy '
-        'studies). Default: "rk4".',
-    )
-    rtol: float = Field(default=1e-9, gt=0, description="solve_ivp relative tolerance [1].")
-    atol: float = Field(default=1e-9, gt=0, description="solve_ivp absolute tolerance.")
-    pe_window: float = Field(
-        default=10.0,
-        gt=0,
-        description="Window T of the PE condition (eq. PECondition) [s]. Default: 10.",
-    )
-    record_eigenvalues: bool | None = Field(
-        default=None,
-        description="Record the eigenvalues of L_Bff(t) at every record step (only when "
-        "d·n_f ≤ 300). Default: single runs yes, batches (Python API, sweeps) no.",
-    )
-    chunk_steps: int = Field(
-        default=5000,
-        ge=1,
-        description="Steps per compiled chunk (progress is reported between chunks). "
-        "Default: 5000.",
-    )
-    seed: int = Field(
-        default=0,
-        ge=0,
-        description="Seed of the run's random streams (sensing noise, dropout, messages); a "
-        "run's key is (seed, index). Default: 0.",
-    )
-
-
+# ----------------------------------------------------------------------------- analysis, outputs
+# [sim] is the run settings' own model, slaft.sim.config.SimConfig (defined once).
 class AnalysisSpec(ConfigModel):
     """``[analysis]``: settings of the summary."""
 
@@ -530,24 +470,19 @@ class ScenarioConfig(_Model):
     @model_validator(mode="before")
     @classmethod
     def _default_plant_kind(cls, data: Any) -> Any:
-        """``[plant] kind`` defaults by dimension (2-D "unicycle", 3-D "matrix")."""
+        """``[plant] kind`` defaults by dimension (:func:`slaft.models.plants.default_kind`)."""
         if not isinstance(data, dict):
             return data
         plant = data.get("plant", {})
         if isinstance(plant, dict) and "kind" not in plant:
-            dim = data.get("dim")
-            if dim not in (2, 3):
-                nominal = (data.get("formation") or {}).get("nominal") if isinstance(
-                    data.get("formation"), dict) else None  # fmt: skip
-                row = nominal[0] if isinstance(nominal, list) and nominal else None
-                dim = len(row) if isinstance(row, list) else 2
-            data = {**data, "plant": {**plant, "kind": "matrix" if dim == 3 else "unicycle"}}
+            kind = default_kind(scenario_dim(data) or 2)
+            data = {**data, "plant": {**plant, "kind": kind}}
         return data
 
     initial: InitialSpec = Field(
         default_factory=InitialSpec, description="Follower initial conditions."
     )
-    sim: SimSpec = Field(default_factory=SimSpec, description="Simulation settings.")
+    sim: SimConfig = Field(default_factory=SimConfig, description="Simulation settings.")
     outputs: OutputsSpec = Field(default_factory=OutputsSpec, description="Outputs of `slaft run`.")
     limits: LimitsSpec = Field(
         default_factory=LimitsSpec, description="Cost guards of `slaft run`."
@@ -567,6 +502,19 @@ class ScenarioConfig(_Model):
     analysis: AnalysisSpec = Field(
         default_factory=AnalysisSpec, description="Settings of the summary."
     )
+
+
+def scenario_dim(data: Any) -> int | None:
+    """The dimension of unvalidated scenario data: ``dim`` (None if it is not 2 or 3), else
+    the number of coordinates of the first row of ``formation.nominal`` (None if none)."""
+    if not isinstance(data, dict):
+        return None
+    if "dim" in data:
+        return data["dim"] if data["dim"] in (2, 3) else None
+    formation = data.get("formation")
+    nominal = formation.get("nominal") if isinstance(formation, dict) else None
+    row = nominal[0] if isinstance(nominal, list) and nominal else None
+    return len(row) if isinstance(row, list) else None
 
 
 def scenario_json_schema() -> dict[str, Any]:

@@ -24,9 +24,8 @@ from __future__ import annotations
 from typing import Literal, NamedTuple
 
 from pydantic import BaseModel, Field, model_validator
-from pydantic_core import InitErrorDetails, PydanticCustomError, ValidationError
 
-from .._config import ConfigModel
+from .._config import ConfigModel, keyed_error
 from ..errors import SimulationError
 
 __all__ = ["CommunicationConfig", "SampleTiming", "SensingConfig", "instants", "steps_of"]
@@ -83,14 +82,6 @@ def _timing(table: str, rate_hz: float | None, latency_s: float, dt: float) -> S
     return SampleTiming(n_per, n_lat, n_lat // n_per + 1)
 
 
-def _keyed(model: BaseModel, key: str, kind: str, msg: str) -> ValidationError:
-    """A validation error located at ``key`` of ``model`` (so the loader names the key)."""
-    err = PydanticCustomError(kind, msg)
-    return ValidationError.from_exception_data(
-        type(model).__name__, [InitErrorDetails(type=err, loc=(key,), input=getattr(model, key))]
-    )
-
-
 def _needs_rate(model: BaseModel, table: str, keys: tuple[str, ...], why: str) -> None:
     """A keyed validation error for the first key set away from its default without a rate."""
     for key in keys:
@@ -98,7 +89,7 @@ def _needs_rate(model: BaseModel, table: str, keys: tuple[str, ...], why: str) -
         if val != type(model).model_fields[key].default:
             shown = f'"{val}"' if isinstance(val, str) else f"{val:g}"
             msg = f"{table}.{key} = {shown} needs {table}.rate_hz ({why})"
-            raise _keyed(model, key, "needs_rate", msg)
+            raise keyed_error(model, key, "needs_rate", msg)
 
 
 class SensingConfig(ConfigModel):
@@ -180,7 +171,7 @@ class SensingConfig(ConfigModel):
             )
         p, L = self.dropout, self.burst_length
         if L > 1 and p > 0 and p > L / (1 + L):
-            raise _keyed(
+            raise keyed_error(
                 self,
                 "dropout",
                 "burst",

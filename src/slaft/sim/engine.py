@@ -24,25 +24,18 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import ValidationError
 
 from .._config import error_key, error_message
-from .._validate import (
-    as_finite_array,
-    check_bool,
-    check_choice,
-    check_int,
-    check_number,
-    check_type,
-)
+from .._validate import as_finite_array, check_int, check_number, check_type
 from ..control import CONTROLLERS, ControllerConfig, ControllerSettings
 from ..errors import SimulationError
 from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
-from ..models.fixedwing import ALPHA_SINGULAR
-from ..models.plants import PLANTS, get_plant
+from ..models.plants import PLANTS, default_kind, dimension_mismatch, get_plant
 from ..models.plants.template import COMMANDS
 from .communication import COMMUNICATION
 from .compile import compiled, loop_for, loop_options, notice_if_cold
+from .config import SimConfig, effective_v_min
 from .cost import check_memory, estimate_cost
 from .randomness import run_keys, run_streams
 from .results import MAX_EIG_SIZE, Record, build_dataset
@@ -55,116 +48,15 @@ __all__ = [
     "InitialConditions",
     "PlantKind",
     "SimConfig",
+    "check_assumption1_holds",
     "check_command_kind",
-    "default_v_min",
+    "check_initial_state",
+    "check_plant_dimension",
     "simulate",
+    "velocity_angles",
 ]
 
 PlantKind = Literal["unicycle", "matrix", "sixstate", "double-integrator"]
-
-
-def default_v_min(plant: str) -> float:
-    """Default ``SimConfig.v_min`` of a plant (its ``V_MIN``: 0 for the unicycle, 3 m/s for
-    the fixed-wing plants)."""
-    return float(get_plant(plant).V_MIN)
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """Run settings.
-
-    Parameters
-    ----------
-    t_end : float
-        Final time [s].
-    dt : float
-        Fixed RK4 step [s] (the paper's studies: 0.01 in 2-D, 0.005 in 3-D).
-    record_interval : float
-        Decimation of the record [s] (rounded to a multiple of ``dt``).
-    safety_distance : float
-        Neighbours closer than this end the run with status ``collision`` [m].
-    v_min : float or None
-        Speed at or below which the run ends with status ``stall`` [m/s].  Default: 0 for the
-        unicycle (a fixed-wing cannot fly backwards), 3 m/s for the fixed-wing plants.
-    alpha_max_deg : float
-        |flight-path angle| at which a 3-D run ends with status ``singular`` [deg].
-    method : {"rk4", "solve_ivp"}
-        Fixed-step compiled RK4 (default) or scipy's adaptive ``solve_ivp`` (single runs,
-        for accuracy studies; events are checked at record times only).
-    rtol, atol : float
-        Tolerances of ``solve_ivp``.
-    pe_window : float
-        Window T of eq. PECondition used by the summary [s].
-    record_eigenvalues : bool or None
-        Record the eigenvalues of L_Bff(t) at every record step (variable ``eig_LBff``; only
-        when d·n_f ≤ 300).  Default (None): single runs yes, batches no (a batch spends most
-        of its post-processing here).
-    chunk_steps : int
-        Steps per compiled chunk (progress is reported between chunks).
-    seed : int
-        Seed of the run's random streams (non-negative; a run's key is (seed, index),
-        ``slaft.sim.randomness``).  The ideal components draw nothing.
-    """
-
-    t_end: float = 170.0
-    dt: float = 0.01
-    record_interval: float = 0.1
-    safety_distance: float = 0.5
-    v_min: float | None = None
-    alpha_max_deg: float = 85.0
-    method: Literal["rk4", "solve_ivp"] = "rk4"
-    rtol: float = 1e-9
-    atol: float = 1e-9
-    pe_window: float = 10.0
-    record_eigenvalues: bool | None = None
-    chunk_steps: int = 5000
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        err = SimulationError
-        for name in ("t_end", "dt", "record_interval", "safety_distance", "pe_window"):
-            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
-            object.__setattr__(self, name, val)
-        if self.dt > self.t_end:
-            raise SimulationError(
-                f"sim.dt = {self.dt} is larger than sim.t_end = {self.t_end}", key="sim.dt"
-            )
-        if self.record_interval < self.dt:
-            raise SimulationError(
-                f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}",
-                key="sim.record_interval",
-            )
-        if self.v_min is not None:
-            object.__setattr__(self, "v_min", check_number(self.v_min, "sim.v_min", ge=0,
-                                                           error=err))  # fmt: skip
-        a_max = float(np.rad2deg(ALPHA_SINGULAR))
-        alpha = check_number(self.alpha_max_deg, "sim.alpha_max_deg", gt=0, le=a_max, error=err)
-        object.__setattr__(self, "alpha_max_deg", alpha)
-        check_choice(self.method, "sim.method", ("rk4", "solve_ivp"), error=err)
-        for name in ("rtol", "atol"):
-            val = check_number(getattr(self, name), f"sim.{name}", gt=0, error=err)
-            object.__setattr__(self, name, val)
-        if self.record_eigenvalues is not None:  # None: single runs yes, batches no
-            check_bool(self.record_eigenvalues, "sim.record_eigenvalues", error=err)
-        check_int(self.chunk_steps, "sim.chunk_steps", ge=1, error=err)
-        check_int(self.seed, "sim.seed", ge=0, error=err)
-        if self.t_end / self.dt > 2**62:
-            raise SimulationError(f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is "
-                                  "out of range", key="sim.t_end")  # fmt: skip
-
-    def as_dict(self) -> dict[str, object]:
-        """The settings as a JSON-ready dict."""
-        return asdict(self)
-
-    @property
-    def n_steps(self) -> int:
-        """Number of RK4 steps."""
-        return round(self.t_end / self.dt)
-
-    @property
-    def record_every(self) -> int:
-        """Steps between records."""
-        return max(1, round(self.record_interval / self.dt))
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,18 +164,28 @@ class InitialConditions:
             raise SimulationError(
                 "the target is at rest at t = 0: give initial headings and speeds explicitly"
             )
-        if f.d == 2:
-            head = np.broadcast_to(np.arctan2(v0[:, 1], v0[:, 0]), (B, f.n_f)).copy()
+        be, al = velocity_angles(v0)
+        if al is None:
+            head = np.broadcast_to(be, (B, f.n_f)).copy()
             spd = None
         else:
-            al = np.arcsin(np.clip(v0[:, 2] / speed, -1, 1))
-            be = np.arctan2(v0[:, 1], v0[:, 0])
             head = np.broadcast_to(np.stack([al, be], -1), (B, f.n_f, 2)).copy()
             spd = np.broadcast_to(speed, (B, f.n_f)).copy()
         if batch is None:
             pos, est, head = pos[0], est[0], head[0]
             spd = None if spd is None else spd[0]
         return cls(pos, est, head, spd)
+
+
+def velocity_angles(v: NDArray[np.float64]) -> tuple[NDArray, NDArray | None]:
+    """The heading along velocities ``v`` (n, d) [rad]: β = atan2(v_y, v_x) (2-D: θ), and in
+    3-D the flight-path angle α = asin(v_z / |v|) (None in 2-D).  The initial headings of a
+    run that gives none (:meth:`InitialConditions.from_target`, a scenario's ``[initial]``)."""
+    beta = np.arctan2(v[:, 1], v[:, 0])
+    if v.shape[1] == 2:
+        return beta, None
+    speed = np.linalg.norm(v, axis=-1)
+    return beta, np.arcsin(np.clip(v[:, 2] / np.maximum(speed, 1e-300), -1, 1))
 
 
 @dataclass
@@ -313,7 +215,7 @@ class _Setup:
 
 def _plant_config(plant: Any, airframe: Airframe | None, d: int) -> Any:
     if plant is None or isinstance(plant, str):
-        kind = plant or ("unicycle" if d == 2 else "matrix")
+        kind = plant or default_kind(d)
         af = asdict(airframe) if airframe is not None else {}
         try:
             return get_plant(kind).Config(kind=kind, **af)
@@ -344,13 +246,7 @@ def _prepare(
     f = formation
     pc = _plant_config(plant, airframe, f.d)
     P = get_plant(pc.kind)
-    if f.d != P.DIM:
-        raise SimulationError(
-            f"plant {pc.kind!r} does not fit a {f.d}-D formation (2-D plants: "
-            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 2)}, 3-D: "
-            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 3)})",
-            key="plant",
-        )
+    check_plant_dimension(P, f.d)
     C = CONTROLLERS[controller.scheme]
     check_command_kind(P, C)
     sc = sensor if sensor is not None else SENSORS["ideal"].Config()
@@ -361,10 +257,7 @@ def _prepare(
             f"maneuver is {maneuver.d}-D but the formation is {f.d}-D", key="maneuver"
         )
     stresses = f.require_stresses()
-    report = check_assumption1(f)
-    if not report.ok:
-        bad = report.failed[0]
-        raise SimulationError(f"Assumption 1 fails ({bad.name}): {bad.detail}")
+    check_assumption1_holds(f)
     B, nf, d = initial.positions.shape
     if (nf, d) != (f.n_f, f.d):
         raise SimulationError(
@@ -376,11 +269,8 @@ def _prepare(
         raise SimulationError(
             "sim.method = 'solve_ivp' runs one run at a time (batch = 1)", key="sim.method"
         )
-    if d == 3 and np.any(np.abs(initial.headings[..., 0]) >= np.deg2rad(sim.alpha_max_deg)):
-        raise SimulationError(
-            f"an initial flight-path angle is beyond ±{sim.alpha_max_deg}° (sim.alpha_max_deg)",
-            key="initial.headings",
-        )
+    v_min = effective_v_min(sim, pc.kind)
+    check_initial_state(f, initial, sim, v_min)
     X0 = np.concatenate(
         [
             P.initial_state(initial.positions, initial.headings, initial.speeds),
@@ -388,11 +278,6 @@ def _prepare(
         ],
         axis=-1,
     )
-    v_min = sim.v_min if sim.v_min is not None else float(P.V_MIN)
-    if initial.speeds is not None and np.any(initial.speeds <= v_min):
-        raise SimulationError(
-            f"an initial speed is at or below sim.v_min = {v_min} m/s", key="initial.speeds"
-        )
     _check_step(f, maneuver, initial, C, controller, sim,
                 first_order=COMMANDS[P.INPUT][1] == 1)  # fmt: skip
     sens = f.sensing_edges
@@ -434,6 +319,54 @@ def _rows(sensor: ModuleType, comm: ModuleType, f: Formation, sens: NDArray,
 #: disc |z| ≤ 2.96: a real mode with λ·dt beyond the first, any mode beyond the second grows.
 RK4_REAL_LIMIT = 2.785
 RK4_STABILITY_RADIUS = 2.96
+
+
+def check_plant_dimension(plant: ModuleType, d: int) -> None:
+    """Refuse a plant of the other dimension (keyed ``plant.kind``; the message names the
+    plants that fit, :func:`slaft.models.plants.dimension_mismatch`)."""
+    why = dimension_mismatch(plant.KIND, d)
+    if why is not None:
+        raise SimulationError(f"plant.kind: {why}", key="plant.kind")
+
+
+def check_assumption1_holds(f: Formation, what: str = "the stresses") -> None:
+    """Refuse stresses that violate Assumption 1 (keyed ``formation.stresses``; ``what``
+    names them in the message: the scenario builder says whether they were designed)."""
+    report = check_assumption1(f)
+    if not report.ok:
+        bad = report.failed[0]
+        raise SimulationError(f"{what} violate Assumption 1 ({bad.name}): {bad.detail}",
+                              key="formation.stresses")  # fmt: skip
+
+
+def check_initial_state(f: Formation, initial: InitialConditions, sim: SimConfig,
+                        v_min: float) -> None:  # fmt: skip
+    """Refuse initial speeds at or below the stall speed ``v_min`` (keyed ``initial.speeds``)
+    and, in 3-D, flight-path angles at or beyond ``sim.alpha_max_deg`` (keyed
+    ``initial.headings``, the scenario's ``initial.flight_path_deg``): the run would stop
+    at t = 0."""
+
+    def which(bad: NDArray[np.bool_]) -> tuple[tuple[int, ...], str]:
+        at = tuple(int(i) for i in np.argwhere(bad)[0])
+        run = f" in run {at[0]}" if initial.batched else ""
+        return at, f"follower {int(f.followers[at[1]])}{run}"
+
+    if initial.speeds is not None and np.any(initial.speeds <= v_min):
+        at, who = which(initial.speeds <= v_min)
+        raise SimulationError(
+            f"initial.speeds: {who} starts at {initial.speeds[at]:.3g} m/s, at or below the "
+            f"stall speed sim.v_min = {v_min:g} m/s",
+            key="initial.speeds",
+        )
+    steep = np.abs(initial.headings[..., 0]) >= np.deg2rad(sim.alpha_max_deg)
+    if f.d == 3 and steep.any():
+        at, who = which(steep)
+        alpha = initial.headings[..., 0]
+        raise SimulationError(
+            f"the initial flight-path angle of {who}, {np.degrees(alpha[at]):.3g}°, is beyond "
+            f"±{sim.alpha_max_deg:g}° (sim.alpha_max_deg)",
+            key="initial.headings",
+        )
 
 
 def check_command_kind(plant: ModuleType, controller: ModuleType) -> None:
@@ -733,7 +666,7 @@ def simulate(
             f"progress must be a callable, got {type(progress).__name__}", key="progress"
         )
     if plant is None:
-        kind: Any = "unicycle" if formation.d == 2 else "matrix"
+        kind: Any = default_kind(formation.d)
     else:
         kind = plant if isinstance(plant, str) else getattr(plant, "kind", None)
         configs = tuple(m.Config for m in PLANTS.values())

@@ -113,7 +113,7 @@ def run_block(spec: SweepSpec, block: Block) -> BlockResult:
     init = perturbed_initial(scn.initial, seeds, spec)
     # run k's random streams are those of `slaft run --set sim.seed=<base_seed + k>`:
     # key (base_seed + k, 0) (docs/sweeps.md)
-    sim = dataclasses.replace(scn.sim, record_eigenvalues=False)
+    sim = scn.sim.replace(record_eigenvalues=False)
     ds = dataclasses.replace(scn, initial=init, sim=sim).simulate(
         seeds=seeds, indices=np.zeros(len(seeds), dtype=np.int64)
     )

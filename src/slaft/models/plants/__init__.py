@@ -13,7 +13,7 @@ from pydantic import Discriminator, Tag
 
 from . import double_integrator, matrix, sixstate, unicycle
 
-__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "get_plant"]
+__all__ = ["PLANTS", "PlantSettings", "default_kind", "dimension_mismatch", "get_plant"]
 
 #: kind → plant module.
 PLANTS: dict[str, ModuleType] = {
@@ -22,6 +22,12 @@ PLANTS: dict[str, ModuleType] = {
     sixstate.KIND: sixstate,
     double_integrator.KIND: double_integrator,
 }
+
+
+def default_kind(d: int) -> str:
+    """The plant of a run or a scenario that names none: ``"matrix"`` (eq.
+    3D_unicycle_matrix) in 3-D, ``"unicycle"`` otherwise."""
+    return matrix.KIND if d == 3 else unicycle.KIND
 
 
 def get_plant(kind: str) -> ModuleType:
