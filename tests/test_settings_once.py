@@ -43,6 +43,14 @@ def test_sim_config_is_the_scenarios_sim_table() -> None:
     defs = schema.scenario_json_schema()["$defs"]["SimConfig"]["properties"]
     assert list(defs) == list(SimConfig.model_fields)
     assert defs["alpha_max_deg"]["maximum"] == 89.0  # models.fixedwing.ALPHA_SINGULAR
+    # numbers as the Python API has always taken them, stored as Python's (JSON-ready)
+    sim = SimConfig(t_end=np.float32(5), dt=1, record_interval=2, seed=np.int64(3),
+                    record_eigenvalues=np.True_)  # fmt: skip
+    assert [type(v) for v in (sim.t_end, sim.dt, sim.seed, sim.record_eigenvalues)] == [
+        float, float, int, bool]  # fmt: skip
+    for bad in ({"seed": True}, {"seed": 2.0}, {"t_end": "5"}, {"record_eigenvalues": 1}):
+        with pytest.raises(SimulationError, match=rf"^sim\.{next(iter(bad))} must be "):
+            SimConfig(**bad)
     # a copy with changes is validated like a new config
     assert SimConfig().replace(dt=0.005).dt == 0.005
     with pytest.raises(SimulationError, match=r"^sim\.dt = 2\.0 is larger than sim\.t_end"):

@@ -23,7 +23,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from .._config import ConfigModel, error_key, error_message, keyed_error
 from ..errors import SimulationError
@@ -118,6 +118,12 @@ class SimConfig(ConfigModel, metaclass=_Constructor):
         description="Seed of the run's random streams (sensing noise, dropout, messages); a "
         "run's key is (seed, index), slaft.sim.randomness. Default: 0.",
     )
+
+    @field_validator("record_eigenvalues", "chunk_steps", "seed", mode="before")
+    @classmethod
+    def _numpy_scalar(cls, v: Any) -> Any:
+        """A numpy integer or bool (an element of an array of seeds) as Python's."""
+        return v.item() if isinstance(v, np.integer | np.bool_) else v
 
     @model_validator(mode="after")
     def _consistent(self) -> SimConfig:
