@@ -45,12 +45,20 @@ def test_each_combination_has_its_own_dispatchers_of_the_one_loop() -> None:
 
 def test_every_registered_component_has_a_parameter_class_of_its_own() -> None:
     """The loop dispatches on the class of a component's parameters: each registered
-    component's `Params` is its own, and `params` returns one."""
+    component's `Params` is its own, and `params` returns one; a Python-stepped plant has
+    none, the record of its dimension and command kind stands for it (one per pair)."""
+    from slaft.models.plants import is_stepping
+    from slaft.models.plants.interface import INTERFACES, interface
+
     for part, reg in contract.registries().items():
-        classes = [m.Params for m in reg.values()]
+        mods = [m for m in reg.values() if not is_stepping(m)]
+        classes = [m.Params for m in mods]
         assert len(set(classes)) == len(classes), part
-        for m in reg.values():
+        for m in mods:
             assert contract.component(part, _FakeType(m.Params)) is m
+    for (d, kind), cls in INTERFACES.items():
+        assert type(interface(d, kind)) is cls and (cls.DIM, cls.INPUT) == (d, kind)
+        assert contract.component("plant", _FakeType(cls)) is cls
 
 
 class _FakeType:

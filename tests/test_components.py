@@ -14,7 +14,7 @@ from slaft.control import template as controller_template
 from slaft.errors import SimulationError
 from slaft.formation import paper_2d_formation, paper_3d_formation
 from slaft.maneuver.plan import paper_2d_maneuver, paper_3d_maneuver
-from slaft.models.plants import PLANTS
+from slaft.models.plants import PLANTS, is_stepping
 from slaft.models.plants import template as plant_template
 from slaft.sim import InitialConditions, SimConfig, simulate
 from slaft.sim.communication import COMMUNICATION
@@ -39,10 +39,17 @@ def _graph(f) -> Graph:
 
 
 # ------------------------------------------------------------------------------------ plants
+_COMPILED = sorted(k for k, P in PLANTS.items() if not is_stepping(P))
+
+
 @pytest.mark.parametrize("kind", sorted(PLANTS))
 def test_plant_contract(kind: str) -> None:
+    """A compiled plant has the kernels and ``Params``; a Python-stepped one (``STEPPING``)
+    a ``stepper`` whose object has the methods of ``SteppingPlant`` and keeps the state
+    layout of its module's ``initial_state``."""
     P = PLANTS[kind]
-    missing = [n for n in plant_template.REQUIRED if not hasattr(P, n)]
+    required = plant_template.REQUIRED_STEPPING if is_stepping(P) else plant_template.REQUIRED
+    missing = [n for n in required if not hasattr(P, n)]
     assert not missing, f"plant {kind} lacks {missing}"
     assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in plant_template.COMMANDS
     assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) >= 1 and P.V_MIN >= 0
@@ -51,10 +58,29 @@ def test_plant_contract(kind: str) -> None:
     assert cfg.kind == kind
     with pytest.raises(ValidationError):
         P.Config(kind=kind, not_a_key=1)
-    assert isinstance(P.params(cfg), tuple) and hasattr(P.params(cfg), "_fields")
+    if not is_stepping(P):
+        assert isinstance(P.params(cfg), tuple) and hasattr(P.params(cfg), "_fields")
+        return
+    assert not hasattr(P, "Params")  # the loop knows it by DIM and INPUT only
+    f = paper_2d_formation() if P.DIM == 2 else paper_3d_formation()
+    m = paper_2d_maneuver() if P.DIM == 2 else paper_3d_maneuver()
+    obj = P.stepper(cfg, f, m, SimConfig())
+    assert all(callable(getattr(obj, n, None)) for n in ("reset", "state", "signals", "step",
+                                                          "inputs"))  # fmt: skip
+    shape = (1, f.n_f) if P.DIM == 2 else (1, f.n_f, 2)
+    X0 = P.initial_state(RNG.normal(size=(1, f.n_f, P.DIM)), RNG.uniform(-0.5, 0.5, shape),
+                         RNG.uniform(10, 20, (1, f.n_f)))  # fmt: skip
+    obj.reset(X0[0])
+    np.testing.assert_array_equal(obj.state(), X0[0])
+    cmd = np.zeros((f.n_f, 4))
+    pos, vel, h, spd = obj.signals(cmd)
+    assert pos.shape == vel.shape == (f.n_f, P.DIM) and h.shape == (f.n_f, 3)
+    assert spd.shape == (f.n_f,) and obj.inputs(cmd).shape == (f.n_f, len(P.INPUTS))
+    obj.step(cmd, 0.01)
+    assert obj.state().shape == X0[0].shape
 
 
-@pytest.mark.parametrize("kind", sorted(PLANTS))
+@pytest.mark.parametrize("kind", _COMPILED)
 def test_plant_velocity_is_position_rate(kind: str) -> None:
     """Physics across plants: the first DIM state derivatives equal the velocity the plant
     reports, and the initial state reproduces the given positions, headings and speeds."""

@@ -76,11 +76,13 @@ class Loop:
 
 
 @cache
-def loop_for(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
+def loop_for(plant: ModuleType | type, controller: ModuleType, sensor: ModuleType,
              comm: ModuleType) -> Loop:  # fmt: skip
-    """The compiled loop of a combination of component modules (cached per process)."""
-    modules = (_loop.__name__, plant.__name__, controller.__name__, sensor.__name__,
-               comm.__name__)  # fmt: skip
+    """The compiled loop of a combination of component modules (cached per process); the
+    plant may be the interface class of a Python plant (:mod:`slaft.models.plants.interface`)."""
+    # a plant is a module, or the interface class of a Python plant (its module's name)
+    pname = plant.__name__ if isinstance(plant, ModuleType) else plant.__module__
+    modules = (_loop.__name__, pname, controller.__name__, sensor.__name__, comm.__name__)
     return Loop((plant.KIND, controller.KIND, sensor.KIND, comm.KIND), modules)
 
 
@@ -103,13 +105,14 @@ def _compiling_text(lp: Loop, entry: str) -> str:
     )
 
 
-def notice_if_cold(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
-                   comm: ModuleType, parallel: bool) -> Loop:  # fmt: skip
+def notice_if_cold(plant: ModuleType | type, controller: ModuleType, sensor: ModuleType,
+                   comm: ModuleType, parallel: bool, entry: str | None = None) -> Loop:  # fmt: skip
     """The loop of the combination; says so (:data:`NOTICE`) when its first run on this
-    machine has to compile it."""
+    machine has to compile it (its entry point ``entry``, default the chunk loop)."""
     lp = loop_for(plant, controller, sensor, comm)
-    if lp.is_cold(_entry(parallel)):
-        _say(_compiling_text(lp, _entry(parallel)))
+    entry = entry or _entry(parallel)
+    if lp.is_cold(entry):
+        _say(_compiling_text(lp, entry))
     return lp
 
 

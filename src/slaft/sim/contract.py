@@ -66,10 +66,14 @@ def registries() -> dict[str, dict[str, ModuleType]]:
 def component(part: str, par_type: Any) -> ModuleType:
     """The registered component of ``part`` whose ``Params`` class is the class of the
     numba type ``par_type`` (a named tuple type), or a numba typing error naming it."""
+    from ..models.plants.interface import INTERFACES
+
     cls = getattr(par_type, "instance_class", None)
     for mod in registries()[part].values():
-        if getattr(mod, "Params", None) is cls:
+        if cls is not None and getattr(mod, "Params", None) is cls:
             return mod
+    if part == "plant" and cls in INTERFACES.values():  # a Python-stepped plant: its DIM
+        return cls  # type: ignore[return-value]  # and INPUT (models/plants/interface.py)
     name = getattr(cls, "__qualname__", str(par_type))
     raise TypingError(f"no registered {part} has the parameter class {name}")
 

@@ -39,7 +39,8 @@ from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
-from ..models.plants import PLANTS, get_plant
+from ..models.plants import PLANTS, get_plant, is_stepping
+from ..models.plants.interface import interface
 from ..models.plants.template import COMMANDS
 from .communication import COMMUNICATION
 from .compile import compiled, loop_for, loop_options, notice_if_cold
@@ -60,7 +61,9 @@ __all__ = [
     "simulate",
 ]
 
-PlantKind = Literal["unicycle", "matrix", "sixstate", "double-integrator"]
+PlantKind = Literal[
+    "unicycle", "matrix", "sixstate", "double-integrator", "double-integrator-numpy"
+]
 
 
 def default_v_min(plant: str) -> float:
@@ -372,6 +375,12 @@ def _prepare(
             f"{f.n_f} followers in {f.d}-D",
             key="initial",
         )
+    if sim.method == "solve_ivp" and is_stepping(P):
+        raise SimulationError(
+            f"sim.method = 'solve_ivp' needs a compiled plant; {pc.kind!r} steps itself in "
+            "Python (sim.method = 'rk4')",
+            key="sim.method",
+        )
     if sim.method == "solve_ivp" and B != 1:
         raise SimulationError(
             "sim.method = 'solve_ivp' runs one run at a time (batch = 1)", key="sim.method"
@@ -407,9 +416,9 @@ def _prepare(
         np.ascontiguousarray(strs[:, 1]),
         np.ascontiguousarray(stresses[on], dtype=float),
     )
-    par = Parameters(
-        P.params(pc), C.params(controller), Sn.params(sc, f, sim), M.params(mc, f, sim)
-    )
+    # a Python-stepped plant: the loop knows its dimension and command kind only
+    pp = interface(P.DIM, P.INPUT) if is_stepping(P) else P.params(pc)
+    par = Parameters(pp, C.params(controller), Sn.params(sc, f, sim), M.params(mc, f, sim))
     lim = np.array([sim.safety_distance, v_min, np.sin(np.deg2rad(sim.alpha_max_deg))])
     return _Setup(
         f, maneuver, P, pc, C, controller, Sn, sc, M, mc, sim, X0,
@@ -693,9 +702,10 @@ def simulate(
         Follower initial states; a leading batch axis B runs B runs at once.
     plant : str or plant config, optional
         A kind of :data:`slaft.models.plants.PLANTS` (``"unicycle"``, ``"matrix"``,
-        ``"sixstate"``) or its config.  Default: ``"unicycle"`` in 2-D, ``"matrix"``
+        ``"sixstate"``, ...) or its config.  Default: ``"unicycle"`` in 2-D, ``"matrix"``
         (eq. 3D_unicycle_matrix) in 3-D; ``"sixstate"`` integrates eq. 3d_unicycle driven by
-        (T, L, ϱ) from eqs. 3D_Trans1-3.
+        (T, L, ϱ) from eqs. 3D_Trans1-3.  A Python-stepped plant (``STEPPING``, e.g.
+        ``"double-integrator-numpy"``) runs in :mod:`slaft.sim.stepping`, a batch run by run.
     airframe : Airframe, optional
         Mass and drag (3-D), with ``plant`` given by kind.
     controller : controller config, optional
@@ -750,7 +760,12 @@ def simulate(
         seeds, indices,
     )  # fmt: skip
     t_start = _time.perf_counter()
-    runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
+    if is_stepping(s.plant):  # a plant that steps itself: the Python-level loop, run by run
+        from .stepping import run_stepping
+
+        runner = run_stepping
+    else:
+        runner = _run_rk4 if sim.method == "rk4" else _run_solve_ivp
     rec = runner(s, progress)
     rec = replace(rec, wall=_time.perf_counter() - t_start)
     extra = {}

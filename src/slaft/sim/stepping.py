@@ -1,10 +1,14 @@
-"""A Python-level loop for plants that step themselves (e.g. a flight-dynamics library).
+"""The Python-level loop: plants that step themselves (numpy models, external simulators).
 
-The plant is an object, not compiled kernels: it advances its own state over a step with
-the command held (zero-order hold), and reports its followers' positions, velocities, unit
-headings and speeds.  Sensing, communication, the controller's command and its on-board
-estimator are the *same* compiled kernels as in the compiled loop (:mod:`slaft.sim.loop`,
-``sense_and_command``, ``sense_and_estimate``, ``step_start``).
+A Python-stepped plant (``STEPPING = True``, :mod:`slaft.models.plants.template`) is an
+object, not compiled kernels: it advances its own state over a step with the command held
+(zero-order hold), and reports its followers' positions, velocities, unit headings and
+speeds.  Sensing, communication, the controller's command and its on-board estimator are
+the *same* compiled kernels as in the compiled loop (:mod:`slaft.sim.loop`,
+``sense_and_command``, ``sense_and_estimate``, ``step_start``), specialised by the plant's
+dimension and command kind only (:mod:`slaft.models.plants.interface`).  The engine
+(:func:`slaft.sim.simulate`) routes such a plant here; a batch runs one run after the other,
+each with a new stepping object (``plant.stepper``) and its own random streams.
 
 Per step of length dt (docs/architecture.md, "The Python-level loop"):
 
@@ -21,99 +25,84 @@ the compiled loop is the held command, an O(dt) change of the trajectory.
 
 from __future__ import annotations
 
-import time as _time
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import xarray as xr
 from numpy.typing import NDArray
 
-from ..control import ControllerConfig
-from ..errors import SimulationError
-from ..formation.graph import Formation
-from ..maneuver.plan import AffineManeuver
-from ..models.plants import PLANTS
 from .compile import loop_options, notice_if_cold
-from .engine import InitialConditions, SimConfig, _grid, _prepare, record_times
+from .engine import _grid, _limits, record_times
 from .randomness import run_streams
-from .results import Record, build_dataset
+from .results import Record
 from .signals import Memory
 from .status import ST_COLLISION, ST_DIVERGED, ST_OK
 
-__all__ = ["SteppingPlant", "simulate_stepping"]
+if TYPE_CHECKING:
+    from .engine import _Setup
+
+__all__ = ["SteppingPlant", "run_stepping"]
 
 
 class SteppingPlant(Protocol):
-    """A plant that steps itself (a Python object).
-
-    Besides the methods below it has the plant module's constants and record functions
-    (``KIND``, ``DIM``, ``INPUT``, ``STATE``, ``INPUTS``, ``V_MIN``, ``initial_state``,
-    ``record_velocity``, ``result_variables``; :mod:`slaft.models.plants.template`), e.g.
-    by delegating them to the compiled plant of the same state layout.
-    """
-
-    KIND: str
-    DIM: int
-    INPUT: str
-    STATE: tuple[str, ...]
+    """The object a Python-stepped plant module's ``stepper(config, formation, maneuver,
+    sim)`` returns for one run; its module holds the constants and record functions
+    (``KIND``, ``DIM``, ``INPUT``, ``STATE``, ``INPUTS``, ``initial_state``, ...;
+    :mod:`slaft.models.plants.template`).  ``cmd`` is (n_f, 4): ``CMD`` of the plant's
+    command kind (``COMMANDS``)."""
 
     def reset(self, X0: NDArray[np.float64]) -> None:
-        """Start from the follower states ``X0`` (n_f, len(STATE))."""
+        """Start from the follower states ``X0`` (n_f, len(STATE)), rows of the module's
+        ``initial_state``."""
 
     def state(self) -> NDArray[np.float64]:
         """The follower states now, (n_f, len(STATE))."""
 
     def signals(self, cmd: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """Positions, velocities (under the command ``cmd`` (n_f, 4)), unit headings
-        (n_f, 3 — 2-D: z = 0) and speeds (n_f,) of the followers now."""
+        """Positions (n_f, d), velocities (under the command ``cmd``, (n_f, d)), unit
+        headings (n_f, 3 — 2-D: z = 0) and speeds (n_f,) of the followers now."""
 
-    def step(self, cmd: NDArray[np.float64], dt: float) -> None:
-        """Advance by ``dt`` with ``cmd`` held."""
+    def step(self, cmd: NDArray[np.float64], h: float) -> None:
+        """Advance by ``h`` with ``cmd`` held (at whatever inner rate the plant steps)."""
 
     def inputs(self, cmd: NDArray[np.float64]) -> NDArray[np.float64]:
         """The recorded inputs (``INPUTS``) under the command ``cmd``, (n_f, len(INPUTS))."""
 
 
-def _interface(plant: SteppingPlant) -> Any:
-    """A registered compiled plant with the same dimension and command (for the loop module:
-    only its DIM and INPUT are used by the stepping kernels)."""
-    for m in PLANTS.values():
-        if m.DIM == plant.DIM and m.INPUT == plant.INPUT:
-            return m
-    raise SimulationError(f"no controller interface for a {plant.DIM}-D {plant.INPUT!r} plant")
-
-
 @loop_options(serial=True)  # slaft's LLVM options, should the loop compile
-def simulate_stepping(
-    formation: Formation,
-    maneuver: AffineManeuver,
-    initial: InitialConditions,
-    plant: SteppingPlant,
-    *,
-    controller: Any | None = None,
-    sensor: Any | None = None,
-    communication: Any | None = None,
-    sim: SimConfig | None = None,
-) -> xr.Dataset:
-    """Simulate one run with a self-stepping ``plant``; the result as :func:`simulate`'s.
+def run_stepping(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
+    """Run the B runs of ``s`` (the engine's set-up of a Python-stepped plant) one after the
+    other, each with a new stepping object; the record as the compiled loop's.
 
     Events: non-finite states (``diverged``) and neighbours closer than the safety distance
     (``collision``) are checked after each step.
     """
-    controller = controller if controller is not None else ControllerConfig()
-    sim = sim or SimConfig()
-    if initial.batch != 1 or initial.batched:
-        raise SimulationError("simulate_stepping runs one run (no batch axis)")
-    iface = _interface(plant)
-    s = _prepare(
-        formation, maneuver, iface.KIND, None, controller, sensor, communication, initial,
-        sim, None, None,
-    )  # fmt: skip
-    loop = notice_if_cold(iface, s.controller, s.sensor, s.comm, False)
-    f = s.formation
+    B = s.X0.shape[0]
+    loop = notice_if_cold(type(s.par.plant), s.controller, s.sensor, s.comm, False,
+                          "sense_and_command")  # fmt: skip
+    grid = _grid(s.maneuver, 0.5 * s.sim.dt * np.arange(2 * s.sim.n_steps + 1))
+    runs = [_run(s, b, loop, grid, progress) for b in range(B)]
+    recX, recU = np.stack([r[0] for r in runs]), np.stack([r[1] for r in runs])
+    status = np.array([r[2] for r in runs], dtype=np.int64)
+    ev_t = np.array([r[3] for r in runs])
+    ev = np.array([r[4] for r in runs], dtype=np.int64)
+    sensed = None
+    if hasattr(s.sensor, "results"):  # the runs side by side: one block of B runs
+        mem = tuple(np.concatenate(a, axis=-1) for a in zip(*(r[5] for r in runs), strict=True))
+        sensed = s.sensor.results(s.sensor_config, s.formation, s.sim, mem,
+                                  lambda a: np.moveaxis(a[0], -1, 0))  # fmt: skip
+    return Record(record_times(s.sim), recX, recU, status, ev_t, ev, _limits(s), 0.0, sensed)
+
+
+def _run(s: _Setup, b: int, loop: Any, grid: tuple[NDArray, ...],
+         progress: Callable[[int, int], None] | None) -> tuple[Any, ...]:  # fmt: skip
+    """Run b of the set-up: (recX (R, n_f, S), recU (R, n_f, len(INPUTS)), status, event
+    time, (agent, other), the sensor's memory)."""
+    f, sim, P = s.formation, s.sim, s.plant
+    plant: SteppingPlant = P.stepper(s.plant_config, f, s.maneuver, sim)
     n, nf, d = f.n, f.n_f, f.d
-    S_p = len(plant.STATE)
-    X0 = s.X0[0]
+    S_p = len(P.STATE)
+    X0 = s.X0[b]
     plant.reset(X0[:, :S_p].copy())
     phat = np.ascontiguousarray(X0[:, S_p:, None])  # (n_f, n_e, 1): the estimator's state
     n_e = phat.shape[1]  # d, or 0 for a controller without an estimator
@@ -131,23 +120,23 @@ def simulate_stepping(
             for c, cfg in ((s.sensor, s.sensor_config), (s.comm, s.comm_config))
         )
     )
-    streams = run_streams(*s.keys) if (s.sensor.PURPOSES or s.comm.PURPOSES) else None
+    keys = (s.keys[0][b : b + 1], s.keys[1][b : b + 1])
+    streams = run_streams(*keys) if (s.sensor.PURPOSES or s.comm.PURPOSES) else None
     N, re, dt = sim.n_steps, sim.record_every, sim.dt
-    t_rec = record_times(sim)
-    recX = np.full((1, t_rec.size, nf, S_p + n_e), np.nan)
-    recU = np.full((1, t_rec.size, nf, len(plant.INPUTS)), np.nan)
+    R = record_times(sim).size
+    recX = np.full((R, nf, S_p + n_e), np.nan)
+    recU = np.full((R, nf, len(P.INPUTS)), np.nan)
     status, ev_t, ev = ST_OK, np.nan, (-1, -1)
     k = [np.zeros((nf, n_e, 1)) for _ in range(4)]
     cmd = np.zeros((nf, 4))
-    grid = _grid(maneuver, 0.5 * dt * np.arange(2 * N + 1))
     safety2 = sim.safety_distance**2
     e = f.edges
-    t_start = _time.perf_counter()
+    draws: tuple[tuple[NDArray, ...], ...] = ((), ())
 
     def bus_at(i_half: int, est: NDArray) -> None:
         loop.targets(*(a[i_half] for a in grid), s.r, T)
-        P, V, H, SPD = plant.signals(cmd)
-        W[loop.B_P, fol, :d, 0] = P[:, :d]
+        Pos, V, H, SPD = plant.signals(cmd)
+        W[loop.B_P, fol, :d, 0] = Pos[:, :d]
         W[loop.B_VEL, fol, :d, 0] = V[:, :d]
         W[loop.B_H, fol, :, 0] = H
         W[loop.B_SPD, fol, 0, 0] = SPD
@@ -167,8 +156,8 @@ def simulate_stepping(
                 tuple(_block(a) for a in c.draws(cfg, f, sim, streams, step, n_ch))
                 for c, cfg in ((s.sensor, s.sensor_config), (s.comm, s.comm_config))
             )
-        elif chunk == 0:
-            draws = ((), ())
+        if chunk == 0 and progress is not None and step:
+            progress(b * N + step, s.X0.shape[0] * N)
         bus_at(2 * step, phat)
         loop.step_start(t, step, chunk, 0, s.G, s.par, mem, draws, W, g, present)
         loop.sense_and_command(t, T, s.G, s.par, mem, W, g, present, s.rows, ws, CMD, 0)
@@ -176,9 +165,9 @@ def simulate_stepping(
         bus_at(2 * step, phat)  # velocities under the command
         if step % re == 0 or step == N:
             slot = (step + re - 1) // re
-            recX[0, slot, :, :S_p] = plant.state()
-            recX[0, slot, :, S_p:] = phat[:, :, 0]
-            recU[0, slot] = plant_inputs(plant, cmd)
+            recX[slot, :, :S_p] = plant.state()
+            recX[slot, :, S_p:] = phat[:, :, 0]
+            recU[slot] = np.asarray(plant.inputs(cmd), dtype=float)
         if step == N:
             break
         rate(t, phat, k[0])
@@ -200,22 +189,11 @@ def simulate_stepping(
             i, j = e[close[0]]
             status, ev_t, ev = ST_COLLISION, t + dt, (int(i), int(j))
             break
-    wall = _time.perf_counter() - t_start
-    rec = Record(
-        t_rec, recX, recU, np.array([status]), np.array([ev_t]), np.array([ev]),
-        (None, float(s.lim[0]), float(s.lim[1]), float(sim.alpha_max_deg), None), wall,
-    )  # fmt: skip
-    return build_dataset(
-        f, maneuver, plant, s.plant_config, s.controller, s.controller_config, sim, rec,
-        batched=False,
-    )  # fmt: skip
+    if progress is not None:
+        progress((b + 1) * N, s.X0.shape[0] * N)
+    return recX, recU, status, ev_t, ev, mem.sensor
 
 
 def _block(a: NDArray) -> NDArray:
     """(1, ...) runs first -> (1 block, ..., 1 run)."""
     return np.ascontiguousarray(np.moveaxis(a, 0, -1)[None])
-
-
-def plant_inputs(plant: SteppingPlant, cmd: NDArray) -> NDArray:
-    """The recorded inputs under ``cmd``."""
-    return np.asarray(plant.inputs(cmd), dtype=float)

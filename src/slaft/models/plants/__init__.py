@@ -1,7 +1,8 @@
 """Plants as components: one module per kind, a registry ``kind → module``.
 
-Every module follows the contract of :mod:`slaft.models.plants.template`; adding a plant is
-one module and one line here (``docs/architecture.md``).
+Every module follows the contract of :mod:`slaft.models.plants.template` (a compiled plant,
+or a Python-stepped one: ``STEPPING = True``); adding a plant is one module and one line here
+(``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ from typing import Annotated, Any, Union
 
 from pydantic import Discriminator, Tag
 
-from . import double_integrator, matrix, sixstate, unicycle
+from . import double_integrator, double_integrator_numpy, matrix, sixstate, unicycle
 
-__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "get_plant"]
+__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "get_plant", "is_stepping"]
 
 #: kind → plant module.
 PLANTS: dict[str, ModuleType] = {
@@ -21,7 +22,14 @@ PLANTS: dict[str, ModuleType] = {
     matrix.KIND: matrix,
     sixstate.KIND: sixstate,
     double_integrator.KIND: double_integrator,
+    double_integrator_numpy.KIND: double_integrator_numpy,  # Python-stepped (STEPPING)
 }
+
+
+def is_stepping(plant: ModuleType) -> bool:
+    """True for a plant that steps itself in Python (``STEPPING``; run by
+    :mod:`slaft.sim.stepping`), False for a compiled one."""
+    return bool(getattr(plant, "STEPPING", False))
 
 
 def get_plant(kind: str) -> ModuleType:

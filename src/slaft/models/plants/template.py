@@ -61,11 +61,28 @@ start_event(U, k, b, vmin, sin_amax) -> int
 end_event(X, U, k, b, vmin, sin_amax) -> int
     Event code after a step.  Codes: :data:`EVENT_NONE`, :data:`EVENT_STALL`,
     :data:`EVENT_SINGULAR` (non-finite states and collisions are checked by the loop).
+
+Python-stepped plants
+---------------------
+A plant written in Python (numpy, or a wrapper of an external simulator) sets
+``STEPPING = True`` and provides, instead of ``Params``, ``params`` and the kernels
+(:data:`REQUIRED_STEPPING`): the module constants and record functions above, ``Config``,
+``initial_state`` (its own state layout), and
+
+stepper(config, formation, maneuver, sim) -> SteppingPlant
+    A new stepping object for one run (:class:`slaft.sim.stepping.SteppingPlant`: ``reset(X0)``
+    with the followers' rows of ``initial_state``, ``state()``, ``signals(cmd)``,
+    ``step(cmd, h)`` advancing itself by h with the command held, ``inputs(cmd)``).
+
+The engine runs it through :mod:`slaft.sim.stepping`; the compiled sensing, communication
+and controller know it by its ``DIM`` and ``INPUT`` only (:mod:`slaft.models.plants.interface`).
 """
 
 from __future__ import annotations
 
-__all__ = ["COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"]
+__all__ = [
+    "COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED", "REQUIRED_STEPPING",
+]  # fmt: skip
 
 #: The command kinds a plant may take (``INPUT``): what ``CMD[k, :, b]`` holds, and whether
 #: it commands a velocity (first order: the tracking loop p̃̇ = -k_p Ω_ff p̃) or an
@@ -85,4 +102,10 @@ REQUIRED = (
     "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "Config", "Params", "params",
     "initial_state", "record_velocity", "result_variables", "kinematics", "rates", "project",
     "start_event", "end_event",
+)  # fmt: skip
+
+#: Names every Python-stepped plant module (``STEPPING = True``) defines.
+REQUIRED_STEPPING = (
+    "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "STEPPING", "Config", "initial_state",
+    "record_velocity", "result_variables", "stepper",
 )  # fmt: skip
