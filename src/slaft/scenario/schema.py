@@ -415,6 +415,14 @@ class SimSpec(_Model):
         description="Seed of the run's random streams (sensing noise, dropout, messages); a "
         "run's key is (seed, index). Default: 0.",
     )
+    control_dt: float | None = Field(
+        default=None,
+        gt=0,
+        description="Period of a sampled-data controller [s], a multiple of dt: each "
+        "follower's command and estimator correction are computed once per period from the "
+        "measurements and messages at its start, and held. Default: none (at every RK4 "
+        "stage).",
+    )
 
 
 class AnalysisSpec(ConfigModel):

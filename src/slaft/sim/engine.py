@@ -107,6 +107,11 @@ class SimConfig:
     seed : int
         Seed of the run's random streams (non-negative; a run's key is (seed, index),
         ``slaft.sim.randomness``).  The ideal components draw nothing.
+    control_dt : float or None
+        Period of a sampled-data controller [s], a multiple of ``dt``: each follower's
+        command and estimator correction are computed once per period and held
+        (docs/clarifications.md, "A sampled-data controller").  Default (None): at every
+        RK4 stage.
     """
 
     t_end: float = 170.0
@@ -122,6 +127,7 @@ class SimConfig:
     record_eigenvalues: bool | None = None
     chunk_steps: int = 5000
     seed: int = 0
+    control_dt: float | None = None
 
     def __post_init__(self) -> None:
         err = SimulationError
@@ -151,6 +157,16 @@ class SimConfig:
             check_bool(self.record_eigenvalues, "sim.record_eigenvalues", error=err)
         check_int(self.chunk_steps, "sim.chunk_steps", ge=1, error=err)
         check_int(self.seed, "sim.seed", ge=0, error=err)
+        if self.control_dt is not None:
+            Tc = check_number(self.control_dt, "sim.control_dt", gt=0, error=err)
+            object.__setattr__(self, "control_dt", Tc)
+            m = round(Tc / self.dt)
+            if m < 1 or abs(m * self.dt - Tc) > 1e-9 * Tc:
+                raise SimulationError(f"sim.control_dt = {Tc:g} s is not a multiple of sim.dt = "
+                                      f"{self.dt:g} s", key="sim.control_dt")  # fmt: skip
+            if self.method != "rk4":
+                raise SimulationError("sim.control_dt needs sim.method = 'rk4' (a fixed step)",
+                                      key="sim.control_dt")  # fmt: skip
         if self.t_end / self.dt > 2**62:
             raise SimulationError(f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is "
                                   "out of range", key="sim.t_end")  # fmt: skip
@@ -163,6 +179,12 @@ class SimConfig:
     def n_steps(self) -> int:
         """Number of RK4 steps."""
         return round(self.t_end / self.dt)
+
+    @property
+    def control_every(self) -> int:
+        """Steps per control period (``control_dt / dt``); 0: the controller runs at every
+        RK4 stage."""
+        return 0 if self.control_dt is None else round(self.control_dt / self.dt)
 
     @property
     def record_every(self) -> int:
@@ -559,6 +581,8 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     ev_t = np.full((nblk, Bb), np.nan)
     ev_i = np.full((nblk, Bb), -1, dtype=np.int64)
     ev_j = np.full((nblk, Bb), -1, dtype=np.int64)
+    # the command and the estimator's correction, held over a control period (sim.control_dt)
+    CMDs, holds = np.zeros((nblk, nf, 4, Bb)), np.zeros_like(X)
     f = s.formation
     mem = tuple(
         tuple(np.zeros((nblk, *shape, Bb)) for shape in c.memory(cfg, f, sim))
@@ -593,6 +617,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
             args = (
                 X, done * sim.dt, sim.dt, steps, done, re, done + steps == N, grid, s.r, s.G,
                 s.all_i, s.all_j, *signals, s.lim, recX, recU, status, ev_t, ev_i, ev_j,
+                sim.control_every, CMDs, holds,
             )  # fmt: skip
             compiled(loop, "run_chunk_parallel" if parallel else "run_chunk", args)(*args)
             if progress is not None:

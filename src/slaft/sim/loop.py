@@ -127,22 +127,61 @@ def _sense(t, blk, bus, G, par, mem, g, present, rows):
     return Neighbours(nphat, nvel, rows[0], rows[1])
 
 
+#: Modes of :func:`rhs`: the controller at this evaluation (continuous); the same, storing
+#: the estimator's correction (a control period starts); the command and correction held.
+CONTINUOUS, SAMPLE, HELD = 0, 1, 2
+
+
+@kernel
+def _store_correction(followers, vel, dX, c0, hold):
+    """hold = the estimator's rate minus its own velocity ṗ_i: the correction of
+    eq. pos_esti (columns c0 .., none without an estimator), held over a control period."""
+    nf, S, B = dX.shape
+    for k in range(nf):
+        a = followers[k]
+        for c in range(S - c0):
+            for b in range(B):
+                hold[k, c0 + c, b] = dX[k, c0 + c, b] - vel[a, c, b]
+
+
+@kernel
+def _held_estimate(followers, vel, hold, c0, dX):
+    """The estimator's rate inside a control period: own velocity plus the held correction."""
+    nf, S, B = dX.shape
+    for k in range(nf):
+        a = followers[k]
+        for c in range(S - c0):
+            for b in range(B):
+                dX[k, c0 + c, b] = vel[a, c, b] + hold[k, c0 + c, b]
+
+
 @_glue
-def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk):
+def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk, mode, hold):
     """Closed-loop right-hand side dX = F(t, X) of B runs; ``T`` holds the targets at t.
 
     ``par``: :class:`~slaft.sim.signals.Parameters`, ``mem``: :class:`~slaft.sim.signals.Memory`,
     ``rows`` = (rows_s, rows_e) of the communication.  ``U`` (the
-    recorded inputs) is written by the plant (some only if ``want_u``).
+    recorded inputs) is written by the plant (some only if ``want_u``).  ``mode``
+    :data:`HELD` (a sampled-data controller inside its period, ``sim.control_dt``): no
+    sensing, ``CMD`` as it is, the estimator's rate its own velocity plus the correction in
+    ``hold``, which mode :data:`SAMPLE` stores.
     """
     gather(X, T, G, par, W)
     bus = bus_of(W)
-    nb = _sense(t, blk, bus, G, par, mem, g, present, rows)
-    meas = Measurements(g, present, reciprocal(par))
-    controller_command(par.controller, par.plant, t, T, G, bus, meas, nb, ws, CMD)
-    plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
-    controller_estimator(par.controller, t, G, _estimator_bus(blk, bus, par, mem), meas, nb, ws,
-                         plant_columns(par), dim(par), dX)  # fmt: skip
+    if mode != HELD:
+        nb = _sense(t, blk, bus, G, par, mem, g, present, rows)
+        meas = Measurements(g, present, reciprocal(par))
+        controller_command(par.controller, par.plant, t, T, G, bus, meas, nb, ws, CMD)
+        plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
+        eb = _estimator_bus(blk, bus, par, mem)
+        controller_estimator(par.controller, t, G, eb, meas, nb, ws, plant_columns(par),
+                             dim(par), dX)  # fmt: skip
+        if mode == SAMPLE:
+            _store_correction(G.followers, eb.VEL, dX, plant_columns(par), hold)
+    else:
+        plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
+        eb = _estimator_bus(blk, bus, par, mem)
+        _held_estimate(G.followers, eb.VEL, hold, plant_columns(par), dX)
 
 
 def sense_and_command(t, T, G, par, mem, W, g, present, rows, ws, CMD, blk):
@@ -161,6 +200,11 @@ def sense_and_estimate(t, G, par, mem, W, g, present, rows, ws, dX, c0, blk):
     meas = Measurements(g, present, reciprocal(par))
     controller_estimator(par.controller, t, G, _estimator_bus(blk, bus, par, mem), meas, nb, ws,
                          c0, dim(par), dX)  # fmt: skip
+
+
+def own_velocity(blk, par, mem, W):
+    """The own velocities the estimator reads (the sensor's), from a filled bus, (n, 3, B)."""
+    return sensor_own_velocity(par.sensor, blk, bus_of(W), mem.sensor).copy()
 
 
 def step_start(t, gs, s, blk, G, par, mem, draws, W, g, present):
@@ -245,7 +289,8 @@ def events(X, Tn, G, all_i, all_j, U, lim, P, active, out, pp):
 
 @_glue
 def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j, par,
-           mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j):  # fmt: skip
+           mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
+           holds):  # fmt: skip
     """Advance block ``blk`` of runs by ``nsteps`` RK4 steps (:func:`run_chunk`)."""
     N_U, STEP_START, FIRST_STAGE = input_columns(par), step_start_hooks(par), first_stage(par)
     A, dA, ddA, b, db, ddb = grid
@@ -259,7 +304,8 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
     g = np.zeros(n_g * 3 * Bb).reshape((n_g, 3, Bb))
     present = np.ones(2 * ms * Bb, dtype=np.bool_).reshape((2 * ms, Bb))
     ws = controller_workspace(par.controller, n, Bb)
-    CMD = np.zeros(nf * 4 * Bb).reshape((nf, 4, Bb))
+    CMD = CMDs[blk]  # kept across chunks: a held command outlives its chunk
+    hold = holds[blk]
     Xb = X[blk]
     K = np.zeros(4 * nf * S * Bb).reshape((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
     tmp = np.zeros(nf * S * Bb).reshape((nf, S, Bb))
@@ -281,6 +327,7 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
         i0 = 2 * s
         gs = rec_first + s
         record = gs % rec_every == 0 or (final and s == nsteps)
+        sample = ctrl_every > 0 and gs % ctrl_every == 0  # a control period starts
         # the stages in a loop: one call site of rhs (inlined), so its code is compiled once
         for st in range(FIRST_STAGE, 4):
             if st == FIRST_STAGE:
@@ -298,8 +345,9 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
                 i = i0 + (st + 1) // 2
                 targets(A[i], dA[i], ddA[i], b[i], db[i], ddb[i], r, T)
             ts = t if st <= 0 else (t + 0.5 * dt if st < 3 else t + dt)
+            mode = CONTINUOUS if ctrl_every == 0 else (SAMPLE if sample and st <= 0 else HELD)
             rhs(ts, Xb if st <= 0 else tmp, T, G, par, mem, W, g, present, rows, ws, CMD,
-                K[max(st, 0)], U, st == 0 and record, blk)  # fmt: skip
+                K[max(st, 0)], U, st == 0 and record, blk, mode, hold)  # fmt: skip
             if st != 0:
                 continue
             if record:
@@ -354,7 +402,8 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
 
 
 def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j, par,
-              mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j):  # fmt: skip
+              mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
+              holds):  # fmt: skip
     """Advance every running run by ``nsteps`` RK4 steps of size ``dt``.
 
     ``X`` (n_blocks, n_f, S, Bb): blocks of runs.  ``grid`` = (A, Ȧ, Ä, b, ḃ, b̈) of the
@@ -366,16 +415,20 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
     (rec_first + s) // rec_every of ``recX`` (n_blocks, R, n_f, S, Bb), and after the last
     step if ``final`` (into the next slot when the last step is not a multiple of
     ``rec_every``).  A run whose status becomes nonzero stops; its state stays at the event.
+    ``ctrl_every`` > 0: a sampled-data controller, its command and estimator correction
+    computed every ``ctrl_every`` global steps and held in ``CMDs`` (n_blocks, n_f, 4, Bb)
+    and ``holds`` (like ``X``) across chunks; 0: at every RK4 stage.
     """
     for blk in range(X.shape[0]):
         _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j,
-               par, mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j)  # fmt: skip
+               par, mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every,
+               CMDs, holds)  # fmt: skip
 
 
 def run_chunk_parallel(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                        all_j, par_plant, par_controller, par_sensor, par_comm, mem_sensor,
                        mem_comm, draws_sensor, draws_comm, rows_s, rows_e, lim, recX, recU,
-                       status, ev_t, ev_i, ev_j):  # fmt: skip
+                       status, ev_t, ev_i, ev_j, ctrl_every, CMDs, holds):  # fmt: skip
     """:func:`run_chunk` with the blocks of runs spread over numba's threads.  numba's
     parallel loop takes no tuple nested in a tuple argument, so the components' records
     come one by one and the named tuples are rebuilt in each block."""
@@ -384,7 +437,7 @@ def run_chunk_parallel(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, 
         mem = Memory(mem_sensor, mem_comm)
         _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j,
                par, mem, (draws_sensor, draws_comm), (rows_s, rows_e), lim, recX, recU,
-               status, ev_t, ev_i, ev_j)  # fmt: skip
+               status, ev_t, ev_i, ev_j, ctrl_every, CMDs, holds)  # fmt: skip
 
 
 def rhs_single(t, X, grid, r, G, par, mem, rows):
@@ -406,7 +459,7 @@ def rhs_single(t, X, grid, r, G, par, mem, rows):
     U = np.zeros((nf, N_U, 1))
     CMD = np.zeros((nf, 4, 1))
     ws = controller_workspace(par.controller, n, 1)
-    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, True, 0)
+    rhs(t, Xb, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, True, 0, CONTINUOUS, dX)
     return dX[:, :, 0].copy(), U[:, :, 0].copy()
 
 
@@ -441,6 +494,7 @@ ENTRY_POINTS = {
     "sense_and_command": (sense_and_command, {}),
     "sense_and_estimate": (sense_and_estimate, {}),
     "step_start": (step_start, {}),
+    "own_velocity": (own_velocity, {}),
     "leaders_and_estimates": (leaders_and_estimates.py_func, {}),
     "workspace": (workspace, {}),
 }

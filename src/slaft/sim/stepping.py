@@ -21,6 +21,11 @@ Per step of length dt (docs/architecture.md, "The Python-level loop"):
 So the estimator is integrated by RK4 along the plant's own trajectory (sampled at the
 step's start, middle and end), consistently with the compiled loop; the only difference from
 the compiled loop is the held command, an O(dt) change of the trajectory.
+
+With ``sim.control_dt`` (m = control_dt / dt steps per period) the command is computed at
+the period's first step only, and the estimator's rates k1 .. k4 are its own velocity plus
+the correction of eq. pos_esti computed then (as in the compiled loop:
+docs/clarifications.md, "A sampled-data controller").
 """
 
 from __future__ import annotations
@@ -122,12 +127,13 @@ def _run(s: _Setup, b: int, loop: Any, grid: tuple[NDArray, ...],
     )
     keys = (s.keys[0][b : b + 1], s.keys[1][b : b + 1])
     streams = run_streams(*keys) if (s.sensor.PURPOSES or s.comm.PURPOSES) else None
-    N, re, dt = sim.n_steps, sim.record_every, sim.dt
+    N, re, dt, m = sim.n_steps, sim.record_every, sim.dt, sim.control_every
     R = record_times(sim).size
     recX = np.full((R, nf, S_p + n_e), np.nan)
     recU = np.full((R, nf, len(P.INPUTS)), np.nan)
     status, ev_t, ev = ST_OK, np.nan, (-1, -1)
     k = [np.zeros((nf, n_e, 1)) for _ in range(4)]
+    hold = np.zeros((nf, n_e, 1))  # the estimator's correction over a control period
     cmd = np.zeros((nf, 4))
     safety2 = sim.safety_distance**2
     e = f.edges
@@ -142,6 +148,11 @@ def _run(s: _Setup, b: int, loop: Any, grid: tuple[NDArray, ...],
         W[loop.B_SPD, fol, 0, 0] = SPD
         loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)  # after P: an estimator-less
         # controller's estimates are the true positions
+
+    def own() -> NDArray:
+        """The own velocities the estimator reads now (the bus's, or the sensor's), (n_f,
+        n_e, 1)."""
+        return loop.own_velocity(0, s.par, mem, W)[fol, :n_e]
 
     def rate(t: float, est: NDArray, out: NDArray) -> None:
         loop.leaders_and_estimates(T, s.G, est, 0, s.par, W)
@@ -158,10 +169,12 @@ def _run(s: _Setup, b: int, loop: Any, grid: tuple[NDArray, ...],
             )
         if chunk == 0 and progress is not None and step:
             progress(b * N + step, s.X0.shape[0] * N)
+        sample = m == 0 or step % m == 0  # the controller runs (m > 0: a period starts)
         bus_at(2 * step, phat)
         loop.step_start(t, step, chunk, 0, s.G, s.par, mem, draws, W, g, present)
-        loop.sense_and_command(t, T, s.G, s.par, mem, W, g, present, s.rows, ws, CMD, 0)
-        cmd[:] = CMD[:, :, 0]
+        if sample:
+            loop.sense_and_command(t, T, s.G, s.par, mem, W, g, present, s.rows, ws, CMD, 0)
+            cmd[:] = CMD[:, :, 0]
         bus_at(2 * step, phat)  # velocities under the command
         if step % re == 0 or step == N:
             slot = (step + re - 1) // re
@@ -170,14 +183,26 @@ def _run(s: _Setup, b: int, loop: Any, grid: tuple[NDArray, ...],
             recU[slot] = np.asarray(plant.inputs(cmd), dtype=float)
         if step == N:
             break
-        rate(t, phat, k[0])
-        plant.step(cmd, 0.5 * dt)
-        bus_at(2 * step + 1, phat)
-        rate(t + 0.5 * dt, phat + 0.5 * dt * k[0], k[1])
-        rate(t + 0.5 * dt, phat + 0.5 * dt * k[1], k[2])
-        plant.step(cmd, 0.5 * dt)
-        bus_at(2 * step + 2, phat)
-        rate(t + dt, phat + dt * k[2], k[3])
+        if m == 0:  # the estimator's RK4 stages along the plant's step
+            rate(t, phat, k[0])
+            plant.step(cmd, 0.5 * dt)
+            bus_at(2 * step + 1, phat)
+            rate(t + 0.5 * dt, phat + 0.5 * dt * k[0], k[1])
+            rate(t + 0.5 * dt, phat + 0.5 * dt * k[1], k[2])
+            plant.step(cmd, 0.5 * dt)
+            bus_at(2 * step + 2, phat)
+            rate(t + dt, phat + dt * k[2], k[3])
+        else:  # sampled-data: own velocity (at t, t + dt/2, t + dt) plus the held correction
+            if sample:
+                rate(t, phat, k[0])
+                hold = k[0] - own()
+            k[0] = own() + hold
+            plant.step(cmd, 0.5 * dt)
+            bus_at(2 * step + 1, phat)
+            k[1] = k[2] = own() + hold
+            plant.step(cmd, 0.5 * dt)
+            bus_at(2 * step + 2, phat)
+            k[3] = own() + hold
         phat = phat + dt / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
         x = plant.state()
         if not (np.isfinite(x).all() and np.isfinite(phat).all()):
