@@ -168,19 +168,19 @@ def rhs(t, X, T, G, par, mem, W, g, present, rows, ws, CMD, dX, U, want_u, blk, 
     """
     gather(X, T, G, par, W)
     bus = bus_of(W)
+    meas = Measurements(g, present, reciprocal(par))
+    nb = Neighbours(bus.PHAT, bus.VEL, rows[0], rows[1])  # replaced unless HELD (not read)
     if mode != HELD:
         nb = _sense(t, blk, bus, G, par, mem, g, present, rows)
-        meas = Measurements(g, present, reciprocal(par))
         controller_command(par.controller, par.plant, t, T, G, bus, meas, nb, ws, CMD)
-        plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
-        eb = _estimator_bus(blk, bus, par, mem)
+    plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
+    eb = _estimator_bus(blk, bus, par, mem)
+    if mode != HELD:
         controller_estimator(par.controller, t, G, eb, meas, nb, ws, plant_columns(par),
                              dim(par), dX)  # fmt: skip
         if mode == SAMPLE:
             _store_correction(G.followers, eb.VEL, dX, plant_columns(par), hold)
     else:
-        plant_rates(par.plant, X, CMD, G.followers, W[B_VEL], dX, U, want_u)
-        eb = _estimator_bus(blk, bus, par, mem)
         _held_estimate(G.followers, eb.VEL, hold, plant_columns(par), dX)
 
 
