@@ -357,6 +357,8 @@ class InitialSpec(_Model):
 
 # ----------------------------------------------------------------------------- analysis, outputs
 # [sim] is the run settings' own model, slaft.sim.config.SimConfig (defined once).
+
+
 class AnalysisSpec(ConfigModel):
     """``[analysis]``: settings of the summary."""
 

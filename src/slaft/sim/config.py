@@ -118,6 +118,14 @@ class SimConfig(ConfigModel, metaclass=_Constructor):
         description="Seed of the run's random streams (sensing noise, dropout, messages); a "
         "run's key is (seed, index), slaft.sim.randomness. Default: 0.",
     )
+    control_dt: float | None = Field(
+        default=None,
+        gt=0,
+        description="Period of a sampled-data controller [s], a multiple of dt: each "
+        "follower's command and estimator correction are computed once per period from the "
+        "measurements and messages at its start, and held (docs/clarifications.md, \"A "
+        "sampled-data controller\"). Default: none (at every RK4 stage).",
+    )
 
     @field_validator("record_eigenvalues", "chunk_steps", "seed", mode="before")
     @classmethod
@@ -134,6 +142,14 @@ class SimConfig(ConfigModel, metaclass=_Constructor):
         if self.record_interval < self.dt:
             msg = f"sim.record_interval = {self.record_interval} must be ≥ sim.dt = {self.dt}"
             raise keyed_error(self, "record_interval", "record_below_dt", msg)
+        if self.control_dt is not None:
+            Tc, m = self.control_dt, round(self.control_dt / self.dt)
+            if m < 1 or abs(m * self.dt - Tc) > 1e-9 * Tc:
+                msg = f"sim.control_dt = {Tc:g} s is not a multiple of sim.dt = {self.dt:g} s"
+                raise keyed_error(self, "control_dt", "control_dt_multiple", msg)
+            if self.method != "rk4":
+                msg = "sim.control_dt needs sim.method = 'rk4' (a fixed step)"
+                raise keyed_error(self, "control_dt", "control_dt_method", msg)
         if self.t_end / self.dt > MAX_STEPS:
             msg = f"sim.t_end / sim.dt = {self.t_end / self.dt:.3g} steps is out of range"
             raise keyed_error(self, "t_end", "steps", msg)
@@ -151,6 +167,12 @@ class SimConfig(ConfigModel, metaclass=_Constructor):
     def n_steps(self) -> int:
         """Number of RK4 steps."""
         return round(self.t_end / self.dt)
+
+    @property
+    def control_every(self) -> int:
+        """Steps per control period (``control_dt / dt``); 0: the controller runs at every
+        RK4 stage."""
+        return 0 if self.control_dt is None else round(self.control_dt / self.dt)
 
     @property
     def record_every(self) -> int:
