@@ -123,8 +123,8 @@ class SimConfig(ConfigModel, metaclass=_Constructor):
         gt=0,
         description="Period of a sampled-data controller [s], a multiple of dt: each "
         "follower's command and estimator correction are computed once per period from the "
-        "measurements and messages at its start, and held (docs/clarifications.md, \"A "
-        "sampled-data controller\"). Default: none (at every RK4 stage).",
+        'measurements and messages at its start, and held (docs/clarifications.md, "A '
+        'sampled-data controller"). Default: none (at every RK4 stage).',
     )
 
     @field_validator("record_eigenvalues", "chunk_steps", "seed", mode="before")
