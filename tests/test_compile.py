@@ -19,7 +19,7 @@ import slaft
 from slaft import _jit
 from slaft.cli import app
 from slaft.control import CONTROLLERS
-from slaft.models.plants import PLANTS
+from slaft.models.plants import PLANTS, get_plant
 from slaft.sim import compile as C
 from slaft.sim import contract
 from slaft.sim.communication import COMMUNICATION
@@ -41,16 +41,25 @@ def test_each_combination_has_its_own_dispatchers_of_the_one_loop() -> None:
     assert a.run_chunk.cache_file.parent.name.startswith("matrix-slaft-ideal-ideal-")
     assert a.run_chunk_parallel.targetoptions["parallel"] is True
     assert a.run_chunk.cache_file.parent != b.run_chunk.cache_file.parent
+    # a plant of several dimensions: a loop (and a cache folder) per dimension
+    di2, di3 = (C.loop_for(get_plant("double-integrator", d), CONTROLLERS["slaft"],
+                           SENSORS["ideal"], COMMUNICATION["ideal"]) for d in (2, 3))  # fmt: skip
+    assert (di2.name, di3.name) == ("double-integrator-2d-slaft-ideal-ideal",
+                                    "double-integrator-3d-slaft-ideal-ideal")  # fmt: skip
+    assert di2.kinds[0] == di3.kinds[0] == "double-integrator"
 
 
 def test_every_registered_component_has_a_parameter_class_of_its_own() -> None:
     """The loop dispatches on the class of a component's parameters: each registered
-    component's `Params` is its own, and `params` returns one."""
-    for part, reg in contract.registries().items():
-        classes = [m.Params for m in reg.values()]
+    component's `Params` is its own (a plant of several dimensions: one per dimension), and
+    `params` returns one."""
+    for part in contract.registries():
+        mods = contract.modules(part)
+        classes = [m.Params for m in mods]
         assert len(set(classes)) == len(classes), part
-        for m in reg.values():
+        for m in mods:
             assert contract.component(part, _FakeType(m.Params)) is m
+    assert len(contract.modules("plant")) > len(contract.registries()["plant"])
 
 
 class _FakeType:

@@ -4,6 +4,8 @@ controllers, sensors and communication; the directed (general) law path equals t
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from pydantic import BaseModel, ValidationError
@@ -14,7 +16,7 @@ from slaft.control import template as controller_template
 from slaft.errors import SimulationError
 from slaft.formation import paper_2d_formation, paper_3d_formation
 from slaft.maneuver.plan import paper_2d_maneuver, paper_3d_maneuver
-from slaft.models.plants import PLANTS
+from slaft.models.plants import PLANTS, dims, get_plant, plant_modules
 from slaft.models.plants import template as plant_template
 from slaft.sim import InitialConditions, SimConfig, simulate
 from slaft.sim.communication import COMMUNICATION
@@ -39,12 +41,38 @@ def _graph(f) -> Graph:
 
 
 # ------------------------------------------------------------------------------------ plants
+#: Every plant module the loop can meet: (kind, d) of each registered plant and dimension.
+_PLANT_DIMS = sorted(plant_modules())
+
+
 @pytest.mark.parametrize("kind", sorted(PLANTS))
-def test_plant_contract(kind: str) -> None:
+def test_plant_registry_entry(kind: str) -> None:
+    """A registered plant is a plant module of one dimension, or of several (``DIMS``,
+    ``variant(d)``): then each variant is a module of its own, with its own parameter
+    class, and shares the plant's kind, command kind and config."""
     P = PLANTS[kind]
+    if not hasattr(P, "DIMS"):
+        assert dims(kind) == (P.DIM,) and get_plant(kind, P.DIM) is P
+        return
+    missing = [n for n in plant_template.REQUIRED_DIMS if not hasattr(P, n)]
+    assert not missing, f"plant {kind} lacks {missing}"
+    assert len(P.DIMS) > 1 and set(P.DIMS) <= {2, 3} and dims(kind) == tuple(P.DIMS)
+    variants = [get_plant(kind, d) for d in P.DIMS]
+    assert [V.DIM for V in variants] == list(P.DIMS)
+    assert len({V.Params for V in variants}) == len(variants)
+    for V in variants:
+        assert (V.KIND, V.INPUT, V.V_MIN, V.Config) == (P.KIND, P.INPUT, P.V_MIN, P.Config)
+    with pytest.raises(SimulationError, match="plant"):
+        get_plant(kind, 4)
+
+
+@pytest.mark.parametrize(("kind", "d"), _PLANT_DIMS)
+def test_plant_contract(kind: str, d: int) -> None:
+    P = get_plant(kind, d)
     missing = [n for n in plant_template.REQUIRED if not hasattr(P, n)]
     assert not missing, f"plant {kind} lacks {missing}"
-    assert P.KIND == kind and P.DIM in (2, 3) and P.INPUT in plant_template.COMMANDS
+    assert P.KIND == kind and P.DIM == d and P.INPUT in plant_template.COMMANDS
+    assert P.STATE[:d] == ("x", "y", "z")[:d]
     assert len(set(P.STATE)) == len(P.STATE) and len(P.INPUTS) >= 1 and P.V_MIN >= 0
     assert issubclass(P.Config, BaseModel)
     cfg = P.Config(kind=kind)
@@ -54,15 +82,16 @@ def test_plant_contract(kind: str) -> None:
     assert isinstance(P.params(cfg), tuple) and hasattr(P.params(cfg), "_fields")
 
 
-@pytest.mark.parametrize("kind", sorted(PLANTS))
-def test_plant_velocity_is_position_rate(kind: str) -> None:
+@pytest.mark.parametrize(("kind", "d"), _PLANT_DIMS)
+def test_plant_velocity_is_position_rate(kind: str, d: int) -> None:
     """Physics across plants: the first DIM state derivatives equal the velocity the plant
     reports, and the initial state reproduces the given positions, headings and speeds."""
-    P = PLANTS[kind]
-    nf, B, d = 4, 3, P.DIM
+    P = get_plant(kind, d)
+    nf, B = 4, 3
     pos = RNG.normal(size=(B, nf, d)) * 10
-    if d == 2:
-        head, spd = RNG.uniform(-3, 3, (B, nf)), None
+    if d == 2:  # a 2-D plant gets speeds only if its speed is a state (double integrator)
+        head = RNG.uniform(-3, 3, (B, nf))
+        spd = None if P.INPUT == "unicycle" else RNG.uniform(10, 20, (B, nf))
     else:
         head = np.stack([RNG.uniform(-0.5, 0.5, (B, nf)), RNG.uniform(-3, 3, (B, nf))], -1)
         spd = RNG.uniform(10, 20, (B, nf))
@@ -87,26 +116,28 @@ def test_plant_velocity_is_position_rate(kind: str) -> None:
     np.testing.assert_allclose(v, np.abs(want), rtol=1e-12)
 
 
-def test_double_integrator_flies_the_command_clipped_to_max_accel() -> None:
-    """p̈ = u: the velocity rates are the command, scaled to ``max_accel`` (its direction
-    kept) when longer; the recorded input is the acceleration flown."""
-    P = PLANTS["double-integrator"]
+@pytest.mark.parametrize("d", [2, 3])
+def test_double_integrator_flies_the_command_clipped_to_max_accel(d: int) -> None:
+    """p̈ = u: the velocity rates are the command (its first d components), scaled to
+    ``max_accel`` (its direction kept) when longer; the recorded input is the acceleration
+    flown."""
+    P = get_plant("double-integrator", d)
     nf, B, lim = 5, 4, 2.0
     X = RNG.normal(size=(nf, len(P.STATE), B))
     CMD = RNG.normal(size=(nf, 4, B)) * 2.0
     fol = np.arange(nf)
     VEL = np.zeros((nf, 3, B))
-    dX, U = np.zeros_like(X), np.zeros((nf, 3, B))
+    dX, U = np.zeros_like(X), np.zeros((nf, d, B))
     P.rates(X, CMD, fol, P.params(P.Config(max_accel=lim)), VEL, dX, U, True)
-    u = CMD[:, :3]
+    u = CMD[:, :d]
     n = np.linalg.norm(u, axis=1, keepdims=True)
     assert (n > lim).any() and (n < lim).any()
     want = np.where(n > lim, u * lim / n, u)
-    np.testing.assert_allclose(dX[:, 3:], want, rtol=1e-14)
-    np.testing.assert_array_equal(dX[:, :3], X[:, 3:])
-    np.testing.assert_array_equal(U, dX[:, 3:])
+    np.testing.assert_allclose(dX[:, d:], want, rtol=1e-14)
+    np.testing.assert_array_equal(dX[:, :d], X[:, d:])
+    np.testing.assert_array_equal(U, dX[:, d:])
     P.rates(X, CMD, fol, P.params(P.Config()), VEL, dX, U, True)  # no limit
-    np.testing.assert_array_equal(dX[:, 3:], u)
+    np.testing.assert_array_equal(dX[:, d:], u)
 
 
 def test_double_integrator_from_the_bundled_paper_3d() -> None:
@@ -121,6 +152,37 @@ def test_double_integrator_from_the_bundled_paper_3d() -> None:
     assert np.isfinite(acc).all()
     err = summarize(ds)["final_tracking_error"]
     assert err < 1e-3
+
+
+def test_double_integrator_in_2d_from_the_cli(tmp_path) -> None:
+    """``slaft run paper-2d --set plant.kind=double-integrator``: the 2-D plant of the same
+    kind, started at its target's velocity (the file's default), localizes and tracks: the
+    peak tracking error of each 10-s window falls, and the estimates converge."""
+    import json
+
+    import xarray as xr
+    from typer.testing import CliRunner
+
+    from slaft.cli import app
+
+    out = tmp_path / "di2"
+    args = ["run", "paper-2d", "--set", "plant.kind=double-integrator", "--set", "sim.t_end=40",
+            "--quiet", "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["status"] == "ok"
+    with xr.open_dataset(out / "result.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["plant"] == "double-integrator" and ds.sizes["axis"] == 2
+        fol = ~ds.is_leader.values.astype(bool)
+        t = ds.time.values
+        trk = ds.track_error.values[:, fol].max(axis=1)
+        loc = ds.loc_error.values[:, fol].max(axis=1)
+        v0 = np.linalg.norm(ds.velocity.values[0, fol], axis=-1)
+    np.testing.assert_allclose(v0, 15.0, rtol=1e-12)  # the target's speed at t = 0
+    peaks = [trk[(t >= a) & (t < a + 10)].max() for a in (0, 10, 20, 30)]
+    assert all(b < 0.6 * a for a, b in itertools.pairwise(peaks)), peaks
+    assert loc[-1] < 1e-3 * loc[0]
 
 
 # ------------------------------------------------------------------------------------ controllers
@@ -146,26 +208,27 @@ def test_controller_contract(kind: str) -> None:
         assert "k_delta" in par._fields
 
 
-_PAIRS = [(c, p) for c in sorted(CONTROLLERS) for p in sorted(PLANTS)]
-_VALID = [(c, p) for c, p in _PAIRS if PLANTS[p].INPUT in CONTROLLERS[c].INPUTS]
-_INVALID = [(c, p) for c, p in _PAIRS if PLANTS[p].INPUT not in CONTROLLERS[c].INPUTS]
+_PAIRS = [(c, p, d) for c in sorted(CONTROLLERS) for p, d in _PLANT_DIMS]
+_VALID = [(c, p, d) for c, p, d in _PAIRS if PLANTS[p].INPUT in CONTROLLERS[c].INPUTS]
+_INVALID = [(c, p, d) for c, p, d in _PAIRS if PLANTS[p].INPUT not in CONTROLLERS[c].INPUTS]
 
 
 def test_pairs_cover_the_registries() -> None:
-    """Every registered plant has a controller that drives it, and the refusal test below
-    has cases (today: the perturbed controller has no acceleration form)."""
-    assert {p for _, p in _VALID} == set(PLANTS)
+    """Every registered plant, in each of its dimensions, has a controller that drives it,
+    and the refusal test below has cases (today: the perturbed controller has no
+    acceleration form)."""
+    assert {(p, d) for _, p, d in _VALID} == set(_PLANT_DIMS)
+    assert ("double-integrator", 2) in _PLANT_DIMS
     assert _INVALID
 
 
-@pytest.mark.parametrize(("kind", "plant"), _INVALID)
-def test_invalid_pair_is_refused(kind: str, plant: str, tmp_path) -> None:
+@pytest.mark.parametrize(("kind", "plant", "d"), _INVALID)
+def test_invalid_pair_is_refused(kind: str, plant: str, d: int, tmp_path) -> None:
     """A controller that does not drive the plant's command kind: refused by the engine and
     by the scenario builder (``slaft check`` and ``slaft run``), one line naming both keys."""
     from slaft.errors import ScenarioError
     from slaft.scenario import load_scenario
 
-    d = PLANTS[plant].DIM
     f = paper_2d_formation() if d == 2 else paper_3d_formation()
     m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()
     ic = InitialConditions.from_target(f, m)
@@ -181,14 +244,17 @@ def test_invalid_pair_is_refused(kind: str, plant: str, tmp_path) -> None:
     assert f'"{PLANTS[plant].INPUT}"' in text
 
 
-@pytest.mark.parametrize(("kind", "plant"), _VALID)
-def test_every_controller_flies_every_plant(kind: str, plant: str) -> None:
+@pytest.mark.parametrize(("kind", "plant", "d"), _VALID)
+def test_every_controller_flies_every_plant(kind: str, plant: str, d: int) -> None:
     """Each pair (controller, plant) whose command kinds match localizes (one without an
-    estimator: tracks) on the paper study."""
-    d = PLANTS[plant].DIM
+    estimator: tracks) on the paper study, in each dimension of the plant."""
     f = paper_2d_formation() if d == 2 else paper_3d_formation()
     m = paper_2d_maneuver() if d == 2 else paper_3d_maneuver()
     ic = InitialConditions.from_target(f, m, estimate_offset=np.full((f.n_f, d), 3.0))
+    if d == 2 and PLANTS[plant].INPUT == "acceleration":  # at the target's speed, not at rest
+        v0 = m.targets(f.nominal[f.followers], [0.0])[1][0]
+        ic = InitialConditions(ic.positions[0], ic.estimates[0], ic.headings[0],
+                               np.linalg.norm(v0, axis=-1))  # fmt: skip
     ds = simulate(f, m, ic, plant=plant, controller=ControllerConfig(scheme=kind),
                   sim=SimConfig(t_end=20.0, dt=0.01, record_interval=0.5))  # fmt: skip
     assert ds.attrs["status"] == "ok" and ds.attrs["plant"] == plant

@@ -35,12 +35,16 @@ class TrackingGains(ConfigModel):
 
     k_p: float = Field(default=1.0, gt=0, description="Position gain k_p [1/s]. Default: 1.")
     k_v: float = Field(
-        default=2.0, gt=0, description="Velocity gain k_v (3-D only) [1/s]. Default: 2."
+        default=2.0,
+        gt=0,
+        description="Velocity gain k_v of the second-order plants (3-D fixed-wing, double "
+        "integrator) [1/s]. Default: 2.",
     )
     feedforward: Literal["full", "paper", "none"] = Field(
         default="full",
-        description='3-D acceleration feedforward: "full" (exact for any C² maneuver), "paper" '
-        '(only the part of p̈* perpendicular to the heading) or "none". Default: "full". '
+        description='Acceleration feedforward of the second-order plants: "full" (exact for '
+        'any C² maneuver), "paper" (only the part of p̈* perpendicular to the heading) or '
+        '"none". Default: "full". '
         "See docs/clarifications.md.",
     )
     heading_feedforward: Literal["desired", "paper"] = Field(

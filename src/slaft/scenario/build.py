@@ -28,6 +28,7 @@ from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
 from ..models.plants import PLANTS, dimension_mismatch
+from ..models.plants.template import COMMANDS
 from ..sim.cost import Limits, check_cost, estimate_cost
 from ..sim.engine import InitialConditions, SimConfig, check_command_kind, default_v_min
 from .locate import Source
@@ -438,11 +439,20 @@ class _Builder:
         else:
             beta = np.arctan2(v0[:, 1], v0[:, 0])
         speeds = None
+        # a 2-D plant whose velocity is a state (it takes an acceleration: the double
+        # integrator) starts at `speeds`, by default the target's, as a 3-D one does
+        speed_state = COMMANDS[PLANTS[plant].INPUT][1] == 2
         if d == 2:
-            for key in ("flight_path_deg", "speeds"):
+            for key in ("flight_path_deg", "speeds")[: 1 if speed_state else 2]:
                 if getattr(spec, key) is not None:
                     raise self.fail((*I, key), "only for 3-D plants (the unicycle's speed is "
                                     "an input)")  # fmt: skip
+            if speed_state and spec.speeds is not None:
+                speeds = self.vector((*I, "speeds"), spec.speeds, nf, "one per follower")
+                if np.any(speeds <= 0):
+                    raise self.fail((*I, "speeds"), "speeds must be positive")
+            elif speed_state and not at_rest.any():
+                speeds = speed0
             heads = beta
         else:
             if spec.flight_path_deg is not None:

@@ -349,8 +349,10 @@ class InitialSpec(_Model):
     )
     speeds: Vector | None = Field(
         default=None,
-        description="3-D only: initial speeds v_i(0) [m/s] (> sim.v_min), one per follower. "
-        "Default: the target speed |ṗ_i*(0)|.",
+        description="Initial speeds v_i(0) [m/s] (> sim.v_min), one per follower, along the "
+        "headings: 3-D, and a 2-D plant whose speed is a state (the double integrator; the "
+        "unicycle's speed is an input). Default: the target speed |ṗ_i*(0)| (2-D: at rest if "
+        "a target is at rest).",
     )
 
 

@@ -33,6 +33,7 @@ import llvmlite.binding as llvm
 from numba import typeof
 
 from .._jit import JIT, Compiled, cache_dir, check_numba
+from ..models.plants import dims
 from . import loop as _loop
 
 __all__ = [
@@ -58,9 +59,10 @@ class Loop:
     """The entry points of :mod:`slaft.sim.loop` compiled for one combination (attributes
     named as in :data:`slaft.sim.loop.ENTRY_POINTS`), plus the loop's constants."""
 
-    def __init__(self, kinds: tuple[str, str, str, str], modules: tuple[str, ...]) -> None:
+    def __init__(self, kinds: tuple[str, str, str, str], modules: tuple[str, ...],
+                 name: str | None = None) -> None:  # fmt: skip
         self.kinds = kinds
-        self.name = "-".join(kinds)
+        self.name = "-".join(kinds) if name is None else name
         for key, (fn, options) in _loop.ENTRY_POINTS.items():
             disp = Compiled(py_func=fn, locals={}, targetoptions={**JIT, **options,
                                                                    "nopython": True})  # fmt: skip
@@ -78,10 +80,13 @@ class Loop:
 @cache
 def loop_for(plant: ModuleType, controller: ModuleType, sensor: ModuleType,
              comm: ModuleType) -> Loop:  # fmt: skip
-    """The compiled loop of a combination of component modules (cached per process)."""
+    """The compiled loop of a combination of component modules (cached per process; a
+    plant of several dimensions has a loop per dimension, named ``<kind>-<d>d-...``)."""
     modules = (_loop.__name__, plant.__name__, controller.__name__, sensor.__name__,
                comm.__name__)  # fmt: skip
-    return Loop((plant.KIND, controller.KIND, sensor.KIND, comm.KIND), modules)
+    kinds = (plant.KIND, controller.KIND, sensor.KIND, comm.KIND)
+    first = f"{plant.KIND}-{plant.DIM}d" if len(dims(plant.KIND)) > 1 else plant.KIND
+    return Loop(kinds, modules, "-".join((first, *kinds[1:])))
 
 
 def _entry(parallel: bool) -> str:

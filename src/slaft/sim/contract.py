@@ -35,6 +35,7 @@ __all__ = [
     "dim",
     "first_stage",
     "input_columns",
+    "modules",
     "plant_columns",
     "plant_dim",
     "plant_end_event",
@@ -63,11 +64,21 @@ def registries() -> dict[str, dict[str, ModuleType]]:
     return {"plant": PLANTS, "controller": CONTROLLERS, "sensor": SENSORS, "comm": COMMUNICATION}
 
 
+def modules(part: str) -> list[ModuleType]:
+    """The component modules of ``part`` the loop can meet: its registry's modules, a plant
+    of several dimensions as its plant of each (``slaft.models.plants.plant_modules``)."""
+    if part == "plant":
+        from ..models.plants import plant_modules
+
+        return list(plant_modules().values())
+    return list(registries()[part].values())
+
+
 def component(part: str, par_type: Any) -> ModuleType:
     """The registered component of ``part`` whose ``Params`` class is the class of the
     numba type ``par_type`` (a named tuple type), or a numba typing error naming it."""
     cls = getattr(par_type, "instance_class", None)
-    for mod in registries()[part].values():
+    for mod in modules(part):
         if getattr(mod, "Params", None) is cls:
             return mod
     name = getattr(cls, "__qualname__", str(par_type))

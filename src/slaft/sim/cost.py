@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from .._validate import check_int, check_number
 from ..errors import ResourceError
-from ..models.plants import PLANTS
+from ..models.plants import dims, get_plant
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -97,7 +97,8 @@ def estimate_cost(
     every = max(1, round(record_interval / dt))
     records = steps // every + 2
     # the plant's state and recorded input columns
-    S, U = (len(PLANTS[plant].STATE), len(PLANTS[plant].INPUTS)) if plant in PLANTS else (7, 8)
+    P = get_plant(plant, d) if d in dims(plant) else None
+    S, U = (len(P.STATE), len(P.INPUTS)) if P is not None else (7, 8)
     # per record and run: position, estimate, velocity (n·d each), target (shared), speed,
     # errors and the plant's inputs/angles (about 8 per agent), the raw state and inputs
     per = 3 * n * d + 8 * n + n_f * (S + U)

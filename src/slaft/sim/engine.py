@@ -39,7 +39,7 @@ from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
 from ..models.fixedwing import ALPHA_SINGULAR
-from ..models.plants import PLANTS, get_plant
+from ..models.plants import PLANTS, dims, get_plant
 from ..models.plants.template import COMMANDS
 from .communication import COMMUNICATION
 from .compile import compiled, loop_for, loop_options, notice_if_cold
@@ -343,14 +343,14 @@ def _prepare(
 ) -> _Setup:
     f = formation
     pc = _plant_config(plant, airframe, f.d)
-    P = get_plant(pc.kind)
-    if f.d != P.DIM:
+    if f.d not in dims(pc.kind):
         raise SimulationError(
             f"plant {pc.kind!r} does not fit a {f.d}-D formation (2-D plants: "
-            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 2)}, 3-D: "
-            f"{sorted(k for k, m in PLANTS.items() if m.DIM == 3)})",
+            f"{sorted(k for k in PLANTS if 2 in dims(k))}, 3-D: "
+            f"{sorted(k for k in PLANTS if 3 in dims(k))})",
             key="plant",
         )
+    P = get_plant(pc.kind, f.d)
     C = CONTROLLERS[controller.scheme]
     check_command_kind(P, C)
     sc = sensor if sensor is not None else SENSORS["ideal"].Config()

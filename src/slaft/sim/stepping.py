@@ -32,7 +32,7 @@ from ..control import ControllerConfig
 from ..errors import SimulationError
 from ..formation.graph import Formation
 from ..maneuver.plan import AffineManeuver
-from ..models.plants import PLANTS
+from ..models.plants import plant_modules
 from .compile import loop_options, notice_if_cold
 from .engine import InitialConditions, SimConfig, _grid, _prepare, record_times
 from .randomness import run_streams
@@ -77,7 +77,7 @@ class SteppingPlant(Protocol):
 def _interface(plant: SteppingPlant) -> Any:
     """A registered compiled plant with the same dimension and command (for the loop module:
     only its DIM and INPUT are used by the stepping kernels)."""
-    for m in PLANTS.values():
+    for m in plant_modules().values():
         if m.DIM == plant.DIM and m.INPUT == plant.INPUT:
             return m
     raise SimulationError(f"no controller interface for a {plant.DIM}-D {plant.INPUT!r} plant")

@@ -1270,11 +1270,12 @@ def plot_inputs(ds: xr.Dataset, *, run: int = 0) -> Figure:
             ("turn_rate", deg, "turn rate ω (deg/s)", True),
             ("heading", deg, "heading θ (deg)", False),
         ]
+    spec.append(("acceleration", 1.0, "acceleration ‖u‖ (m/s²)", False))  # double integrator
     spec = [s for s in spec if s[0] in r.ds]
     if not spec:
         raise SlaftError("the dataset has none of the input variables " + (
             "speed, flight_path_angle, bank, thrust, lift" if r.d == 3
-            else "speed_command, turn_rate, heading"))  # fmt: skip
+            else "speed_command, turn_rate, heading") + ", acceleration")  # fmt: skip
     colors = agent_colors(r.is_leader)
     sat = _saturation_vars(r)
     order = np.r_[r.followers, np.flatnonzero(r.is_leader)]

@@ -1,7 +1,9 @@
 """Plants as components: one module per kind, a registry ``kind → module``.
 
 Every module follows the contract of :mod:`slaft.models.plants.template`; adding a plant is
-one module and one line here (``docs/architecture.md``).
+one module and one line here (``docs/architecture.md``).  A plant of several dimensions
+(``DIMS``: the double integrator) is one module too; ``get_plant(kind, d)`` gives its plant
+of dimension d (``variant(d)``), the module the engine and the compiled loop use.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pydantic import Discriminator, Tag
 
 from . import double_integrator, matrix, sixstate, unicycle
 
-__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "get_plant"]
+__all__ = ["PLANTS", "PlantSettings", "dimension_mismatch", "dims", "get_plant", "plant_modules"]
 
 #: kind → plant module.
 PLANTS: dict[str, ModuleType] = {
@@ -24,25 +26,47 @@ PLANTS: dict[str, ModuleType] = {
 }
 
 
-def get_plant(kind: str) -> ModuleType:
-    """The plant module of ``kind`` (a :class:`~slaft.errors.SimulationError` if unknown)."""
+def _dims(P: ModuleType) -> tuple[int, ...]:
+    return tuple(P.DIMS) if hasattr(P, "DIMS") else (P.DIM,)
+
+
+def dims(kind: str) -> tuple[int, ...]:
+    """The dimensions plant ``kind`` flies in (empty if ``kind`` is not registered)."""
+    P = PLANTS.get(kind)
+    return () if P is None else _dims(P)
+
+
+def get_plant(kind: str, d: int | None = None) -> ModuleType:
+    """The plant module of ``kind``; with ``d``, the plant of that kind in d-D (the module
+    the engine and the loop use).  A :class:`~slaft.errors.SimulationError` if unknown."""
     from ...errors import SimulationError
 
-    try:
-        return PLANTS[kind]
-    except KeyError:
-        raise SimulationError(f"plant must be one of {sorted(PLANTS)}, got {kind!r}") from None
+    if kind not in PLANTS:
+        raise SimulationError(f"plant must be one of {sorted(PLANTS)}, got {kind!r}")
+    P = PLANTS[kind]
+    if d is None:
+        return P
+    why = dimension_mismatch(kind, d)
+    if why is not None:
+        raise SimulationError(why, key="plant")
+    return P.variant(d) if hasattr(P, "DIMS") else P
+
+
+def plant_modules() -> dict[tuple[str, int], ModuleType]:
+    """(kind, d) → the plant of that kind in d-D (:func:`get_plant`) for every registered
+    kind and each of its dimensions: every plant module the compiled loop can meet."""
+    return {(k, d): get_plant(k, d) for k in PLANTS for d in dims(k)}
 
 
 def dimension_mismatch(kind: str, d: int) -> str | None:
     """Why plant ``kind`` does not fit a d-D scenario, naming the plants that do (None: it
     fits, or ``kind`` is not registered)."""
-    P = PLANTS.get(kind)
-    if P is None or P.DIM == d:
+    have = dims(kind)
+    if not have or d in have:
         return None
-    fits = [f'"{k}"' for k, m in PLANTS.items() if m.DIM == d]
+    fits = [f'"{k}"' for k in PLANTS if d in dims(k)] or ["none"]
     names = fits[0] if len(fits) == 1 else f"{', '.join(fits[:-1])} or {fits[-1]}"
-    return f'"{kind}" is a {P.DIM}-D plant; a {d}-D scenario uses {names}'
+    return f'"{kind}" is a {"/".join(map(str, have))}-D plant; a {d}-D scenario uses {names}'
 
 
 def _kind(v: Any) -> Any:

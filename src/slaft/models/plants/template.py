@@ -10,7 +10,12 @@ Module constants
 KIND : str
     The registry key and the value of ``[plant] kind``.
 DIM : int
-    Space dimension (2 or 3).
+    Space dimension (2 or 3).  A plant of several dimensions defines ``DIMS`` instead (the
+    dimensions it flies in, e.g. ``(2, 3)``) and ``variant(d)``, which returns, for each d of
+    ``DIMS``, a module with this whole contract and ``DIM = d`` (its own ``STATE``,
+    ``INPUTS``, ``Params`` class and kernels; ``KIND``, ``INPUT``, ``V_MIN``, ``Config`` as
+    the plant's).  The registry holds the plant; ``get_plant(kind, d)`` gives its module of
+    dimension d (see ``double_integrator.py``).
 INPUT : str
     The command kind the plant accepts from a controller, a key of :data:`COMMANDS`
     (``"unicycle"``, ``"fixedwing"``, ``"acceleration"``).  A controller that drives it lists
@@ -65,7 +70,9 @@ end_event(X, U, k, b, vmin, sin_amax) -> int
 
 from __future__ import annotations
 
-__all__ = ["COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"]
+__all__ = [
+    "COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED", "REQUIRED_DIMS",
+]  # fmt: skip
 
 #: The command kinds a plant may take (``INPUT``): what ``CMD[k, :, b]`` holds, and whether
 #: it commands a velocity (first order: the tracking loop p̃̇ = -k_p Ω_ff p̃) or an
@@ -74,13 +81,17 @@ __all__ = ["COMMANDS", "EVENT_NONE", "EVENT_SINGULAR", "EVENT_STALL", "REQUIRED"
 COMMANDS: dict[str, tuple[str, int]] = {
     "unicycle": ("(v, ω, 0, 0): speed and turn rate (eq. 2D_unicycle)", 1),
     "fixedwing": ("(τ, ω_x, ω_y, ω_z): the virtual inputs of eq. 3D_unicycle_matrix", 2),
-    "acceleration": ("(u_x, u_y, u_z, 0): p̈ = u", 2),
+    "acceleration": ("(u_x, u_y, u_z, 0): p̈ = u (2-D: u_z unused)", 2),
 }
 
 #: Event codes a plant kernel may return (the run statuses of :mod:`slaft.sim.status`).
 EVENT_NONE, EVENT_STALL, EVENT_SINGULAR = 0, 2, 3
 
-#: Names every plant module defines (checked by the contract test).
+#: Names a plant of several dimensions defines itself (its ``variant(d)`` has
+#: :data:`REQUIRED`).
+REQUIRED_DIMS = ("KIND", "DIMS", "INPUT", "V_MIN", "Config", "variant")
+
+#: Names every plant module of one dimension defines (checked by the contract test).
 REQUIRED = (
     "KIND", "DIM", "INPUT", "STATE", "INPUTS", "V_MIN", "Config", "Params", "params",
     "initial_state", "record_velocity", "result_variables", "kinematics", "rates", "project",
