@@ -201,6 +201,53 @@ def test_every_key_is_documented() -> None:
             assert f"`{key}`" in doc or f"`[{key}]`" in doc, f"docs/scenarios.md: no `{key}`"
 
 
+def test_scenarios_md_tables_are_generated() -> None:
+    """docs/scenarios.md's key tables are the generator's output from the models (every
+    table of doc_tables.TABLES has its region), so a new key or component is documented
+    by regenerating."""
+    from slaft.scenario.doc_tables import COMMAND, TABLES, render
+
+    text = (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    for name in TABLES:
+        assert f"<!-- generated: {name} -->" in text, f"docs/scenarios.md: no table {name}"
+    if render(text) != text:
+        pytest.fail(f"docs/scenarios.md's tables are out of date: run `{COMMAND}`", False)
+
+
+def test_doc_tables_follow_the_registries(tmp_path, capsys) -> None:
+    """A component table lists every kind's keys with the kinds that have them; a stale
+    region is rewritten, and ``--check`` says so in one line (exit 1)."""
+    from typing import Literal
+
+    from pydantic import Field
+
+    from slaft._config import ConfigModel
+    from slaft.scenario.doc_tables import COMMAND, TABLES, Table, main, table_markdown
+
+    class Toy(ConfigModel):
+        kind: Literal["toy"] = Field(default="toy", description='"toy": a test plant.')
+        spin: float = Field(default=2.0, gt=0, description="Spin rate [1/s]. Default: 2.")
+
+    plant = TABLES["plant"]
+    md = table_markdown(Table({**plant.models, "toy": Toy}, plant.key, plant.default))
+    rows = {r.split(" | ")[0].strip("| `"): r for r in md.splitlines()[2:]}
+    assert '`"toy"`' in rows["kind"] and '"toy": a test plant.' in rows["kind"]
+    assert rows["spin"] == "| `spin` | `toy` | number > 0 | 2 | Spin rate [1/s]. |"
+    assert rows["max_accel"].startswith("| `max_accel` | `double-integrator` | number > 0 |")
+    assert rows["mass"].startswith(  # every plant but the toy
+        "| `mass` | `unicycle`, `matrix`, `sixstate`, `double-integrator` | number > 0 | 1.5 |"
+    )
+    doc = tmp_path / "scenarios.md"
+    doc.write_text("# x\n\n<!-- generated: limits -->\n| stale |\n<!-- end generated -->\nend\n",
+                   encoding="utf-8")  # fmt: skip
+    assert main(["--check", str(doc)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and COMMAND in err
+    assert main([str(doc)]) == 0 and main(["--check", str(doc)]) == 0
+    new = doc.read_text(encoding="utf-8")
+    assert "| stale |" not in new and "`max_agent_steps`" in new and new.endswith("end\n")
+
+
 # ----------------------------------------------------------------------------- TOML lines
 def test_key_lines() -> None:
     text = (

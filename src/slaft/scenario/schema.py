@@ -213,7 +213,9 @@ class _Stage(_Model):
 class RotationStage(_Stage):
     """Rotate the formation by ``angle_deg`` (about ``axis`` in 3-D)."""
 
-    kind: Literal["rotation"] = Field(description='"rotation".')
+    kind: Literal["rotation"] = Field(
+        description='"rotation": rotate by angle_deg (about axis in 3-D).'
+    )
     angle_deg: float = Field(
         description="Rotation angle [deg], counter-clockwise (right-hand rule about `axis`)."
     )
@@ -227,7 +229,7 @@ class RotationStage(_Stage):
 class ScalingStage(_Stage):
     """Scale the formation by ``factor`` (uniform, or one factor per axis)."""
 
-    kind: Literal["scaling"] = Field(description='"scaling".')
+    kind: Literal["scaling"] = Field(description='"scaling": scale by factor.')
     factor: NumberOrVector = Field(
         description="Scale factor (> 0): a number, or a list of one factor per axis [1]."
     )
@@ -236,7 +238,7 @@ class ScalingStage(_Stage):
 class ShearStage(_Stage):
     """Apply the linear map ``matrix`` (typically a shear), blended from the identity."""
 
-    kind: Literal["shear"] = Field(description='"shear".')
+    kind: Literal["shear"] = Field(description='"shear": apply the linear map matrix.')
     matrix: Matrix = Field(
         description="Target linear map S (dim x dim, e.g. [[1, 0.5], [0, 1]]); I + σ(S - I) "
         "must stay invertible for σ in [0, 1] [1]."
@@ -246,7 +248,7 @@ class ShearStage(_Stage):
 class TranslationStage(_Stage):
     """Move the formation by ``offset``."""
 
-    kind: Literal["translation"] = Field(description='"translation".')
+    kind: Literal["translation"] = Field(description='"translation": move by offset.')
     offset: Vector = Field(description="Displacement added to b(t) [m], dim components.")
 
 
