@@ -164,7 +164,8 @@ def _initial_state(
 ) -> NDArray[np.float64]:
     """(B, n_f, 2d): velocity v along the heading (2-D θ (B, n_f): (cos θ, sin θ); 3-D
     (α, β) (B, n_f, 2): (cos α cos β, cos α sin β, sin α)) at ``speeds`` (B, n_f); at rest
-    without speeds (a 2-D scenario gives none)."""
+    without speeds (2-D ``InitialConditions.from_target`` gives none; a scenario file
+    gives the target's)."""
     v = np.zeros(positions.shape[:2]) if speeds is None else speeds
     X = np.zeros((*positions.shape[:2], 2 * d))
     X[..., :d] = positions
