@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 SOURCES = [*sorted((ROOT / "src").rglob("*.py")), *sorted((ROOT / "src").rglob("*.toml")),
            *sorted(DOCS.glob("*.md")), ROOT / "README.md"]  # fmt: skip
-REF = re.compile(r"""docs/([\w-]+\.md)(?:,\s*|\s*\(\s*|\s+)?(?:["“]([^"”\n]+)["”])?""")
+REF = re.compile(r"""docs/([\w-]+\.md)(?:(?:,\s*|\s*\(\s*|\s+)["“]([^"”\n]+)["”])?""")
 NAME = re.compile(r"`~?(slaft\.[a-z_]\w*(?:\.\w+)*)(?:\(\))?`")
 
 
@@ -29,7 +29,10 @@ def _headings(page: Path) -> set[str]:
 def _refs() -> list[tuple[str, str, str | None]]:
     out = []
     for src in SOURCES:
-        text = re.sub(r"\s*\n\s*(?:#\s*)?", " ", src.read_text(encoding="utf-8"))
+        text = src.read_text(encoding="utf-8")
+        if src.suffix == ".py":  # a string literal continued on the next line
+            text = re.sub(r"""["']\n\s*["']""", "", text)
+        text = re.sub(r"\s*\n\s*(?:#\s*)?", " ", text)
         for m in REF.finditer(text):
             out.append((src.relative_to(ROOT).as_posix(), m.group(1), m.group(2)))
     return out

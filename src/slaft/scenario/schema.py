@@ -214,7 +214,9 @@ class _Stage(_Model):
 class RotationStage(_Stage):
     """Rotate the formation by ``angle_deg`` (about ``axis`` in 3-D)."""
 
-    kind: Literal["rotation"] = Field(description='"rotation".')
+    kind: Literal["rotation"] = Field(
+        description='"rotation": rotate by angle_deg (about axis in 3-D).'
+    )
     angle_deg: float = Field(
         description="Rotation angle [deg], counter-clockwise (right-hand rule about `axis`)."
     )
@@ -228,7 +230,7 @@ class RotationStage(_Stage):
 class ScalingStage(_Stage):
     """Scale the formation by ``factor`` (uniform, or one factor per axis)."""
 
-    kind: Literal["scaling"] = Field(description='"scaling".')
+    kind: Literal["scaling"] = Field(description='"scaling": scale by factor.')
     factor: NumberOrVector = Field(
         description="Scale factor (> 0): a number, or a list of one factor per axis [1]."
     )
@@ -237,7 +239,7 @@ class ScalingStage(_Stage):
 class ShearStage(_Stage):
     """Apply the linear map ``matrix`` (typically a shear), blended from the identity."""
 
-    kind: Literal["shear"] = Field(description='"shear".')
+    kind: Literal["shear"] = Field(description='"shear": apply the linear map matrix.')
     matrix: Matrix = Field(
         description="Target linear map S (dim x dim, e.g. [[1, 0.5], [0, 1]]); I + σ(S - I) "
         "must stay invertible for σ in [0, 1] [1]."
@@ -247,7 +249,7 @@ class ShearStage(_Stage):
 class TranslationStage(_Stage):
     """Move the formation by ``offset``."""
 
-    kind: Literal["translation"] = Field(description='"translation".')
+    kind: Literal["translation"] = Field(description='"translation": move by offset.')
     offset: Vector = Field(description="Displacement added to b(t) [m], dim components.")
 
 
@@ -350,8 +352,10 @@ class InitialSpec(_Model):
     )
     speeds: Vector | None = Field(
         default=None,
-        description="3-D only: initial speeds v_i(0) [m/s] (> sim.v_min), one per follower. "
-        "Default: the target speed |ṗ_i*(0)|.",
+        description="Initial speeds v_i(0) [m/s] (> sim.v_min), one per follower, along the "
+        "headings: 3-D, and a 2-D plant whose speed is a state (the double integrator; the "
+        "unicycle's speed is an input). Default: the target speed |ṗ_i*(0)| (2-D: at rest if "
+        "a target is at rest).",
     )
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "dim",
     "first_stage",
     "input_columns",
+    "modules",
     "plant_columns",
     "plant_dim",
     "plant_end_event",
@@ -63,13 +64,24 @@ def registries() -> dict[str, dict[str, ModuleType]]:
     return {"plant": PLANTS, "controller": CONTROLLERS, "sensor": SENSORS, "comm": COMMUNICATION}
 
 
+def modules(part: str) -> list[ModuleType]:
+    """The component modules of ``part`` the loop can meet: its registry's modules, a plant
+    of several dimensions as its plant of each (``slaft.models.plants.plant_modules``), no
+    Python-stepped plant (its interface record stands for it, ``component``)."""
+    if part == "plant":
+        from ..models.plants import is_stepping, plant_modules
+
+        return [m for m in plant_modules().values() if not is_stepping(m)]
+    return list(registries()[part].values())
+
+
 def component(part: str, par_type: Any) -> ModuleType:
     """The registered component of ``part`` whose ``Params`` class is the class of the
     numba type ``par_type`` (a named tuple type), or a numba typing error naming it."""
     from ..models.plants.interface import INTERFACES
 
     cls = getattr(par_type, "instance_class", None)
-    for mod in registries()[part].values():
+    for mod in modules(part):
         if cls is not None and getattr(mod, "Params", None) is cls:
             return mod
     if part == "plant" and cls in INTERFACES.values():  # a Python-stepped plant: its DIM

@@ -248,8 +248,8 @@ def _prepare(
 ) -> _Setup:
     f = formation
     pc = _plant_config(plant, airframe, f.d)
-    P = get_plant(pc.kind)
-    check_plant_dimension(P, f.d)
+    check_plant_dimension(get_plant(pc.kind), f.d)
+    P = get_plant(pc.kind, f.d)
     C = CONTROLLERS[controller.scheme]
     check_command_kind(P, C)
     sc = sensor if sensor is not None else SENSORS["ideal"].Config()
@@ -333,7 +333,8 @@ RK4_STABILITY_RADIUS = 2.96
 def check_plant_dimension(plant: ModuleType, d: int) -> None:
     """Refuse a plant of the other dimension (keyed ``plant.kind``; the message names the
     plants that fit, :func:`slaft.models.plants.dimension_mismatch`)."""
-    why = dimension_mismatch(plant.KIND, d)
+    why = dimension_mismatch(plant.KIND, d)  # a plant of several dimensions: its registered
+    # module (get_plant(kind)), whose KIND and DIMS name them
     if why is not None:
         raise SimulationError(f"plant.kind: {why}", key="plant.kind")
 

@@ -20,7 +20,13 @@ from pydantic import Field
 from ...formation.graph import Formation
 from ...maneuver.plan import AffineManeuver
 from ._common import PlantConfigBase
-from .double_integrator import INPUTS, STATE, initial_state, record_velocity, result_variables
+from .double_integrator import variant
+
+_DI3 = variant(3)  # the compiled double integrator in 3-D: the same state, record and keys
+STATE, INPUTS = _DI3.STATE, _DI3.INPUTS
+initial_state, record_velocity, result_variables = (
+    _DI3.initial_state, _DI3.record_velocity, _DI3.result_variables
+)  # fmt: skip
 
 __all__ = [
     "INPUTS", "STATE", "Config", "DoubleIntegratorStepper", "initial_state", "record_velocity",
