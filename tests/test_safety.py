@@ -1125,7 +1125,10 @@ def test_per_run_keys_are_integers() -> None:
 
 @pytest.mark.slow
 def test_a_local_cluster_keeps_its_scratch_inside_the_sweep(tmp_path: Path) -> None:
-    shared = tmp_path / "shared-tmp"  # the system's temporary folder, for the sweep
+    # the system's temporary folder, for the sweep; longer than a fork server's socket path
+    # leaves room for (the workers are then spawned: "AF_UNIX path too long" otherwise)
+    shared = tmp_path / ("shared-tmp-" + "x" * 64)
+    assert len(os.fsencode(shared)) + 32 > 107
     shared.mkdir()
     write_sweep(tmp_path)
     cmd = [sys.executable, "-m", "slaft.cli", "sweep", "s.toml", "--out", "S", "-q",
@@ -1136,4 +1139,4 @@ def test_a_local_cluster_keeps_its_scratch_inside_the_sweep(tmp_path: Path) -> N
     assert sorted(os.listdir(tmp_path / "S")) == ["figures", "report.json", "report.md",
                                                   "results.zarr", "sweep.toml"]  # fmt: skip
     assert not any("dask-scratch" in p.name for p in shared.rglob("*"))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["S", "s.toml", "shared-tmp"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S", "s.toml", shared.name]

@@ -321,13 +321,29 @@ def _failures(path: Path) -> int:
 WORKER_PRELOAD = ("distributed", "slaft.sweep.run")
 
 
+#: Longest path of a Unix socket (Linux: 108 bytes with the terminating NUL), and what
+#: multiprocessing's fork server adds to the temporary folder for its socket
+#: (``/pymp-XXXXXXXX/listener-XXXXXXXX``).
+_UNIX_PATH_MAX, _FORKSERVER_SUFFIX = 107, 32
+
+
+def _forkserver_socket_fits() -> bool:
+    """Whether the fork server's socket fits in the temporary folder (``TMPDIR``): with a
+    longer path its workers would fail to start ("AF_UNIX path too long"), so the workers
+    are spawned instead (slower to start, the same results)."""
+    import tempfile
+
+    return len(os.fsencode(tempfile.gettempdir())) + _FORKSERVER_SUFFIX <= _UNIX_PATH_MAX
+
+
 @contextlib.contextmanager
 def _local_cluster_config(scratch: Path | None) -> Iterator[None]:
     """Dask's settings for the worker processes of a LocalCluster (docs/sweeps.md, "Start-up").
 
     - Workers start from a fork server that has imported :data:`WORKER_PRELOAD`, instead of
       each spawned interpreter importing Dask and then slaft with its first task (where the
-      platform has fork servers and the Dask configuration keeps its default, ``spawn``).
+      platform has fork servers, the Dask configuration keeps its default, ``spawn``, and
+      the temporary folder's path leaves room for the server's socket).
     - No ``MALLOC_TRIM_THRESHOLD_`` (Dask's default 65536): a fixed trim threshold turns off
       glibc's dynamic mmap threshold, so that every array above 128 kB of every block was
       mapped afresh and page-faulted in (a worker's system time 2.7× as long).
@@ -342,7 +358,8 @@ def _local_cluster_config(scratch: Path | None) -> Iterator[None]:
     if scratch is not None:
         cfg["temporary-directory"] = str(scratch)
     fork = (dask.config.get("distributed.worker.multiprocessing-method") == "spawn"
-            and "forkserver" in multiprocessing.get_all_start_methods())  # fmt: skip
+            and "forkserver" in multiprocessing.get_all_start_methods()
+            and _forkserver_socket_fits())  # fmt: skip
     if fork:
         cfg["distributed.worker.multiprocessing-method"] = "forkserver"
     with dask.config.set(cfg):
