@@ -552,6 +552,17 @@ def test_init(tmp_path: Path, monkeypatch) -> None:
     assert_one_line_error(invoke("init", "nope"), "not a bundled scenario", None)
 
 
+def test_python_dash_m_slaft_is_the_slaft_program() -> None:
+    import subprocess
+
+    res = subprocess.run([sys.executable, "-m", "slaft", "--version"], capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    assert (res.returncode, res.stdout.strip(), res.stderr) == (0, f"slaft {__version__}", "")
+    res = subprocess.run([sys.executable, "-m", "slaft", "nope"], capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    assert res.returncode == 2 and "nope" in res.stderr
+
+
 def test_version_help_and_schema() -> None:
     res = invoke("--version")
     assert res.exit_code == 0 and res.stdout.strip() == f"slaft {__version__}"
