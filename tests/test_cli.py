@@ -558,9 +558,18 @@ def test_python_dash_m_slaft_is_the_slaft_program() -> None:
     res = subprocess.run([sys.executable, "-m", "slaft", "--version"], capture_output=True,
                          text=True, timeout=120)  # fmt: skip
     assert (res.returncode, res.stdout.strip(), res.stderr) == (0, f"slaft {__version__}", "")
-    res = subprocess.run([sys.executable, "-m", "slaft", "nope"], capture_output=True,
-                         text=True, timeout=120)  # fmt: skip
-    assert res.returncode == 2 and "nope" in res.stderr
+    # a bad command line: one line naming what is wrong and where the help is, exit 2
+    for args, what, where in (
+        (["nope"], "No such command 'nope'", "slaft --help"),
+        (["run"], "Missing argument 'SCENARIO'", "slaft run --help"),
+        (["check", "paper-2d", "--nope"], "No such option: --nope", "slaft check --help"),
+    ):
+        res = subprocess.run([sys.executable, "-m", "slaft", *args], capture_output=True,
+                             text=True, timeout=120)  # fmt: skip
+        assert res.returncode == 2 and res.stdout == "", args
+        lines = res.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {what}"), res.stderr
+        assert lines[0].endswith(f"(see {where})"), res.stderr
 
 
 def test_version_help_and_schema() -> None:

@@ -248,6 +248,13 @@ def _outcome(fn: Callable[..., Any], args: Any, kwargs: Any) -> int:
         return 3
 
 
+#: click's base exception as the typer in use has it (typer vendors click; its public
+#: ``BadParameter`` is one): a command-line error, reported by :func:`main` as one line.
+_CLICK_ERROR: type[Exception] = next(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"
+)
+
+
 def main(argv: list[str] | None = None) -> None:
     """The ``slaft`` program.  Its SIGINT/SIGTERM handlers are set before the command runs and
     are never removed: once the outcome is decided a late signal is recorded and reported
@@ -257,14 +264,24 @@ def main(argv: list[str] | None = None) -> None:
     _SIGNALS.install()
     code: Any = 0
     try:
-        try:
-            app(args=argv, prog_name="slaft")
+        try:  # standalone_mode=False: a bad command line reaches here, for one line
+            code = app(args=argv, prog_name="slaft", standalone_mode=False)
         except SystemExit as exc:
             code = exc.code
+        except typer.Abort:
+            _err().print("Aborted!")
+            code = 1
+        except _CLICK_ERROR as exc:  # a bad command line (a usage error), or click's own
+            ctx = getattr(exc, "ctx", None)
+            where = ctx.command_path if ctx is not None else "slaft"
+            _report_error(f"{exc.format_message()} (see {where} --help)")
+            code = exc.exit_code
         finally:
             _SIGNALS.decided = True
     except (Interrupted, Terminated):  # before a command started (parsing the command line)
         code = 1  # _settle reports it: 130 / 143
+    if not isinstance(code, int | str | None):  # a command's return value: it succeeded
+        code = 0
     if code is None:
         code = 0
     if isinstance(code, int):
