@@ -26,7 +26,7 @@ from ..maneuver.feasibility import feasibility
 from ..maneuver.plan import AffineManeuver
 from ..maneuver.stages import Rotation, Scaling, Shear, Stage, Translation
 from ..models.airframe import Airframe
-from ..models.plants import PLANTS
+from ..models.plants import PLANTS, get_plant
 from ..models.plants.template import COMMANDS
 from ..sim.config import SimConfig, effective_v_min
 from ..sim.cost import Limits, check_cost, estimate_cost
@@ -35,7 +35,6 @@ from ..sim.engine import (
     check_assumption1_holds,
     check_command_kind,
     check_initial_state,
-    check_plant_dimension,
     velocity_angles,
 )
 from .locate import Source
@@ -286,7 +285,7 @@ class _Builder:
         spec = self.cfg.plant  # its kind defaults by dimension (ScenarioConfig)
         P = PLANTS[spec.kind]
         try:
-            check_plant_dimension(P, d)
+            get_plant(spec.kind, d)
         except SlaftError as exc:  # keyed plant.kind
             raise self.place(exc, ()) from None
         try:

@@ -31,7 +31,7 @@ from ..formation.graph import Formation
 from ..formation.stress import check_assumption1
 from ..maneuver.plan import AffineManeuver
 from ..models.airframe import Airframe
-from ..models.plants import PLANTS, default_kind, dimension_mismatch, get_plant, is_stepping
+from ..models.plants import PLANTS, default_kind, get_plant, is_stepping
 from ..models.plants.interface import interface
 from ..models.plants.template import COMMANDS
 from .communication import COMMUNICATION
@@ -52,7 +52,6 @@ __all__ = [
     "check_assumption1_holds",
     "check_command_kind",
     "check_initial_state",
-    "check_plant_dimension",
     "simulate",
     "velocity_angles",
 ]
@@ -248,8 +247,7 @@ def _prepare(
 ) -> _Setup:
     f = formation
     pc = _plant_config(plant, airframe, f.d)
-    check_plant_dimension(get_plant(pc.kind), f.d)
-    P = get_plant(pc.kind, f.d)
+    P = get_plant(pc.kind, f.d)  # refuses a plant of the other dimension (keyed plant.kind)
     C = CONTROLLERS[controller.scheme]
     check_command_kind(P, C)
     sc = sensor if sensor is not None else SENSORS["ideal"].Config()
@@ -328,15 +326,6 @@ def _rows(sensor: ModuleType, comm: ModuleType, f: Formation, sens: NDArray,
 #: disc |z| ≤ 2.96: a real mode with λ·dt beyond the first, any mode beyond the second grows.
 RK4_REAL_LIMIT = 2.785
 RK4_STABILITY_RADIUS = 2.96
-
-
-def check_plant_dimension(plant: ModuleType, d: int) -> None:
-    """Refuse a plant of the other dimension (keyed ``plant.kind``; the message names the
-    plants that fit, :func:`slaft.models.plants.dimension_mismatch`)."""
-    why = dimension_mismatch(plant.KIND, d)  # a plant of several dimensions: its registered
-    # module (get_plant(kind)), whose KIND and DIMS name them
-    if why is not None:
-        raise SimulationError(f"plant.kind: {why}", key="plant.kind")
 
 
 def check_assumption1_holds(f: Formation, what: str = "the stresses") -> None:

@@ -70,8 +70,8 @@ def get_plant(kind: str, d: int | None = None) -> ModuleType:
     if d is None:
         return P
     why = dimension_mismatch(kind, d)
-    if why is not None:
-        raise SimulationError(why, key="plant")
+    if why is not None:  # the one check of a plant's dimension (engine and scenario builder)
+        raise SimulationError(f"plant.kind: {why}", key="plant.kind")
     return P.variant(d) if hasattr(P, "DIMS") else P
 
 
