@@ -16,7 +16,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from types import ModuleType
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -47,7 +47,6 @@ from .status import ST_DIVERGED, ST_OK, ST_PAD
 __all__ = [
     "MAX_EIG_SIZE",
     "InitialConditions",
-    "PlantKind",
     "SimConfig",
     "check_assumption1_holds",
     "check_command_kind",
@@ -55,11 +54,6 @@ __all__ = [
     "simulate",
     "velocity_angles",
 ]
-
-PlantKind = Literal[
-    "unicycle", "matrix", "sixstate", "double-integrator", "double-integrator-numpy"
-]
-
 
 @dataclass(frozen=True, eq=False)
 class InitialConditions:
@@ -606,7 +600,7 @@ def simulate(
     maneuver: AffineManeuver,
     initial: InitialConditions,
     *,
-    plant: PlantKind | Any | None = None,
+    plant: str | Any | None = None,  # a kind of PLANTS, or its config
     airframe: Airframe | None = None,
     controller: ControllerSettings | None = None,
     sensor: Any | None = None,
