@@ -55,6 +55,7 @@ __all__ = [
     "velocity_angles",
 ]
 
+
 @dataclass(frozen=True, eq=False)
 class InitialConditions:
     """Follower initial states (leaders start on their targets).
