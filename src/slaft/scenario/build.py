@@ -449,8 +449,6 @@ class _Builder:
                                     "an input)")  # fmt: skip
             if speed_state and spec.speeds is not None:
                 speeds = self.vector((*I, "speeds"), spec.speeds, nf, "one per follower")
-                if np.any(speeds <= 0):
-                    raise self.fail((*I, "speeds"), "speeds must be positive")
             elif speed_state and not at_rest.any():
                 speeds = speed0
             heads = beta

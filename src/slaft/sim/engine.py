@@ -112,9 +112,7 @@ class InitialConditions:
         if self.speeds is not None:
             s = fit(self.speeds, "speeds", (nf,))
             if (s <= 0).any():
-                raise SimulationError(
-                    "initial.speeds must be positive (fixed-wing)", key="initial.speeds"
-                )
+                raise SimulationError("initial.speeds must be positive", key="initial.speeds")
         elif d == 3:
             raise SimulationError("initial.speeds are required in 3-D", key="initial.speeds")
         object.__setattr__(self, "positions", p)
