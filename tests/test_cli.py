@@ -6,6 +6,7 @@ import csv
 import importlib
 import json
 import re
+import signal
 import sys
 from pathlib import Path
 
@@ -570,6 +571,39 @@ def test_python_dash_m_slaft_is_the_slaft_program() -> None:
         lines = res.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"error: {what}"), res.stderr
         assert lines[0].endswith(f"(see {where})"), res.stderr
+
+
+def test_the_program_tunes_the_collector_and_main_in_process_does_not() -> None:
+    """``slaft`` (:func:`slaft.cli.entry`) collects the young generation less often and
+    freezes what it made before the interpreter exits; :func:`slaft.cli.main` called in a
+    process of its own caller's leaves the collector alone."""
+    import gc
+    import subprocess
+
+    from slaft.cli import _GC_THRESHOLDS, main
+
+    probe = (
+        "import atexit, gc, sys\n"
+        "atexit.register(lambda: print(gc.get_threshold(), gc.get_freeze_count() > 0))\n"
+        "from slaft.cli import entry\n"
+        "sys.argv = ['slaft', 'list']\n"
+        "entry()\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.splitlines()[-1] == f"{_GC_THRESHOLDS} True"
+    before = gc.get_threshold(), gc.get_freeze_count()
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main(["list"])
+    finally:  # main ignores both signals once its outcome is decided
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    assert exc.value.code == 0
+    assert (gc.get_threshold(), gc.get_freeze_count()) == before
+    assert _GC_THRESHOLDS[0] > before[0][0]
 
 
 def test_version_help_and_schema() -> None:

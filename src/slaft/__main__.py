@@ -1,6 +1,6 @@
-"""``python -m slaft``: the ``slaft`` program (:func:`slaft.cli.main`)."""
+"""``python -m slaft``: the ``slaft`` program (:func:`slaft.cli.entry`)."""
 
-from .cli import main
+from .cli import entry
 
 if __name__ == "__main__":  # pragma: no branch
-    main()
+    entry()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import gc
 import hashlib
 import json
 import math
@@ -253,6 +254,30 @@ def _outcome(fn: Callable[..., Any], args: Any, kwargs: Any) -> int:
 _CLICK_ERROR: type[Exception] = next(
     c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"
 )
+
+
+#: Thresholds of Python's cyclic garbage collector in the ``slaft`` process (:func:`entry`).
+_GC_THRESHOLDS = (50_000, 20, 20)
+
+
+def entry() -> None:
+    """The ``slaft`` console script and ``python -m slaft``: :func:`main` in a process tuned
+    for a command that allocates a million long-lived objects at start-up.
+
+    A command's imports (numba's type system, xarray, pandas, matplotlib) create about 10⁶
+    objects that live until the process ends; Python's cyclic collector traverses all of them
+    again at each full collection while they are made, and once more at exit: about 0.4 s +
+    0.3 s of a 2.9-s ``slaft run paper-2d`` (docs/performance.md, "Whole commands").  The
+    young generation is collected every :data:`_GC_THRESHOLDS` [0] allocations instead of
+    700 (cyclic garbage is still collected, later), and everything is frozen (``gc.freeze``)
+    when the command has finished, so the interpreter's last collection skips it.  Called
+    in-process, :func:`main` leaves the collector as it is.
+    """
+    gc.set_threshold(*_GC_THRESHOLDS)
+    try:
+        main()
+    finally:
+        gc.freeze()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -1791,4 +1816,4 @@ def cache_clear() -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    entry()
