@@ -13,7 +13,8 @@ b. ``circuit_formation(n)``, n = 10², 10³, 10⁴ (3-D, matrix plant, eq. SLAF_
 c. paper-2d and paper-3d against ``naive.py`` (a numpy RK4 loop, maneuver evaluated per
    stage): the speed-up per step.
 d. Batch throughput: runs · steps per CPU second of 2-D batches of 1, 8 and 64 perturbed
-   runs of the paper's 2-D study (one thread).
+   runs of the paper's 2-D study, and of a sweep's block (64 runs of paper-3d-realistic,
+   seeds 0..63), one thread.
 
 Goals (issue 25): paper-3d ≤ 3× the tight kernel, 10⁴ agents ≤ 1.5×, paper-2d ≥ 100× naive.
 docs/performance.md ("Per step") has the table and the profile.
@@ -162,6 +163,18 @@ def bench_batches(quick: bool) -> None:
         _cpu(setup)
         per = min(_cpu(setup) for _ in range(3)) / (B * st.sim.n_steps)
         print(f"{B:5d} {1 / per:20.3g} {per * 1e6:16.3f}")
+    # a sweep's block: 64 runs of the realistic 3-D scenario, one random key per run
+    over = [f"sim.t_end={t_end}", "sim.record_eigenvalues=false"]
+    scn = load_scenario("paper-3d-realistic", overrides=over)
+    ic = scn.initial
+    batch = InitialConditions(*(None if x is None else np.repeat(x, 64, axis=0) for x in (
+        ic.positions, ic.estimates, ic.headings, ic.speeds)))  # fmt: skip
+    setup = engine._prepare(scn.formation, scn.maneuver, scn.config.plant, None, scn.controller,
+                            scn.sensing, scn.communication, batch, scn.sim, np.arange(64),
+                            None)  # fmt: skip
+    _cpu(setup)
+    per = min(_cpu(setup) for _ in range(3)) / (64 * scn.sim.n_steps)
+    print(f"{64:5d} {1 / per:20.3g} {per * 1e6:16.3f}  paper-3d-realistic (a sweep's block)")
     print()
 
 

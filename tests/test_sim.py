@@ -241,6 +241,26 @@ def test_batch_equals_single_runs(batch: int) -> None:
     assert not np.allclose(dsb.position.isel(run=0), dsb.position.isel(run=1))
 
 
+@pytest.mark.parametrize("plant", ["matrix", "sixstate"])
+def test_3d_batch_equals_single_runs(plant: str) -> None:
+    """The same in 3-D (a single run takes the kernels' one-run branch, a batch the loop
+    over runs: docs/performance.md), for the fixed-wing plants with velocity feedback."""
+    f, man = paper_3d_formation(), paper_3d_maneuver()
+    ic = InitialConditions.from_target(f, man, position_std=1.0, estimate_std=2.0, seed=3,
+                                       batch=3)  # fmt: skip
+    cfg = SimConfig(t_end=4, dt=0.005, record_interval=0.25, record_eigenvalues=False)
+    ctrl = ControllerConfig(k_delta=1, k_p=1, k_v=2)
+    dsb = simulate(f, man, ic, plant=plant, controller=ctrl, sim=cfg)
+    assert list(dsb.status.values) == ["ok"] * 3
+    for k in (0, 2):
+        one = InitialConditions(ic.positions[k], ic.estimates[k], ic.headings[k],
+                                None if ic.speeds is None else ic.speeds[k])  # fmt: skip
+        ds1 = simulate(f, man, one, plant=plant, controller=ctrl, sim=cfg)
+        for var in ("position", "estimate", "velocity"):
+            np.testing.assert_array_equal(dsb[var].isel(run=k).values, ds1[var].values)
+    assert not np.allclose(dsb.position.isel(run=0), dsb.position.isel(run=2))
+
+
 def test_batch_run_stops_alone() -> None:
     """A run of a batch that hits an event stops; the others go on to t_end."""
     f, man = paper_2d_formation(), paper_2d_maneuver()

@@ -63,13 +63,22 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
     (2 m_s, 3, B), one row per directed edge.  What receiver i knows of neighbour j is row
     ``nrow[e]`` of ``nphat``.  ``nrow`` None: the sensor is reciprocal (all present) and
     ``nphat`` are the true estimates (ideal communication), so one projection serves both
-    directions (numba compiles only that path).  Writes ``out``.
+    directions (numba compiles only that path).  Writes the followers' rows of ``out``
+    (every consumer reads only those: :func:`estimate_rates`); for a single run that path
+    skips the leader tests of each edge, and the leaders' rows hold partial sums
+    (docs/performance.md).
     """
     n, _, B = phat.shape
     for a in range(n):
         for c in range(3):
             for b in range(B):
                 out[a, c, b] = vel[a, c, b]
+    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for k in range(sens_i.shape[0]):
+            # unsigned indices: no negative-index wraparound
+            _project_edge(phat, g, np.uint64(k), np.uint64(sens_i[k]), np.uint64(sens_j[k]),
+                          k_delta, out)  # fmt: skip
+        return
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
@@ -104,13 +113,44 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
             sj = -1.0 if g_reciprocal else 1.0
             # the leader tests outside the loops over runs
             if not li:
-                for b in range(B):
-                    _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b], g[gi, 2, b],
-                                  b, k_delta, present[e, b], out)  # fmt: skip
+                if B == 1:
+                    _project_into(phat, nphat, i, ri, g[gi, 0, 0], g[gi, 1, 0], g[gi, 2, 0],
+                                  0, k_delta, present[e, 0], out)  # fmt: skip
+                else:
+                    for b in range(B):
+                        _project_into(phat, nphat, i, ri, g[gi, 0, b], g[gi, 1, b],
+                                      g[gi, 2, b], b, k_delta, present[e, b], out)  # fmt: skip
             if not lj:
-                for b in range(B):
-                    _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
-                                  sj * g[gj, 2, b], b, k_delta, present[e + 1, b], out)  # fmt: skip
+                if B == 1:
+                    _project_into(phat, nphat, j, rj, sj * g[gj, 0, 0], sj * g[gj, 1, 0],
+                                  sj * g[gj, 2, 0], 0, k_delta, present[e + 1, 0], out)  # fmt: skip
+                else:
+                    for b in range(B):
+                        _project_into(phat, nphat, j, rj, sj * g[gj, 0, b], sj * g[gj, 1, b],
+                                      sj * g[gj, 2, b], b, k_delta, present[e + 1, b],
+                                      out)  # fmt: skip
+
+
+@inline
+def _project_edge(phat, g, k, i, j, k_delta, out):
+    """Both ends' k_δ π_g (p̂_i - p̂_j) of sensing edge k = (i, j) of a single run, the
+    leaders' rows too (no consumer reads them)."""
+    dx = phat[i, 0, 0] - phat[j, 0, 0]
+    dy = phat[i, 1, 0] - phat[j, 1, 0]
+    dz = phat[i, 2, 0] - phat[j, 2, 0]
+    gx = g[k, 0, 0]
+    gy = g[k, 1, 0]
+    gz = g[k, 2, 0]
+    gd = gx * dx + gy * dy + gz * dz
+    px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
+    py = k_delta * (dy - gy * gd)
+    pz = k_delta * (dz - gz * gd)
+    out[i, 0, 0] -= px
+    out[i, 1, 0] -= py
+    out[i, 2, 0] -= pz
+    out[j, 0, 0] += px
+    out[j, 1, 0] += py
+    out[j, 2, 0] += pz
 
 
 @inline
@@ -139,13 +179,22 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
     With ``k_v = 0`` this is k_p [Ω̄ p̂]_i, the position part of eq. 2D_LAF.  Neighbour
     values come from the messages ``nphat``/``nvel`` row ``nrow[e]`` of directed stress edge
     e (2k = i->j, 2k+1 = j->i); ``nrow`` None: they are the true values (ideal
-    communication), one difference serves both ends.  Writes ``out`` (n, 3, B).
+    communication), one difference serves both ends.  Writes the followers' rows of
+    ``out`` (n, 3, B) (every consumer reads only those); for a single run that path skips
+    the leader tests of each edge, and the leaders' rows hold partial sums
+    (docs/performance.md).
     """
     n, _, B = phat.shape
     for a in range(n):
         for c in range(3):
             for b in range(B):
                 out[a, c, b] = 0.0
+    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for k in range(str_i.shape[0]):
+            # unsigned indices: no negative-index wraparound
+            _stress_edge(phat, vel, np.uint64(str_i[k]), np.uint64(str_j[k]), str_w[k] * k_p,
+                         str_w[k] * k_v, out)  # fmt: skip
+        return
     for k in range(str_i.shape[0]):
         i = str_i[k]
         j = str_j[k]
@@ -172,10 +221,30 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                 if la:
                     continue
                 for c in range(3):
+                    if B == 1:
+                        out[a, c, 0] += wp * (phat[a, c, 0] - nphat[r, c, 0]) + wv * (
+                            vel[a, c, 0] - nvel[r, c, 0]
+                        )
+                        continue
                     for b in range(B):
                         out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
                             vel[a, c, b] - nvel[r, c, b]
                         )
+
+
+@inline
+def _stress_edge(phat, vel, i, j, wp, wv, out):
+    """Both ends' stress terms of stress edge (i, j) of a single run, the leaders' rows too
+    (no consumer reads them); ``wp`` = ϖ_ij k_p, ``wv`` = ϖ_ij k_v."""
+    fx = wp * (phat[i, 0, 0] - phat[j, 0, 0]) + wv * (vel[i, 0, 0] - vel[j, 0, 0])
+    fy = wp * (phat[i, 1, 0] - phat[j, 1, 0]) + wv * (vel[i, 1, 0] - vel[j, 1, 0])
+    fz = wp * (phat[i, 2, 0] - phat[j, 2, 0]) + wv * (vel[i, 2, 0] - vel[j, 2, 0])
+    out[i, 0, 0] += fx
+    out[i, 1, 0] += fy
+    out[i, 2, 0] += fz
+    out[j, 0, 0] -= fx
+    out[j, 1, 0] -= fy
+    out[j, 2, 0] -= fz
 
 
 @kernel

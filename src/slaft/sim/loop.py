@@ -224,6 +224,11 @@ def workspace(par, n, B):
 def _axpy(out, x, h, k):
     """out = x + h k (an RK4 stage state)."""
     nf, S, B = x.shape
+    if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for i in range(nf):
+            for c in range(S):
+                out[i, c, 0] = x[i, c, 0] + h * k[i, c, 0]
+        return
     for i in range(nf):
         for c in range(S):
             for b in range(B):

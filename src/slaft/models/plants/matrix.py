@@ -92,6 +92,9 @@ def kinematics(X, followers, P, VEL, H, SPD):
     B = X.shape[2]
     for k in range(followers.shape[0]):
         a = followers[k]
+        if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+            _kinematics_of(X, k, a, 0, P, VEL, H, SPD)
+            continue
         for c in range(3):
             for b in range(B):
                 P[a, c, b] = X[k, _PX + c, b]
@@ -99,6 +102,16 @@ def kinematics(X, followers, P, VEL, H, SPD):
                 VEL[a, c, b] = X[k, _V, b] * X[k, _HX + c, b]
         for b in range(B):
             SPD[a, 0, b] = X[k, _V, b]
+
+
+@inline
+def _kinematics_of(X, k, a, b, P, VEL, H, SPD):
+    """:func:`kinematics` of follower k (agent a) in run b."""
+    for c in range(3):
+        P[a, c, b] = X[k, _PX + c, b]
+        H[a, c, b] = X[k, _HX + c, b]
+        VEL[a, c, b] = X[k, _V, b] * X[k, _HX + c, b]
+    SPD[a, 0, b] = X[k, _V, b]
 
 
 @inline

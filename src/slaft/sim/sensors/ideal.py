@@ -66,6 +66,10 @@ def measure(t, blk, bus, G, par, mem, g, present):
     sens_i = G.sens_i
     sens_j = G.sens_j
     B = P.shape[2]
+    if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for k in range(sens_i.shape[0]):
+            _bearing(P, sens_i[k], sens_j[k], k, g)
+        return
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
@@ -77,6 +81,18 @@ def measure(t, blk, bus, G, par, mem, g, present):
             g[k, 0, b] = ex * inv
             g[k, 1, b] = ey * inv
             g[k, 2, b] = ez * inv
+
+
+@inline
+def _bearing(P, i, j, k, g):
+    """g_ij of sensing edge k = (i, j) of a single run, into row k of g."""
+    ex = P[j, 0, 0] - P[i, 0, 0]
+    ey = P[j, 1, 0] - P[i, 1, 0]
+    ez = P[j, 2, 0] - P[i, 2, 0]
+    inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
+    g[k, 0, 0] = ex * inv
+    g[k, 1, 0] = ey * inv
+    g[k, 2, 0] = ez * inv
 
 
 @inline
