@@ -44,6 +44,16 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def is_agent(pid: int) -> bool:
+    """An agent process of the runtime (not another child, e.g. one a library spawns
+    while it loads, which has exited by the time a test picks its victim)."""
+    try:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+    return b"slaft.runtime.agent" in cmd
+
+
 def error_line(stderr: str) -> list[str]:
     return [ln for ln in stderr.splitlines() if ln.startswith("error:")]
 
@@ -120,7 +130,7 @@ def _start_fly(tmp_path: Path, *extra: str, name: str = "paper-2d") -> subproces
 def _wait_agents(pr: subprocess.Popen, n: int, timeout: float = 60.0) -> list[int]:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        kids = [c for c in children(pr.pid) if alive(c)]
+        kids = [c for c in children(pr.pid) if alive(c) and is_agent(c)]
         if len(kids) >= n:
             return kids
         assert pr.poll() is None, pr.communicate()
@@ -154,7 +164,7 @@ def test_killed_agent_rejoins(tmp_path: Path) -> None:
                     "--set", "sim.control_dt=0.05", name="paper-3d")  # fmt: skip
     kids = _wait_agents(pr, 5)
     time.sleep(9.0)  # start-up, then several seconds of flight
-    victim = kids[0]
+    victim = next(k for k in kids if alive(k))
     os.kill(victim, signal.SIGKILL)
     out, err = pr.communicate(timeout=90)
     assert pr.returncode == 0, [ln for ln in out.splitlines() if "│" not in ln]
