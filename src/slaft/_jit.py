@@ -45,6 +45,7 @@ __all__ = [
     "cache_dir",
     "check_numba",
     "inline",
+    "inlined",
     "jit",
     "kernel",
     "module_closure",
@@ -308,3 +309,16 @@ def inline(fn: Callable[..., Any] | None = None, *, cache: bool = True) -> Any:
     """Glue inlined into its callers at numba-IR level (``inline="always"``): fewer compiled
     levels compile faster, and a loop over runs that calls it can vectorise."""
     return _decorator(Compiled, fn, {"inline": "always"}, cache)
+
+
+@cache
+def inlined(fn: Compiled) -> Compiled:
+    """A twin of the compiled ``fn`` that numba inlines into its callers at IR level.
+
+    The loop calls a few small kernels this way: a call to a compiled kernel is opaque to
+    numba's reference-count pruning, so every array the loop holds across the call keeps an
+    atomic incref/decref pair, and those pairs were half of a small run's time
+    (docs/performance.md, "Per step").  Only for kernels without branches on ``None``
+    arguments (inlined code is typed before such branches are pruned).
+    """
+    return _make(Compiled, fn.py_func, {"inline": "always"}, False)

@@ -23,6 +23,8 @@ from typing import Any
 from numba.core.errors import TypingError
 from numba.extending import overload
 
+from .._jit import inlined
+
 __all__ = [
     "PARTS",
     "comm_neighbours",
@@ -198,7 +200,8 @@ def plant_kinematics(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyp
 
 @overload(plant_kinematics, inline="always")
 def _plant_kinematics(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyped-def]
-    f = component("plant", pp).kinematics
+    # inlined, not called: no reference counts around it (slaft._jit.inlined)
+    f = inlined(component("plant", pp).kinematics)
 
     def impl(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyped-def]
         f(X, followers, P, VEL, H, SPD)
@@ -228,7 +231,7 @@ def plant_project(pp, X):  # type: ignore[no-untyped-def]
 
 @overload(plant_project, inline="always")
 def _plant_project(pp, X):  # type: ignore[no-untyped-def]
-    f = component("plant", pp).project
+    f = inlined(component("plant", pp).project)  # slaft._jit.inlined
 
     def impl(pp, X):  # type: ignore[no-untyped-def]
         f(X)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from slaft._jit import inline, jit, kernel
+from slaft._jit import inline, inlined, jit, kernel
 from slaft.sim.contract import (
     comm_neighbours,
     comm_step_start,
@@ -292,6 +292,11 @@ def events(X, Tn, G, all_i, all_j, U, lim, P, active, out, pp):
                 out[b, 2] = j
 
 
+#: What :func:`_block` calls inlined, not as compiled functions (:func:`slaft._jit.inlined`:
+#: no reference counts around them): targets, RK stage states, events.
+_targets, _stage_state, _events = inlined(targets), inlined(_axpy), inlined(events)
+
+
 @_glue
 def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j, par,
            mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
@@ -336,7 +341,7 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
         # the stages in a loop: one call site of rhs (inlined), so its code is compiled once
         for st in range(FIRST_STAGE, 4):
             if st == FIRST_STAGE:
-                targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, T)
+                _targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, T)
             if STEP_START:
                 if st == 0:
                     gather(Xb, T, G, par, W)
@@ -345,10 +350,10 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
                                       g, present)  # fmt: skip
                     comm_step_start(par.comm, t, gs, s, blk, bus, G, mem.comm, draws[1])
             if st > 0:
-                _axpy(tmp, Xb, (0.5 if st < 3 else 1.0) * dt, K[st - 1])
+                _stage_state(tmp, Xb, (0.5 if st < 3 else 1.0) * dt, K[st - 1])
             if st == 1 or st == 3:
                 i = i0 + (st + 1) // 2
-                targets(A[i], dA[i], ddA[i], b[i], db[i], ddb[i], r, T)
+                _targets(A[i], dA[i], ddA[i], b[i], db[i], ddb[i], r, T)
             ts = t if st <= 0 else (t + 0.5 * dt if st < 3 else t + dt)
             mode = CONTINUOUS if ctrl_every == 0 else (SAMPLE if sample and st <= 0 else HELD)
             rhs(ts, Xb if st <= 0 else tmp, T, G, par, mem, W, g, present, rows, ws, CMD,
@@ -395,7 +400,7 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
                     )
                     Xb[k, c, bb] = x + dx if active[bb] else x
         plant_project(par.plant, Xb)
-        events(Xb, T, G, all_i, all_j, U, lim, W[B_P], active, ev, par.plant)
+        _events(Xb, T, G, all_i, all_j, U, lim, W[B_P], active, ev, par.plant)
         for bb in range(Bb):
             code = ev[bb, 0]
             if code != ST_OK:

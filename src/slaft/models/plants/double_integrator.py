@@ -72,7 +72,7 @@ def result_variables(
 # --- the kernels, for any d: position columns 0 .. d-1, velocity columns d .. 2d-1 ---------
 
 
-@inline
+@kernel
 def _kinematics(X, followers, P, VEL, H, SPD, d):
     """Positions, velocities, speeds and unit headings v/‖v‖ (zero at rest)."""
     B = X.shape[2]
