@@ -61,6 +61,10 @@ rates(X, CMD, followers, par, VEL, dX, U, want_u)
     they depend on the command; the recorded inputs ``U`` (always, or only if ``want_u``).
 project(X)
     After a step: map the state back onto its manifold (e.g. renormalise a heading vector).
+    The loop inlines ``kinematics`` and ``project`` at numba-IR level
+    (:func:`slaft._jit.inlined`): no branch on a ``None`` argument in them, and no
+    ``@inline`` helper with a loop whose bounds depend on a literal argument (numba's SSA
+    check warns on that when it is inlined twice; call a ``@kernel`` for it).
 start_event(U, k, b, vmin, sin_amax) -> int
     Event code of follower k in run b checked at a step start (after the first evaluation).
 end_event(X, U, k, b, vmin, sin_amax) -> int
