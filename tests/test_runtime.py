@@ -157,11 +157,12 @@ def test_ctrl_c_leaves_no_process(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_killed_agent_rejoins(tmp_path: Path) -> None:
     # fixed-wing aircraft (speed is a state: a rejoining agent's transient cannot command a
-    # negative speed, as a unicycle's may), killed once roughly localized; a 20-Hz tick
-    # (0.05 s) leaves the agents slack on a loaded 2-core machine (the test suite runs beside
-    # them: at 50 Hz, held late commands once stalled a follower before the kill)
+    # negative speed, as a unicycle's may), killed once roughly localized; a 10-Hz tick
+    # (0.1 s) leaves the agents slack on a loaded 2-core machine (the test suite runs beside
+    # them, compiling: at 50 Hz and, with a cold compile cache, at 20 Hz, held late
+    # commands stalled a follower before the kill)
     pr = _start_fly(tmp_path, "--set", "sim.t_end=16", "--realtime",
-                    "--set", "sim.control_dt=0.05", name="paper-3d")  # fmt: skip
+                    "--set", "sim.control_dt=0.1", name="paper-3d")  # fmt: skip
     kids = _wait_agents(pr, 5)
     time.sleep(9.0)  # start-up, then several seconds of flight
     victim = next(k for k in kids if alive(k))
