@@ -50,8 +50,8 @@ from slaft.sim.status import ST_OK
 GOALS = {"paper-3d": 3.0, 10_000: 1.5}
 
 
-def _setup(f, man, plant, controller, ic, sim, sensor=None, comm=None):  # type: ignore[no-untyped-def]
-    return engine._prepare(f, man, plant, None, controller, sensor, comm, ic, sim, None, None)
+def _setup(f, man, plant, controller, ic, sim, sensor=None, comm=None, seeds=None):  # type: ignore[no-untyped-def]
+    return engine._prepare(f, man, plant, None, controller, sensor, comm, ic, sim, seeds, None)
 
 
 def _cpu(setup) -> float:  # type: ignore[no-untyped-def]
@@ -169,9 +169,8 @@ def bench_batches(quick: bool) -> None:
     ic = scn.initial
     batch = InitialConditions(*(None if x is None else np.repeat(x, 64, axis=0) for x in (
         ic.positions, ic.estimates, ic.headings, ic.speeds)))  # fmt: skip
-    setup = engine._prepare(scn.formation, scn.maneuver, scn.config.plant, None, scn.controller,
-                            scn.sensing, scn.communication, batch, scn.sim, np.arange(64),
-                            None)  # fmt: skip
+    setup = _setup(scn.formation, scn.maneuver, scn.config.plant, scn.controller, batch,
+                   scn.sim, scn.sensing, scn.communication, seeds=np.arange(64))  # fmt: skip
     _cpu(setup)
     per = min(_cpu(setup) for _ in range(3)) / (64 * scn.sim.n_steps)
     print(f"{64:5d} {1 / per:20.3g} {per * 1e6:16.3f}  paper-3d-realistic (a sweep's block)")
