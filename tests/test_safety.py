@@ -415,6 +415,27 @@ def test_a_signal_during_the_hold_is_delivered_after_it() -> None:
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_a_signal_that_python_wraps_is_still_the_signal(tmp_path: Path, monkeypatch) -> None:
+    """SIGINT while Python creates a class (a descriptor's ``__set_name__``, as in a lazy
+    import) reaches the command as a RuntimeError caused by it: still exit 130, one line."""
+    write_base(tmp_path)
+    real = cli._write_outputs
+
+    class Descriptor:
+        def __set_name__(self, owner: type, name: str) -> None:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler raises here
+
+    def signalled(*a: object) -> object:
+        type("Made", (), {"field": Descriptor()})
+        return real(*a)
+
+    monkeypatch.setattr(cli, "_write_outputs", signalled)
+    res = invoke("run", tmp_path / "base.toml", "--out", tmp_path / "out", "-q")
+    err = one_line_error(res, 130, "interrupted")
+    assert "internal error" not in err
+
+
 @pytest.mark.parametrize(
     ("where", "sig", "code", "late"),
     [("_write_outputs", signal.SIGINT, 130, False),

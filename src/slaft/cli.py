@@ -209,6 +209,20 @@ def _guard(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def _signal_in_chain(exc: BaseException) -> bool:
+    """True if :class:`Interrupted` or :class:`Terminated` caused ``exc``: Python wraps an
+    exception raised while it creates a class (``__set_name__`` of a descriptor, met in a
+    lazy import) in a RuntimeError, so a signal arriving there surfaces as one."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, Interrupted | Terminated):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
 def _outcome(fn: Callable[..., Any], args: Any, kwargs: Any) -> int:
     """Run a command; its exit code, the error (if any) reported as one line."""
     try:
@@ -240,6 +254,8 @@ def _outcome(fn: Callable[..., Any], args: Any, kwargs: Any) -> int:
         _report_error(f"{where}{exc.strerror or exc}")
         return 2
     except Exception as exc:
+        if _SIGNALS.received is not None and _signal_in_chain(exc):
+            return 1  # the signal, wrapped by Python (e.g. raised in a class's __set_name__)
         if _STATE["debug"]:
             raise
         _report_error(
