@@ -390,6 +390,52 @@ def test_directed_law_path_equals_reciprocal_path(dim: int) -> None:
         assert not np.allclose(est[i], outs[0][0][i])
 
 
+@pytest.mark.parametrize("order", ["formation", "shuffled", "reversed"])
+def test_single_run_law_paths_equal_batch_paths(order: str) -> None:
+    """The single-run paths of the estimator and the stress feedback (row i kept in
+    registers along a run of edges with the same i) give, on the followers' rows, exactly
+    the numbers of the batch paths, whatever the order of the edges."""
+    from slaft.formation import circuit_formation
+
+    f = circuit_formation(40, 3, seed=2)
+    n, B = f.n, 3
+    edges = np.asarray(f.stress_edges)
+    assert (np.diff(edges[:, 0]) >= 0).all() and np.diff(edges[:, 0]).any()  # runs of i
+    perm = {"formation": np.arange(len(edges)), "reversed": np.arange(len(edges))[::-1],
+            "shuffled": RNG.permutation(len(edges))}[order]  # fmt: skip
+    I, J = edges[perm, 0].copy(), edges[perm, 1].copy()
+    w = RNG.normal(size=len(I))
+    is_leader = np.zeros(n, dtype=bool)
+    is_leader[f.leaders] = True
+    phat = RNG.normal(size=(n, 3, B)) * 20
+    vel = RNG.normal(size=(n, 3, B))
+    g = RNG.normal(size=(len(I), 3, B))
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    present = np.ones((2 * len(I), B), dtype=bool)
+    outs = {}
+    for runs in (1, B):
+        sl = slice(0, runs)
+        P, V, gg = (np.ascontiguousarray(a[:, :, sl]) for a in (phat, vel, g))
+        est, F = np.zeros((n, 3, runs)), np.zeros((n, 3, runs))
+        L.estimator_rate(P, V, P, None, gg, present[:, sl], I, J, is_leader, 0.7, True, est)
+        L.stress_feedback(P, V, P, V, None, I, J, w, is_leader, 1.3, 2.0, F)
+        outs[runs] = est[f.followers, :, 0], F[f.followers, :, 0]
+    for one, batch in zip(outs[1], outs[B], strict=True):
+        np.testing.assert_array_equal(one, batch)
+    # and the sums they compute (to round-off)
+    d = phat[I, :, 0] - phat[J, :, 0]
+    proj = 0.7 * (d - g[:, :, 0] * np.sum(g[:, :, 0] * d, axis=1, keepdims=True))
+    est_ref = vel[:, :, 0].copy()
+    np.add.at(est_ref, I, -proj)
+    np.add.at(est_ref, J, proj)
+    np.testing.assert_allclose(outs[1][0], est_ref[f.followers], rtol=1e-12, atol=1e-9)
+    fs = w[:, None] * (1.3 * d + 2.0 * (vel[I, :, 0] - vel[J, :, 0]))
+    F_ref = np.zeros((n, 3))
+    np.add.at(F_ref, I, fs)
+    np.add.at(F_ref, J, -fs)
+    np.testing.assert_allclose(outs[1][1], F_ref[f.followers], rtol=1e-12, atol=1e-9)
+
+
 # ------------------------------------------------------------------------------------ sensing
 @pytest.mark.parametrize("kind", sorted(SENSORS))
 def test_sensor_contract(kind: str) -> None:

@@ -74,10 +74,7 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
             for b in range(B):
                 out[a, c, b] = vel[a, c, b]
     if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
-        for k in range(sens_i.shape[0]):
-            # unsigned indices: no negative-index wraparound
-            _project_edge(phat, g, np.uint64(k), np.uint64(sens_i[k]), np.uint64(sens_j[k]),
-                          k_delta, out)  # fmt: skip
+        _project_single(phat, g, sens_i, sens_j, k_delta, out)
         return
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
@@ -132,25 +129,46 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
 
 
 @inline
-def _project_edge(phat, g, k, i, j, k_delta, out):
-    """Both ends' k_δ π_g (p̂_i - p̂_j) of sensing edge k = (i, j) of a single run, the
-    leaders' rows too (no consumer reads them)."""
-    dx = phat[i, 0, 0] - phat[j, 0, 0]
-    dy = phat[i, 1, 0] - phat[j, 1, 0]
-    dz = phat[i, 2, 0] - phat[j, 2, 0]
-    gx = g[k, 0, 0]
-    gy = g[k, 1, 0]
-    gz = g[k, 2, 0]
-    gd = gx * dx + gy * dy + gz * dz
-    px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
-    py = k_delta * (dy - gy * gd)
-    pz = k_delta * (dz - gz * gd)
-    out[i, 0, 0] -= px
-    out[i, 1, 0] -= py
-    out[i, 2, 0] -= pz
-    out[j, 0, 0] += px
-    out[j, 1, 0] += py
-    out[j, 2, 0] += pz
+def _project_single(phat, g, sens_i, sens_j, k_delta, out):
+    """Both ends' k_δ π_g (p̂_i - p̂_j) of every sensing edge (i, j) of a single run, the
+    leaders' rows too (no consumer reads them).
+
+    Along a run of edges with the same i (a formation's edges are sorted by i) row i of
+    ``out`` and of ``phat`` stay in registers: the same operations in the same order as
+    updating ``out[i]`` in memory edge by edge (j ≠ i: no edge writes row i otherwise), bit
+    for bit, without a store and reload of ``out[i]`` per edge (docs/performance.md)."""
+    m = sens_i.shape[0]
+    if m == 0:
+        return
+    # unsigned indices: no negative-index wraparound
+    i = np.uint64(sens_i[0])
+    ox, oy, oz = out[i, 0, 0], out[i, 1, 0], out[i, 2, 0]
+    qx, qy, qz = phat[i, 0, 0], phat[i, 1, 0], phat[i, 2, 0]
+    for k in range(m):
+        ik = np.uint64(sens_i[k])
+        j = np.uint64(sens_j[k])
+        if ik != i:
+            out[i, 0, 0], out[i, 1, 0], out[i, 2, 0] = ox, oy, oz
+            i = ik
+            ox, oy, oz = out[i, 0, 0], out[i, 1, 0], out[i, 2, 0]
+            qx, qy, qz = phat[i, 0, 0], phat[i, 1, 0], phat[i, 2, 0]
+        dx = qx - phat[j, 0, 0]
+        dy = qy - phat[j, 1, 0]
+        dz = qz - phat[j, 2, 0]
+        gx = g[k, 0, 0]
+        gy = g[k, 1, 0]
+        gz = g[k, 2, 0]
+        gd = gx * dx + gy * dy + gz * dz
+        px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
+        py = k_delta * (dy - gy * gd)
+        pz = k_delta * (dz - gz * gd)
+        ox -= px
+        oy -= py
+        oz -= pz
+        out[j, 0, 0] += px
+        out[j, 1, 0] += py
+        out[j, 2, 0] += pz
+    out[i, 0, 0], out[i, 1, 0], out[i, 2, 0] = ox, oy, oz
 
 
 @inline
@@ -190,10 +208,7 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
             for b in range(B):
                 out[a, c, b] = 0.0
     if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
-        for k in range(str_i.shape[0]):
-            # unsigned indices: no negative-index wraparound
-            _stress_edge(phat, vel, np.uint64(str_i[k]), np.uint64(str_j[k]), str_w[k] * k_p,
-                         str_w[k] * k_v, out)  # fmt: skip
+        _stress_single(phat, vel, str_i, str_j, str_w, k_p, k_v, out)
         return
     for k in range(str_i.shape[0]):
         i = str_i[k]
@@ -233,18 +248,41 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
 
 
 @inline
-def _stress_edge(phat, vel, i, j, wp, wv, out):
-    """Both ends' stress terms of stress edge (i, j) of a single run, the leaders' rows too
-    (no consumer reads them); ``wp`` = ϖ_ij k_p, ``wv`` = ϖ_ij k_v."""
-    fx = wp * (phat[i, 0, 0] - phat[j, 0, 0]) + wv * (vel[i, 0, 0] - vel[j, 0, 0])
-    fy = wp * (phat[i, 1, 0] - phat[j, 1, 0]) + wv * (vel[i, 1, 0] - vel[j, 1, 0])
-    fz = wp * (phat[i, 2, 0] - phat[j, 2, 0]) + wv * (vel[i, 2, 0] - vel[j, 2, 0])
-    out[i, 0, 0] += fx
-    out[i, 1, 0] += fy
-    out[i, 2, 0] += fz
-    out[j, 0, 0] -= fx
-    out[j, 1, 0] -= fy
-    out[j, 2, 0] -= fz
+def _stress_single(phat, vel, str_i, str_j, str_w, k_p, k_v, out):
+    """Both ends' stress terms ϖ_ij (k_p (p̂_i - p̂_j) + k_v (v_i - v_j)) of every stress
+    edge (i, j) of a single run, the leaders' rows too (no consumer reads them).
+
+    Rows i of ``out``, ``phat`` and ``vel`` stay in registers along a run of edges with the
+    same i, as in :func:`_project_single`: bit for bit the edge-by-edge updates."""
+    m = str_i.shape[0]
+    if m == 0:
+        return
+    # unsigned indices: no negative-index wraparound
+    i = np.uint64(str_i[0])
+    ox, oy, oz = out[i, 0, 0], out[i, 1, 0], out[i, 2, 0]
+    qx, qy, qz = phat[i, 0, 0], phat[i, 1, 0], phat[i, 2, 0]
+    ux, uy, uz = vel[i, 0, 0], vel[i, 1, 0], vel[i, 2, 0]
+    for k in range(m):
+        ik = np.uint64(str_i[k])
+        j = np.uint64(str_j[k])
+        if ik != i:
+            out[i, 0, 0], out[i, 1, 0], out[i, 2, 0] = ox, oy, oz
+            i = ik
+            ox, oy, oz = out[i, 0, 0], out[i, 1, 0], out[i, 2, 0]
+            qx, qy, qz = phat[i, 0, 0], phat[i, 1, 0], phat[i, 2, 0]
+            ux, uy, uz = vel[i, 0, 0], vel[i, 1, 0], vel[i, 2, 0]
+        wp = str_w[k] * k_p
+        wv = str_w[k] * k_v
+        fx = wp * (qx - phat[j, 0, 0]) + wv * (ux - vel[j, 0, 0])
+        fy = wp * (qy - phat[j, 1, 0]) + wv * (uy - vel[j, 1, 0])
+        fz = wp * (qz - phat[j, 2, 0]) + wv * (uz - vel[j, 2, 0])
+        ox += fx
+        oy += fy
+        oz += fz
+        out[j, 0, 0] -= fx
+        out[j, 1, 0] -= fy
+        out[j, 2, 0] -= fz
+    out[i, 0, 0], out[i, 1, 0], out[i, 2, 0] = ox, oy, oz
 
 
 @kernel
