@@ -82,25 +82,13 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
         li = is_leader[i]
         lj = is_leader[j]
         if nrow is None:  # the true estimates: the neighbour's row is j
-            for b in range(B):
-                dx = phat[i, 0, b] - phat[j, 0, b]
-                dy = phat[i, 1, b] - phat[j, 1, b]
-                dz = phat[i, 2, b] - phat[j, 2, b]
-                gx = g[k, 0, b]
-                gy = g[k, 1, b]
-                gz = g[k, 2, b]
-                gd = gx * dx + gy * dy + gz * dz
-                px = k_delta * (dx - gx * gd)  # k_δ π_g (p̂_i - p̂_j)
-                py = k_delta * (dy - gy * gd)
-                pz = k_delta * (dz - gz * gd)
-                if not li:
-                    out[i, 0, b] -= px
-                    out[i, 1, b] -= py
-                    out[i, 2, b] -= pz
-                if not lj:
-                    out[j, 0, b] += px
-                    out[j, 1, b] += py
-                    out[j, 2, b] += pz
+            # one loop over runs per end: each writes one row (docs/performance.md)
+            if not li:
+                for b in range(B):
+                    _project_run(phat, g, k, i, j, b, k_delta, -1.0, i, out)
+            if not lj:
+                for b in range(B):
+                    _project_run(phat, g, k, i, j, b, k_delta, 1.0, j, out)
         else:
             e = 2 * k
             ri = nrow[e]
@@ -172,6 +160,22 @@ def _project_single(phat, g, sens_i, sens_j, k_delta, out):
 
 
 @inline
+def _project_run(phat, g, k, i, j, b, k_delta, sign, a, out):
+    """out_a += sign k_δ π_g (p̂_i - p̂_j) of sensing edge k = (i, j) in run b (sign ±1.0:
+    an exact product, so ``out_a -= x`` and ``out_a += -1.0 * x`` are the same number)."""
+    dx = phat[i, 0, b] - phat[j, 0, b]
+    dy = phat[i, 1, b] - phat[j, 1, b]
+    dz = phat[i, 2, b] - phat[j, 2, b]
+    gx = g[k, 0, b]
+    gy = g[k, 1, b]
+    gz = g[k, 2, b]
+    gd = gx * dx + gy * dy + gz * dz
+    out[a, 0, b] += sign * (k_delta * (dx - gx * gd))  # k_δ π_g (p̂_i - p̂_j)
+    out[a, 1, b] += sign * (k_delta * (dy - gy * gd))
+    out[a, 2, b] += sign * (k_delta * (dz - gz * gd))
+
+
+@inline
 def _project_into(phat, nphat, i, r, gx, gy, gz, b, k_delta, present, out):
     """out_i -= k_δ π_g (p̂_i - nphat_r) for one directed edge with bearing g in run b, if
     its measurement is ``present``.
@@ -218,18 +222,13 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
         wp = str_w[k] * k_p
         wv = str_w[k] * k_v
         if nrow is None:  # the true values: the neighbour's row is j
-            for b in range(B):
-                fx = wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
-                fy = wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
-                fz = wp * (phat[i, 2, b] - phat[j, 2, b]) + wv * (vel[i, 2, b] - vel[j, 2, b])
-                if not li:
-                    out[i, 0, b] += fx
-                    out[i, 1, b] += fy
-                    out[i, 2, b] += fz
-                if not lj:
-                    out[j, 0, b] -= fx
-                    out[j, 1, b] -= fy
-                    out[j, 2, b] -= fz
+            # one loop over runs per end: each writes one row (docs/performance.md)
+            if not li:
+                for b in range(B):
+                    _stress_run(phat, vel, i, j, b, wp, wv, 1.0, i, out)
+            if not lj:
+                for b in range(B):
+                    _stress_run(phat, vel, i, j, b, wp, wv, -1.0, j, out)
         else:
             # each end from its own message row; the leader test outside the loop over runs
             for a, r, la in ((i, nrow[2 * k], li), (j, nrow[2 * k + 1], lj)):
@@ -245,6 +244,21 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
                         out[a, c, b] += wp * (phat[a, c, b] - nphat[r, c, b]) + wv * (
                             vel[a, c, b] - nvel[r, c, b]
                         )
+
+
+@inline
+def _stress_run(phat, vel, i, j, b, wp, wv, sign, a, out):
+    """out_a += sign (wp (p̂_i - p̂_j) + wv (v_i - v_j)) of stress edge (i, j) in run b (sign
+    ±1.0: an exact product, so ``out_a -= x`` and ``out_a += -1.0 * x`` are the same number)."""
+    out[a, 0, b] += sign * (
+        wp * (phat[i, 0, b] - phat[j, 0, b]) + wv * (vel[i, 0, b] - vel[j, 0, b])
+    )
+    out[a, 1, b] += sign * (
+        wp * (phat[i, 1, b] - phat[j, 1, b]) + wv * (vel[i, 1, b] - vel[j, 1, b])
+    )
+    out[a, 2, b] += sign * (
+        wp * (phat[i, 2, b] - phat[j, 2, b]) + wv * (vel[i, 2, b] - vel[j, 2, b])
+    )
 
 
 @inline
