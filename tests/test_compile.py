@@ -328,3 +328,40 @@ def test_an_external_component_edited_runs_its_new_code(tmp_path) -> None:
                           env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
     names = {e["name"] for e in json.loads(info.stdout)["entries"] if e["group"] == "loops"}
     assert names == {"unicycle-slaft-scaled-ideal"}
+
+
+def test_borrow_gives_views_of_the_same_memory_and_keeps_tuples() -> None:
+    """slaft.sim.borrow (the loop's arrays without reference counts): a borrowed array is the
+    same memory (writes reach its owner; read-only, non-contiguous, 0-d and size-1 axes
+    too), its elements and views are the owner's, tuples and named tuples keep their class,
+    scalars pass through."""
+    import numpy as np
+    from numba import njit
+
+    from slaft.sim.borrow import borrow
+    from slaft.sim.signals import Graph
+
+    @njit
+    def through(G, t, ro, nc, z, one, x):
+        Gb, tb, rob, ncb, zb, oneb, xb = borrow((G, t, ro, nc, z, one, x))
+        Gb.str_w[1] = 5.0
+        tb[0][2, 1] = 7.0
+        tb[1][0] = True
+        v = oneb[2]  # a view of a borrowed array
+        v[0, 1] = -1.0
+        # a field by name: the named tuple kept its class (returning a borrowed array to
+        # Python is not what borrow is for)
+        return (Gb.sens_i.sum(), rob.sum(), ncb.sum(), ncb[1, 1], zb[()], oneb[1, 0, 1],
+                oneb.sum(), xb)  # fmt: skip
+
+    G = Graph(*(np.arange(4).astype(dt) for dt in (bool, np.int64, np.int64, np.int64,
+                                                     np.int64, np.int64, float)))  # fmt: skip
+    t = (np.zeros((3, 2)), np.zeros(2, dtype=bool))
+    ro = np.arange(5.0)
+    ro.flags.writeable = False
+    nc = np.arange(12.0).reshape(3, 4)[:, ::2]
+    z = np.array(3.5)
+    one = np.arange(6.0).reshape(3, 1, 2)
+    got = through(G, t, ro, nc, z, one, 2.5)
+    assert G.str_w[1] == 5.0 and t[0][2, 1] == 7.0 and t[1][0] and one[2, 0, 1] == -1.0
+    assert got == (6, 10.0, nc.sum(), nc[1, 1], 3.5, 3.0, one.sum(), 2.5)

@@ -22,6 +22,7 @@ import numpy as np
 from numba import prange
 
 from slaft._jit import inline, inlined, jit, kernel
+from slaft.sim.borrow import borrow
 from slaft.sim.contract import (
     comm_neighbours,
     comm_step_start,
@@ -302,6 +303,11 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
            mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
            holds):  # fmt: skip
     """Advance block ``blk`` of runs by ``nsteps`` RK4 steps (:func:`run_chunk`)."""
+    # every array as a borrowed view (no reference counts: slaft.sim.borrow); the caller
+    # holds the arguments for the whole call
+    X, grid, G, all_i, all_j, par, mem, draws, rows, lim, recX, recU, CMDs, holds = borrow(
+        (X, grid, G, all_i, all_j, par, mem, draws, rows, lim, recX, recU, CMDs, holds)
+    )
     N_U, STEP_START, FIRST_STAGE = input_columns(par), step_start_hooks(par), first_stage(par)
     A, dA, ddA, b, db, ddb = grid
     _, nf, S, Bb = X.shape
@@ -309,25 +315,30 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
     ms = G.sens_i.shape[0]
     n_g = ms if reciprocal(par) else 2 * ms  # rows of g: per undirected / directed edge
     # 1-D allocations reshaped: every shape type of np.zeros is one more compiled
-    # overload, so the loop allocates only 1-D arrays (docs/performance.md, "Compile time")
-    W = np.zeros(N_BUS * n * 3 * Bb).reshape((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
-    g = np.zeros(n_g * 3 * Bb).reshape((n_g, 3, Bb))
-    present = np.ones(2 * ms * Bb, dtype=np.bool_).reshape((2 * ms, Bb))
-    ws = controller_workspace(par.controller, n, Bb)
+    # overload, so the loop allocates only 1-D arrays (docs/performance.md, "Compile time").
+    # The loop uses borrowed views of them, made from these owners at each step, so that
+    # numba keeps the owners until the loop ends.
+    W_ = np.zeros(N_BUS * n * 3 * Bb).reshape((N_BUS, n, 3, Bb))  # 3 coordinates (2-D: z = 0)
+    g_ = np.zeros(n_g * 3 * Bb).reshape((n_g, 3, Bb))
+    present_ = np.ones(2 * ms * Bb, dtype=np.bool_).reshape((2 * ms, Bb))
+    ws_ = controller_workspace(par.controller, n, Bb)
     CMD = CMDs[blk]  # kept across chunks: a held command outlives its chunk
     hold = holds[blk]
     Xb = X[blk]
-    K = np.zeros(4 * nf * S * Bb).reshape((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
-    tmp = np.zeros(nf * S * Bb).reshape((nf, S, Bb))
-    U = np.zeros(nf * N_U * Bb).reshape((nf, N_U, Bb))
-    ev = np.zeros(Bb * 3, dtype=np.int64).reshape((Bb, 3))
-    active = np.ones(Bb, dtype=np.bool_)
-    T = np.zeros(3 * n * 3).reshape((3, n, 3))  # the targets of the current stage
+    K_ = np.zeros(4 * nf * S * Bb).reshape((4, nf, S, Bb))  # the RK4 stage rates k1 .. k4
+    tmp_ = np.zeros(nf * S * Bb).reshape((nf, S, Bb))
+    U_ = np.zeros(nf * N_U * Bb).reshape((nf, N_U, Bb))
+    ev_ = np.zeros(Bb * 3, dtype=np.int64).reshape((Bb, 3))
+    active_ = np.ones(Bb, dtype=np.bool_)
+    T_ = np.zeros(3 * n * 3).reshape((3, n, 3))  # the targets of the current stage
     for bb in range(Bb):
-        active[bb] = status[blk, bb] == ST_OK
+        active_[bb] = status[blk, bb] == ST_OK
     last = nsteps + 1 if final else nsteps
     done = False
     for s in range(last):
+        W, g, present, ws, K, tmp, U, ev, active, T = borrow(
+            (W_, g_, present_, ws_, K_, tmp_, U_, ev_, active_, T_)
+        )
         n_active = 0
         for bb in range(Bb):
             n_active += active[bb]
