@@ -6,15 +6,17 @@ of the next chunk is computed on a second thread), best of ``--repeat``, slaft a
 anchor timed alternately so a change of the machine's load hits both.
 
 a. Each bundled scenario (its own plant, sensing, communication; the whole run): µs per
-   RK4 step of slaft's runner (``engine._run_rk4``: maneuver grid, compiled loop, record)
-   and of ``tight_kernel.py`` on the scenario's stress edges, and their ratio.
+   RK4 step of slaft's runner (``engine._run_rk4``: maneuver grid, compiled loop, record),
+   the same with the maneuver grid reused (the engine keeps a maneuver's grid from its second
+   request on, for a sweep's blocks: every timed run here computes it again unless marked
+   "reused"), and of ``tight_kernel.py`` on the scenario's stress edges, and the ratios.
 b. ``circuit_formation(n)``, n = 10², 10³, 10⁴ (3-D, matrix plant, eq. SLAF_ori, one run):
    the same, per edge.
 c. paper-2d and paper-3d against ``naive.py`` (a numpy RK4 loop, maneuver evaluated per
    stage): the speed-up per step.
 d. Batch throughput: runs · steps per CPU second of 2-D batches of 1, 8 and 64 perturbed
    runs of the paper's 2-D study, and of a sweep's block (64 runs of paper-3d-realistic,
-   seeds 0..63), one thread.
+   seeds 0..63, its grid reused as by a grid point's later blocks), one thread.
 
 Goals (issue 25): paper-3d ≤ 3× the tight kernel, 10⁴ agents ≤ 1.5×, paper-2d ≥ 100× naive.
 docs/performance.md ("Per step") has the table and the profile.
@@ -54,8 +56,13 @@ def _setup(f, man, plant, controller, ic, sim, sensor=None, comm=None, seeds=Non
     return engine._prepare(f, man, plant, None, controller, sensor, comm, ic, sim, seeds, None)
 
 
-def _cpu(setup) -> float:  # type: ignore[no-untyped-def]
-    """CPU seconds of one run of the engine's runner (it must end ok)."""
+def _cpu(setup, reuse_grid: bool = False) -> float:  # type: ignore[no-untyped-def]
+    """CPU seconds of one run of the engine's runner (it must end ok), the maneuver grid
+    computed as a run computes it (on the runner's second thread, counted: CPU time of all
+    threads); ``reuse_grid``: the grid kept from a previous run, as the later blocks of a
+    sweep's grid point reuse it (docs/sweeps.md), i.e. the compiled loop and the record."""
+    if not reuse_grid:
+        engine._CHUNK_GRIDS.pop(setup.maneuver, None)
     t0 = time.process_time()
     out = engine._run_rk4(setup, None)
     cpu = time.process_time() - t0
@@ -64,23 +71,30 @@ def _cpu(setup) -> float:  # type: ignore[no-untyped-def]
     return cpu
 
 
-def _side_by_side(setup, steps: int, f, repeat: int) -> tuple[float, float]:  # type: ignore[no-untyped-def]
-    """(slaft, tight kernel) CPU seconds per step, best of ``repeat`` alternate rounds."""
+def _side_by_side(setup, steps, f, repeat, reused=True):  # type: ignore[no-untyped-def]
+    """(slaft, slaft with its grid reused, tight kernel) CPU seconds per step, best of
+    ``repeat`` alternate rounds each (``reused`` False: no reused-grid rounds, NaN)."""
     _cpu(setup)  # compile or load
     E = np.asarray(f.stress_edges)
     w = np.asarray(f.stresses, dtype=float)
-    best_s = best_t = np.inf
+    best_s = best_l = best_t = np.inf
     for _ in range(repeat):
         best_s = min(best_s, _cpu(setup) / steps)
         best_t = min(best_t, tight_kernel.seconds_per_step(E, w, f.nominal, steps, repeat=1))
-    return best_s, best_t
+    if not reused:
+        return best_s, np.nan, best_t
+    _cpu(setup, reuse_grid=True)  # the engine keeps a grid from its second request on
+    for _ in range(repeat):
+        best_l = min(best_l, _cpu(setup, reuse_grid=True) / steps)
+        best_t = min(best_t, tight_kernel.seconds_per_step(E, w, f.nominal, steps, repeat=1))
+    return best_s, best_l, best_t
 
 
 def bench_scenarios(repeat: int, t_end: float | None) -> None:
     print("== a. bundled scenarios: µs per step, slaft vs the tight kernel (CPU, best of "
           f"{repeat})")  # fmt: skip
     hdr = f"{'scenario':20s} {'agents':>6s} {'edges':>6s} {'steps':>6s} {'slaft':>9s} " \
-          f"{'tight':>8s} {'ratio':>6s} {'goal':>5s}"  # fmt: skip
+          f"{'loop':>8s} {'tight':>8s} {'ratio':>6s} {'loop':>6s} {'goal':>5s}"  # fmt: skip
     print(hdr)
     print("-" * len(hdr))
     for name in bundled_scenarios():
@@ -91,13 +105,15 @@ def bench_scenarios(repeat: int, t_end: float | None) -> None:
         setup = _setup(scn.formation, scn.maneuver, scn.config.plant, scn.controller,
                        scn.initial, scn.sim, scn.sensing, scn.communication)  # fmt: skip
         steps = scn.sim.n_steps
-        s, t = _side_by_side(setup, steps, scn.formation, repeat)
+        s, lp, t = _side_by_side(setup, steps, scn.formation, repeat)
         goal = GOALS.get(name)
         print(f"{name:20s} {scn.formation.n:6d} {len(scn.formation.stress_edges):6d} "
-              f"{steps:6d} {s * 1e6:8.2f}µ {t * 1e6:7.2f}µ {s / t:5.2f}x "
-              f"{'' if goal is None else f'≤{goal:g}':>5s}")  # fmt: skip
-    print("slaft = the whole runner per step (targets, sensing, communication, estimator,")
-    print("  controller, plant, events, record); tight = tight_kernel.py on the stress edges.")
+              f"{steps:6d} {s * 1e6:8.2f}µ {lp * 1e6:7.2f}µ {t * 1e6:7.2f}µ {s / t:5.2f}x "
+              f"{lp / t:5.2f}x {'' if goal is None else f'≤{goal:g}':>5s}")  # fmt: skip
+    print("slaft = the whole runner per step (maneuver grid, targets, sensing, communication,")
+    print("  estimator, controller, plant, events, record); loop = the same with the maneuver")
+    print("  grid reused (as a sweep's later blocks reuse it); tight = tight_kernel.py on the")
+    print("  stress edges. The goal is for slaft's figure (ratio).")
     print()
 
 
@@ -116,7 +132,7 @@ def bench_sizes(repeat: int, quick: bool) -> None:
         sim = SimConfig(t_end=steps * dt, dt=dt, record_interval=steps * dt, chunk_steps=steps,
                         record_eigenvalues=False)  # fmt: skip
         setup = _setup(f, man, "matrix", ControllerConfig(k_v=2.0), ic, sim)
-        s, t = _side_by_side(setup, steps, f, repeat)
+        s, _, t = _side_by_side(setup, steps, f, repeat, reused=False)  # grid: < 0.1 %
         m = len(f.stress_edges)
         goal = GOALS.get(n)
         print(f"{n:7d} {m:7d} {steps:6d} {s / m * 1e9:14.1f} {t / m * 1e9:14.1f} "
@@ -172,8 +188,9 @@ def bench_batches(quick: bool) -> None:
     setup = _setup(scn.formation, scn.maneuver, scn.config.plant, scn.controller, batch,
                    scn.sim, scn.sensing, scn.communication, seeds=np.arange(64))  # fmt: skip
     _cpu(setup)
-    per = min(_cpu(setup) for _ in range(3)) / (64 * scn.sim.n_steps)
-    print(f"{64:5d} {1 / per:20.3g} {per * 1e6:16.3f}  paper-3d-realistic (a sweep's block)")
+    per = min(_cpu(setup, reuse_grid=True) for _ in range(3)) / (64 * scn.sim.n_steps)
+    print(f"{64:5d} {1 / per:20.3g} {per * 1e6:16.3f}  paper-3d-realistic (a sweep's block, "
+          "grid reused)")  # fmt: skip
     print()
 
 
