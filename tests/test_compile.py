@@ -365,3 +365,28 @@ def test_borrow_gives_views_of_the_same_memory_and_keeps_tuples() -> None:
     got = through(G, t, ro, nc, z, one, 2.5)
     assert G.str_w[1] == 5.0 and t[0][2, 1] == 7.0 and t[1][0] and one[2, 0, 1] == -1.0
     assert got == (6, 10.0, nc.sum(), nc[1, 1], 3.5, 3.0, one.sum(), 2.5)
+
+
+def test_an_owner_borrowed_at_each_step_lives_through_the_loop() -> None:
+    """The loop's pattern (slaft.sim.loop._block): an array allocated before a loop and used
+    only through ``borrow`` at the top of each iteration stays alive until the loop ends —
+    numba keeps a variable that a later iteration reads — so the memory the borrowed views
+    write is never handed to the arrays allocated meanwhile."""
+    import numpy as np
+    from numba import njit
+
+    from slaft.sim.borrow import borrow
+
+    @njit
+    def count(n):
+        own = np.zeros(64)
+        total = 0.0
+        for s in range(n):
+            v = borrow(own)
+            junk = np.full(64, 1e6)  # would reuse the owner's memory were it freed
+            v[s % 64] += 1.0
+            total += v.sum() + 0.0 * junk[0]
+        return total
+
+    n = 500
+    assert count(n) == n * (n + 1) / 2
