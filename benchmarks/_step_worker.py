@@ -90,6 +90,9 @@ def _batch_setup(batch: int, t_end: float):
 def _time(setup, steps: int) -> float:
     from slaft.sim import engine
 
+    # a single run computes its maneuver grid: the engine keeps a maneuver's grid from its
+    # second request on (for a sweep's blocks), so drop it (checkouts without it: nothing)
+    getattr(engine, "_CHUNK_GRIDS", {}).pop(setup.maneuver, None)
     t0 = time.perf_counter()
     out = engine._run_rk4(setup, None)
     wall = time.perf_counter() - t0

@@ -55,6 +55,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def _sim(study: Study, initial: InitialConditions | None = None, sim: SimConfig | None = None):
+    engine._CHUNK_GRIDS.pop(study.maneuver, None)  # a single run computes its grid (_one_run)
     return simulate(
         study.formation, study.maneuver, study.initial if initial is None else initial,
         plant=study.plant, controller=study.controller, sim=study.sim if sim is None else sim,
@@ -68,6 +69,13 @@ def _best(fn, repeat: int) -> tuple[float, object]:
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def _one_run(setup):  # type: ignore[no-untyped-def]
+    """The engine's runner as a single run: its maneuver grid computed (the engine keeps a
+    maneuver's grid from its second request on, for a sweep's blocks)."""
+    engine._CHUNK_GRIDS.pop(setup.maneuver, None)
+    return engine._run_rk4(setup, None)
 
 
 def hardware() -> None:
@@ -211,7 +219,7 @@ def bench_scaling(quick: bool) -> None:
         setup = engine._prepare(f, man, "matrix", None, ctrl, None, None, ic, sim, None, None)
         t_prep = time.perf_counter() - t0
         reps = 2 if quick else (5 if n <= 1000 else 3)
-        wall, out = _best(lambda setup=setup: engine._run_rk4(setup, None), reps)
+        wall, out = _best(lambda setup=setup: _one_run(setup), reps)
         if not (out.status == ST_OK).all():
             raise RuntimeError(f"n = {n}: run ended with status {out.status}")
         rows.append((n, f.m, steps, wall / steps, t_build, t_prep))
