@@ -315,10 +315,11 @@ def inline(fn: Callable[..., Any] | None = None, *, cache: bool = True) -> Any:
 def inlined(fn: Compiled) -> Compiled:
     """A twin of the compiled ``fn`` that numba inlines into its callers at IR level.
 
-    The loop calls a few small kernels this way: a call to a compiled kernel is opaque to
-    numba's reference-count pruning, so every array the loop holds across the call keeps an
-    atomic incref/decref pair, and those pairs were half of a small run's time
-    (docs/performance.md, "Per step").  Only for kernels without branches on ``None``
-    arguments (inlined code is typed before such branches are pruned).
+    The loop calls a few small kernels this way (the plant's kinematics and projection, its
+    targets, stage states and events).  Introduced because a call to a compiled kernel is
+    opaque to numba's reference-count pruning; since the loop works on borrowed views
+    (slaft.sim.borrow) it keeps them for speed alone: calling them instead made paper-3d's
+    loop 3–15 % slower (docs/performance.md, "Borrowed views").  Only for kernels without
+    branches on ``None`` arguments (inlined code is typed before such branches are pruned).
     """
     return _make(Compiled, fn.py_func, {"inline": "always"}, False)

@@ -200,7 +200,7 @@ def plant_kinematics(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyp
 
 @overload(plant_kinematics, inline="always")
 def _plant_kinematics(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyped-def]
-    # inlined, not called: no reference counts around it (slaft._jit.inlined)
+    # inlined, not called: faster (slaft._jit.inlined)
     f = inlined(component("plant", pp).kinematics)
 
     def impl(pp, X, followers, P, VEL, H, SPD):  # type: ignore[no-untyped-def]

@@ -68,31 +68,25 @@ def measure(t, blk, bus, G, par, mem, g, present):
     B = P.shape[2]
     if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
         for k in range(sens_i.shape[0]):
-            _bearing(P, sens_i[k], sens_j[k], k, g)
+            _bearing(P, sens_i[k], sens_j[k], k, 0, g)
         return
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
         for b in range(B):
-            ex = P[j, 0, b] - P[i, 0, b]
-            ey = P[j, 1, b] - P[i, 1, b]
-            ez = P[j, 2, b] - P[i, 2, b]
-            inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
-            g[k, 0, b] = ex * inv
-            g[k, 1, b] = ey * inv
-            g[k, 2, b] = ez * inv
+            _bearing(P, i, j, k, b, g)
 
 
 @inline
-def _bearing(P, i, j, k, g):
-    """g_ij of sensing edge k = (i, j) of a single run, into row k of g."""
-    ex = P[j, 0, 0] - P[i, 0, 0]
-    ey = P[j, 1, 0] - P[i, 1, 0]
-    ez = P[j, 2, 0] - P[i, 2, 0]
+def _bearing(P, i, j, k, b, g):
+    """g_ij of sensing edge k = (i, j) in run b, into row k of g."""
+    ex = P[j, 0, b] - P[i, 0, b]
+    ey = P[j, 1, b] - P[i, 1, b]
+    ez = P[j, 2, b] - P[i, 2, b]
     inv = 1.0 / np.sqrt(ex * ex + ey * ey + ez * ez)
-    g[k, 0, 0] = ex * inv
-    g[k, 1, 0] = ey * inv
-    g[k, 2, 0] = ez * inv
+    g[k, 0, b] = ex * inv
+    g[k, 1, b] = ey * inv
+    g[k, 2, b] = ez * inv
 
 
 @inline
