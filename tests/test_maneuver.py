@@ -329,6 +329,78 @@ def test_rotation_axis_is_normalised_and_3d_rodrigues() -> None:
     np.testing.assert_allclose(M[0], rotx(math.pi / 3), atol=1e-15)
 
 
+def _oracle(m: AffineManeuver, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The product rule of AffineManeuver.evaluate in numpy (stacked matrix products, the
+    stage factors from the formulas of slaft.maneuver.stages), every time computed."""
+    T, d = t.size, m.d
+    P = np.broadcast_to(m.A0, (T, d, d)).copy()
+    dP, ddP = np.zeros((T, d, d)), np.zeros((T, d, d))
+    b = m.b0 + t[:, None] * m.cruise_velocity
+    db, ddb = np.broadcast_to(m.cruise_velocity, (T, d)).copy(), np.zeros((T, d))
+    eye = np.eye(d)
+    for stg in m.stages:
+        dur = stg.t1 - stg.t0
+        x = np.clip((t - stg.t0) / dur, 0.0, 1.0)
+        inside = (t > stg.t0) & (t < stg.t1)
+        sig = 10 * x**3 - 15 * x**4 + 6 * x**5
+        sd = np.where(inside, 30 * x**2 * (1 - x) ** 2, 0.0) / dur
+        sdd = np.where(inside, 60 * x * (1 - x) * (1 - 2 * x), 0.0) / dur**2
+        if isinstance(stg, Translation):
+            o = np.asarray(stg.offset)
+            b, db, ddb = b + sig[:, None] * o, db + sd[:, None] * o, ddb + sdd[:, None] * o
+            continue
+        if isinstance(stg, Rotation):
+            a = stg.angle
+            c, sn = np.cos(sig * a)[:, None, None], np.sin(sig * a)[:, None, None]
+            K = np.array([[0.0, -1.0], [1.0, 0.0]]) if d == 2 else np.cross(eye, stg.axis)
+            K2 = -eye if d == 2 else K @ K
+            M = eye + sn * K + (1 - c) * K2
+            M1, M2 = a * (c * K + sn * K2), a * a * (-sn * K + c * K2)
+        else:
+            D = (np.diag(stg.diag(d)) if isinstance(stg, Scaling) else stg.matrix) - eye
+            M, M1, M2 = eye + sig[:, None, None] * D, np.broadcast_to(D, (T, d, d)), 0.0 * D
+        Md = M1 * sd[:, None, None]
+        Mdd = M2 * (sd * sd)[:, None, None] + M1 * sdd[:, None, None]
+        P, dP, ddP = M @ P, Md @ P + M @ dP, Mdd @ P + 2.0 * (Md @ dP) + M @ ddP
+    return P, dP, ddP, b, db, ddb
+
+
+@pytest.mark.parametrize(
+    "make", [plan_2d_overlap, plan_3d_overlap, paper_2d_maneuver, paper_3d_maneuver]
+)
+def test_compiled_evaluation_is_the_numpy_product_rule_to_round_off(make) -> None:
+    # the compiled products sum in index order without fused multiply-adds; numpy's stacked
+    # products go to the BLAS, and σ is a power form here (Horner's there): a few ulps per
+    # factor, through products of up to five factors of norm ≲ 3, measured ≤ 25 ulps of the
+    # largest element; a wrong term would be off by O(1) (docs/performance.md, "The maneuver grid")
+    m = make()
+    t = np.linspace(-1.0, m.t_end + 2.0, 3001)
+    st = m.evaluate(t)
+    for got, want in zip((st.A, st.dA, st.ddA, st.b, st.db, st.ddb), _oracle(m, t), strict=True):
+        scale = np.abs(want).max(axis=tuple(range(1, want.ndim)), keepdims=True)
+        assert np.all(np.abs(got - want) <= 64 * np.finfo(float).eps * np.maximum(scale, 1e-300))
+    # inside a window the derivatives are not zero (the check above is not of zeros alone)
+    assert np.abs(st.dA).max() > 0.1 * np.abs(st.A).max() / (m.t_end or 1.0)
+
+
+@pytest.mark.parametrize("make", [plan_2d_overlap, plan_3d_overlap, paper_3d_maneuver])
+def test_products_kept_between_times_equal_each_time_computed_afresh(make) -> None:
+    # evaluate takes a stage's running product over from the previous time when nothing up
+    # to it changed: the numbers must be those of a time evaluated on its own, in any order
+    m = make()
+    t = np.linspace(-1.0, m.t_end + 2.0, 801)
+    t = np.concatenate([t, [m.stages[0].t1] * 3, t[::-7]])
+    st = m.evaluate(t)
+    one = [m.evaluate(tk) for tk in t]
+    for name in ("A", "dA", "ddA", "b", "db", "ddb"):
+        alone = np.concatenate([getattr(o, name) for o in one])
+        np.testing.assert_array_equal(getattr(st, name), alone, err_msg=name)
+    perm = np.random.default_rng(3).permutation(t.size)
+    np.testing.assert_array_equal(m.evaluate(t[perm]).ddA, st.ddA[perm])
+    # the plans have windows and times after them (something to keep and to recompute)
+    assert np.ptp(st.A, axis=0).max() > 0 and (t > m.t_end).sum() > 10
+
+
 def test_stage_label_and_windows() -> None:
     m = AffineManeuver(
         2,

@@ -3,7 +3,8 @@ led by the leaders' motion (:class:`LeaderManeuver`), with feasibility checks.
 
 Def. 1 (definition:target_formation) of the paper, corrected as in docs/clarifications.md §1
 (``p* = (I_n ⊗ A) r + 1_n ⊗ b``). Pure math of time; imports only :mod:`slaft.errors`,
-:mod:`slaft._validate` (and numpy, scipy).
+:mod:`slaft._validate`, :mod:`slaft._jit` (and numpy, scipy, numba: the staged evaluation is
+compiled, :mod:`slaft.maneuver.compiled`).
 
 Examples
 --------

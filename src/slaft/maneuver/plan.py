@@ -39,6 +39,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import as_finite_array, as_square_matrix, as_vector
 from ..errors import ManeuverError
+from . import compiled
+from .compiled import smooth_all
 from .stages import Rotation, Scaling, Shear, Stage, Translation
 
 __all__ = [
@@ -77,13 +79,9 @@ def smoothstep(s: ArrayLike) -> tuple[NDArray[Float], NDArray[Float], NDArray[Fl
     [1.0, 0.0, 0.0]
     """
     s = np.asarray(s, dtype=float)
-    x = np.clip(s, 0.0, 1.0)
-    inside = (s > 0.0) & (s < 1.0)
-    x2 = x * x
-    sig = x2 * x * (10.0 + x * (-15.0 + 6.0 * x))
-    dsig = np.where(inside, 30.0 * x2 * (1.0 - x) ** 2, 0.0)
-    ddsig = np.where(inside, 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x), 0.0)
-    return sig[()], dsig[()], ddsig[()]
+    out = tuple(np.empty(s.shape) for _ in range(3))
+    smooth_all(s.reshape(-1), *(a.reshape(-1) for a in out))
+    return out[0][()], out[1][()], out[2][()]
 
 
 @dataclass(frozen=True, eq=False)
@@ -330,6 +328,20 @@ class AffineManeuver(Maneuver):
         order = sorted(range(len(checked)), key=lambda k: checked[k].t0)
         self.stages: tuple[Stage, ...] = tuple(checked[k] for k in order)
         self.stage_names: tuple[str, ...] = ("cruise", *(s.name for s in self.stages))
+        # the stages as the compiled evaluation takes them: windows, kinds, terms, offsets
+        terms = [st.factor_terms(d) for st in self.stages]
+        self._terms = (
+            np.array([st.t0 for st in self.stages], dtype=float),
+            np.array([st.t1 for st in self.stages], dtype=float),
+            np.array([k for k, _, _, _ in terms], dtype=np.int64),
+            np.array([a for _, a, _, _ in terms], dtype=float),
+            np.array([P for _, _, P, _ in terms], dtype=float).reshape(-1, d, d),
+            np.array([Q for _, _, _, Q in terms], dtype=float).reshape(-1, d, d),
+            np.array(
+                [st.offset if isinstance(st, Translation) else np.zeros(d) for st in self.stages],
+                dtype=float,
+            ).reshape(-1, d),
+        )
 
     # ------------------------------------------------------------------------------------
     def __repr__(self) -> str:
@@ -346,43 +358,12 @@ class AffineManeuver(Maneuver):
         """
         tt = _as_times(t)
         T, d = tt.shape[0], self.d
-        P = np.broadcast_to(self.A0, (T, d, d)).copy()
-        dP = np.zeros((T, d, d))
-        ddP = np.zeros((T, d, d))
-        b = self.b0 + tt[:, None] * self.cruise_velocity
-        db = np.broadcast_to(self.cruise_velocity, (T, d)).copy()
-        ddb = np.zeros((T, d))
-        for st in self.stages:
-            dur = st.duration
-            sig, s1, s2 = smoothstep((tt - st.t0) / dur)
-            sig, s1, s2 = np.atleast_1d(sig), np.atleast_1d(s1), np.atleast_1d(s2)
-            sd = s1 / dur
-            sdd = s2 / (dur * dur)
-            if isinstance(st, Translation):
-                o = np.asarray(st.offset, dtype=float)
-                b = b + sig[:, None] * o
-                db = db + sd[:, None] * o
-                ddb = ddb + sdd[:, None] * o
-                continue
-            M, M1, M2 = st.stage_factor(sig, d)
-            Md = M1 * sd[:, None, None]
-            Mdd = M2 * (sd * sd)[:, None, None] + M1 * sdd[:, None, None]
-            # Outside the window Ṁ = M̈ = 0: the product rule reduces to (M P, M Ṗ, M P̈), and
-            # before it M = I leaves (P, Ṗ, P̈) as they are (the same numbers, fewer products).
-            inside = (sd != 0.0) | (sdd != 0.0)
-            keep = ~inside & (M == np.eye(d)).all(axis=(1, 2))
-            hold = ~inside & ~keep
-            k = inside
-            P[k], dP[k], ddP[k] = (
-                M[k] @ P[k],
-                Md[k] @ P[k] + M[k] @ dP[k],
-                Mdd[k] @ P[k] + 2.0 * (Md[k] @ dP[k]) + M[k] @ ddP[k],
-            )
-            if hold.any():
-                Mh = M[hold]
-                P[hold], dP[hold], ddP[hold] = Mh @ P[hold], Mh @ dP[hold], Mh @ ddP[hold]
+        A, dA, ddA = (np.empty((T, d, d)) for _ in range(3))
+        b, db, ddb = (np.empty((T, d)) for _ in range(3))
+        compiled.evaluate(tt, self.A0, self.b0, self.cruise_velocity, *self._terms,
+                          A, dA, ddA, b, db, ddb)  # fmt: skip
         return AffineState(
-            t=tt, A=P, dA=dP, ddA=ddP, b=b, db=db, ddb=ddb, stage=self.stage_label(tt)
+            t=tt, A=A, dA=dA, ddA=ddA, b=b, db=db, ddb=ddb, stage=self.stage_label(tt)
         )
 
 

@@ -17,6 +17,8 @@ Shear          ``I + s (S - I)``                           ``S`` (``det S > 0``)
 Translation    ``I`` (it moves ``b``: ``s · offset``)      --
 =============  ==========================================  ===============================
 
+:meth:`Stage.factor_terms` says how ``M`` depends on ``s`` (the kinds of
+:mod:`slaft.maneuver.compiled`, whose kernels compute it);
 :meth:`Stage.stage_factor` returns ``(M, dM/ds, d²M/ds²)`` vectorised over ``s`` (each
 ``(T, d, d)``); :meth:`Translation.path` returns the offset path ``(s·offset, offset, 0)``
 (each ``(T, d)``). The chain rule to time derivatives is done by
@@ -34,10 +36,19 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import as_finite_array
 from ..errors import ManeuverError
+from .compiled import (
+    FACTOR_LINEAR,
+    FACTOR_ROTATION_2D,
+    FACTOR_ROTATION_3D,
+    TRANSLATION,
+    factor_all,
+)
 
 __all__ = ["Rotation", "Scaling", "Shear", "Stage", "Translation"]
 
 Float = np.float64
+#: ``(kind, a, P, Q)`` of :meth:`Stage.factor_terms`
+Terms = tuple[int, float, NDArray[Float], NDArray[Float]]
 
 
 def _number(x: Any, what: str, key: str) -> float:
@@ -145,6 +156,18 @@ class Stage:
             raise ManeuverError(f"{self._label()}: is {own}-D, the maneuver is {d}-D", key="d")
         return d
 
+    def factor_terms(self, d: int | None = None) -> Terms:
+        """How the stage factor depends on σ: ``(kind, a, P, Q)``, each ``P, Q`` ``d x d``
+        (the kinds of :mod:`slaft.maneuver.compiled`).
+
+        Parameters
+        ----------
+        d : int, optional
+            Space dimension; needed only when the stage fits both (uniform scaling,
+            translation).
+        """
+        raise NotImplementedError  # pragma: no cover
+
     def stage_factor(
         self, s: ArrayLike, d: int | None = None
     ) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
@@ -158,7 +181,16 @@ class Stage:
             Space dimension; needed only when the stage fits both (uniform scaling,
             translation).
         """
-        raise NotImplementedError  # pragma: no cover
+        kind, a, P, Q = self.factor_terms(d)
+        s = _as_s(s)
+        n = P.shape[0]
+        M, M1, M2 = (np.empty((s.shape[0], n, n)) for _ in range(3))
+        if kind == TRANSLATION:
+            M[:] = np.eye(n)
+            M1[:] = M2[:] = 0.0
+        else:
+            factor_all(kind, a, P, Q, s, M, M1, M2)
+        return M, M1, M2
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,29 +241,14 @@ class Rotation(Stage):
             return None
         return f"it rotates the formation by {math.degrees(self.angle):.6g}°"
 
-    def stage_factor(
-        self, s: ArrayLike, d: int | None = None
-    ) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
-        d = self._check_d(d)
-        s = _as_s(s)
-        a = self.angle
-        th = s * a
-        c, sn = np.cos(th), np.sin(th)
-        if d == 2:
+    def factor_terms(self, d: int | None = None) -> Terms:
+        # 2-D: R(θ) = cos θ I + sin θ K; 3-D: Rodrigues' I + sin θ K + (1 - cos θ) K²
+        if self._check_d(d) == 2:
             K = np.array([[0.0, -1.0], [1.0, 0.0]])
-            eye = np.eye(2)
-            # R = c I + s K ; dR/dθ = -s I + c K = K R ; d²R/dθ² = -R
-            R = c[:, None, None] * eye + sn[:, None, None] * K
-            dR = -sn[:, None, None] * eye + c[:, None, None] * K
-            return R, a * dR, -(a * a) * R
+            return FACTOR_ROTATION_2D, self.angle, K, np.zeros((2, 2))
         k = np.asarray(self.axis, dtype=float)
         K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        K2 = K @ K
-        eye = np.eye(3)
-        R = eye + sn[:, None, None] * K + (1.0 - c)[:, None, None] * K2
-        dR = c[:, None, None] * K + sn[:, None, None] * K2
-        ddR = -sn[:, None, None] * K + c[:, None, None] * K2
-        return R, a * dR, (a * a) * ddR
+        return FACTOR_ROTATION_3D, self.angle, K, K @ K
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,14 +300,9 @@ class Scaling(Stage):
         d = self._check_d(d)
         return np.broadcast_to(np.asarray(self.factor, dtype=float), (d,)).copy()
 
-    def stage_factor(
-        self, s: ArrayLike, d: int | None = None
-    ) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
+    def factor_terms(self, d: int | None = None) -> Terms:
         d = self._check_d(d)
-        s = _as_s(s)
-        D = np.diag(self.diag(d)) - np.eye(d)
-        M = np.eye(d) + s[:, None, None] * D
-        return M, np.broadcast_to(D, M.shape).copy(), np.zeros_like(M)
+        return FACTOR_LINEAR, 1.0, np.diag(self.diag(d)) - np.eye(d), np.zeros((d, d))
 
 
 @dataclass(frozen=True, eq=False)
@@ -356,15 +368,10 @@ class Shear(Stage):
             return None
         return f"its matrix {S.tolist()} is not a multiple of the identity"
 
-    def stage_factor(
-        self, s: ArrayLike, d: int | None = None
-    ) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
+    def factor_terms(self, d: int | None = None) -> Terms:
         d = self._check_d(d)
-        s = _as_s(s)
-        D = np.asarray(self.matrix, dtype=float) - np.eye(d)
-        M = np.eye(d) + s[:, None, None] * D
-        dM = np.broadcast_to(D, M.shape).copy()
-        return M, dM, np.zeros_like(M)
+        S = np.asarray(self.matrix, dtype=float)
+        return FACTOR_LINEAR, 1.0, S - np.eye(d), np.zeros((d, d))
 
 
 @dataclass(frozen=True, eq=False)
@@ -397,13 +404,9 @@ class Translation(Stage):
     def dim(self) -> int:
         return int(np.shape(self.offset)[0])
 
-    def stage_factor(
-        self, s: ArrayLike, d: int | None = None
-    ) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
+    def factor_terms(self, d: int | None = None) -> Terms:
         d = self._check_d(d)
-        T = _as_s(s).shape[0]
-        M = np.broadcast_to(np.eye(d), (T, d, d)).copy()
-        return M, np.zeros_like(M), np.zeros_like(M)
+        return TRANSLATION, 0.0, np.zeros((d, d)), np.zeros((d, d))
 
     def path(self, s: ArrayLike) -> tuple[NDArray[Float], NDArray[Float], NDArray[Float]]:
         """Offset path ``s · offset`` and its derivatives in ``s``, each ``(T, d)``."""
