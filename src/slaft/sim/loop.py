@@ -351,7 +351,7 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
         sample = ctrl_every > 0 and gs % ctrl_every == 0  # a control period starts
         # the stages in a loop: one call site of rhs (inlined), so its code is compiled once
         for st in range(FIRST_STAGE, 4):
-            if st == FIRST_STAGE:
+            if st == FIRST_STAGE and s == 0:  # later steps: T holds them from the last stage
                 _targets(A[i0], dA[i0], ddA[i0], b[i0], db[i0], ddb[i0], r, T)
             if STEP_START:
                 if st == 0:
