@@ -468,19 +468,28 @@ def unicycle_command(TV, TA, H, F, followers, hff, omega_r, perturbed, sig, kap,
             wff = (vx * TA[a, 1] - vy * TA[a, 0]) / sp2 if sp2 > 1e-12 else 0.0
         else:
             wff = omega_r
+        if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+            _unicycle_of(H, F, k, a, 0, vx, vy, wff, perturbed, sig, kap, eps, CMD)
+            continue
         for b in range(B):
-            hx = H[a, 0, b]
-            hy = H[a, 1, b]
-            qx = -F[a, 0, b] + vx
-            qy = -F[a, 1, b] + vy
-            if perturbed:
-                # 2-D analogue of ð_i: velocity error of the unperturbed command h hᵀ q
-                hq = hx * qx + hy * qy
-                qx -= perturbation(hq * hx - vx, sig[a, b], kap[0], eps)
-                qy -= perturbation(hq * hy - vy, sig[a, b], kap[1], eps)
-            v, om = slaft2d_inputs(hx, hy, qx, qy, wff)
-            CMD[k, 0, b] = v
-            CMD[k, 1, b] = om
+            _unicycle_of(H, F, k, a, b, vx, vy, wff, perturbed, sig, kap, eps, CMD)
+
+
+@inline
+def _unicycle_of(H, F, k, a, b, vx, vy, wff, perturbed, sig, kap, eps, CMD):
+    """:func:`unicycle_command` of follower k (agent a) in run b, ṗ_i* = (vx, vy)."""
+    hx = H[a, 0, b]
+    hy = H[a, 1, b]
+    qx = -F[a, 0, b] + vx
+    qy = -F[a, 1, b] + vy
+    if perturbed:
+        # 2-D analogue of ð_i: velocity error of the unperturbed command h hᵀ q
+        hq = hx * qx + hy * qy
+        qx -= perturbation(hq * hx - vx, sig[a, b], kap[0], eps)
+        qy -= perturbation(hq * hy - vy, sig[a, b], kap[1], eps)
+    v, om = slaft2d_inputs(hx, hy, qx, qy, wff)
+    CMD[k, 0, b] = v
+    CMD[k, 1, b] = om
 
 
 @kernel
@@ -493,24 +502,31 @@ def fixedwing_command(TV, TA, VEL, H, SPD, F, followers, ff, perturbed, sig, kap
     B = F.shape[2]
     for k in range(followers.shape[0]):
         a = followers[k]
-        ax = TA[a, 0]
-        ay = TA[a, 1]
-        az = TA[a, 2]
+        if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+            _fixedwing_of(TV, TA, VEL, H, SPD, F, k, a, 0, ff, perturbed, sig, kap, eps, CMD)
+            continue
         for b in range(B):
-            ux = -F[a, 0, b]
-            uy = -F[a, 1, b]
-            uz = -F[a, 2, b]
-            if perturbed:
-                ux -= perturbation(VEL[a, 0, b] - TV[a, 0], sig[a, b], kap[0], eps)
-                uy -= perturbation(VEL[a, 1, b] - TV[a, 1], sig[a, b], kap[1], eps)
-                uz -= perturbation(VEL[a, 2, b] - TV[a, 2], sig[a, b], kap[2], eps)
-            tau, wx, wy, wz = slaft3d_inputs(
-                H[a, 0, b], H[a, 1, b], H[a, 2, b], SPD[a, 0, b], ux, uy, uz, ax, ay, az, ff
-            )
-            CMD[k, 0, b] = tau
-            CMD[k, 1, b] = wx
-            CMD[k, 2, b] = wy
-            CMD[k, 3, b] = wz
+            _fixedwing_of(TV, TA, VEL, H, SPD, F, k, a, b, ff, perturbed, sig, kap, eps, CMD)
+
+
+@inline
+def _fixedwing_of(TV, TA, VEL, H, SPD, F, k, a, b, ff, perturbed, sig, kap, eps, CMD):
+    """:func:`fixedwing_command` of follower k (agent a) in run b."""
+    ux = -F[a, 0, b]
+    uy = -F[a, 1, b]
+    uz = -F[a, 2, b]
+    if perturbed:
+        ux -= perturbation(VEL[a, 0, b] - TV[a, 0], sig[a, b], kap[0], eps)
+        uy -= perturbation(VEL[a, 1, b] - TV[a, 1], sig[a, b], kap[1], eps)
+        uz -= perturbation(VEL[a, 2, b] - TV[a, 2], sig[a, b], kap[2], eps)
+    tau, wx, wy, wz = slaft3d_inputs(
+        H[a, 0, b], H[a, 1, b], H[a, 2, b], SPD[a, 0, b], ux, uy, uz, TA[a, 0], TA[a, 1],
+        TA[a, 2], ff,
+    )  # fmt: skip
+    CMD[k, 0, b] = tau
+    CMD[k, 1, b] = wx
+    CMD[k, 2, b] = wy
+    CMD[k, 3, b] = wz
 
 
 @kernel
@@ -536,5 +552,8 @@ def estimate_rates(EST, followers, c0, d, dX):
     for k in range(followers.shape[0]):
         a = followers[k]
         for c in range(d):
+            if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+                dX[k, c0 + c, 0] = EST[a, c, 0]
+                continue
             for b in range(B):
                 dX[k, c0 + c, b] = EST[a, c, b]

@@ -138,5 +138,8 @@ def estimates(X, c0, followers, d, P, PHAT):
     for k in range(followers.shape[0]):
         a = followers[k]
         for c in range(d):
+            if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+                PHAT[a, c, 0] = X[k, c0 + c, 0]
+                continue
             for b in range(B):
                 PHAT[a, c, b] = X[k, c0 + c, b]

@@ -91,6 +91,11 @@ def leaders_and_estimates(T, G, X, c0, par, W):
     for a in range(n):
         if G.is_leader[a]:
             for c in range(D):
+                if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+                    W[B_P, a, c, 0] = T[T_P, a, c]
+                    W[B_PHAT, a, c, 0] = T[T_P, a, c]
+                    W[B_VEL, a, c, 0] = T[T_V, a, c]
+                    continue
                 for b in range(B):
                     W[B_P, a, c, b] = T[T_P, a, c]
                     W[B_PHAT, a, c, b] = T[T_P, a, c]

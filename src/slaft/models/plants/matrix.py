@@ -126,6 +126,15 @@ def _store(dX, k, b, r):
     dX[k, _V, b] = r[6]
 
 
+@inline
+def _rates_of(X, CMD, k, b, dX):
+    """Follower k's rates without an envelope (eq. 3D_unicycle_matrix) in run b."""
+    _store(dX, k, b, matrix_rates(
+        X[k, _HX, b], X[k, _HY, b], X[k, _HZ, b], X[k, _V, b], CMD[k, 0, b], CMD[k, 1, b],
+        CMD[k, 2, b], CMD[k, 3, b],
+    ))  # fmt: skip
+
+
 @kernel
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """eq. 3D_unicycle_matrix under CMD = (τ, ω); U = :data:`INPUTS` only if ``want_u``.
@@ -153,13 +162,13 @@ def rates(X, CMD, followers, par, VEL, dX, U, want_u):
                     par.mass, par.g, par.drag, par, cbm, sbm,
                 )[:4]  # fmt: skip
                 _store(dX, k, b, matrix_rates(hx, hy, hz, v, tau, wx, wy, wz))
+    elif B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for k in range(nf):
+            _rates_of(X, CMD, k, 0, dX)
     else:
         for k in range(nf):
             for b in range(B):
-                _store(dX, k, b, matrix_rates(
-                    X[k, _HX, b], X[k, _HY, b], X[k, _HZ, b], X[k, _V, b], CMD[k, 0, b],
-                    CMD[k, 1, b], CMD[k, 2, b], CMD[k, 3, b],
-                ))  # fmt: skip
+                _rates_of(X, CMD, k, b, dX)
     if not want_u:
         return
     # the recorded inputs: the flown ones (signed lift and |ϱ| ≤ 90° when a bank or

@@ -97,34 +97,53 @@ def kinematics(X, followers, P, VEL, H, SPD):
     B = X.shape[2]
     for k in range(followers.shape[0]):
         a = followers[k]
+        if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+            _kinematics_of(X, k, a, 0, P, H)
+            continue
         for b in range(B):
-            P[a, 0, b] = X[k, _PX, b]
-            P[a, 1, b] = X[k, _PY, b]
-            H[a, 0, b] = X[k, _HX, b]
-            H[a, 1, b] = X[k, _HY, b]
+            _kinematics_of(X, k, a, b, P, H)
+
+
+@inline
+def _kinematics_of(X, k, a, b, P, H):
+    """:func:`kinematics` of follower k (agent a) in run b."""
+    P[a, 0, b] = X[k, _PX, b]
+    P[a, 1, b] = X[k, _PY, b]
+    H[a, 0, b] = X[k, _HX, b]
+    H[a, 1, b] = X[k, _HY, b]
+
+
+@inline
+def _rates_of(X, CMD, a, k, b, VEL, dX, U):
+    """:func:`rates` of follower ``k`` (agent ``a``) in run ``b``."""
+    hx = X[k, _HX, b]
+    hy = X[k, _HY, b]
+    v = CMD[k, 0, b]
+    om = CMD[k, 1, b]
+    VEL[a, 0, b] = v * hx
+    VEL[a, 1, b] = v * hy
+    dX[k, _PX, b] = v * hx
+    dX[k, _PY, b] = v * hy
+    dX[k, _HX, b] = -om * hy  # ḣ = ω h^⊥  (θ̇ = ω with h = [cos θ, sin θ])
+    dX[k, _HY, b] = om * hx
+    U[k, 0, b] = v
+    U[k, 1, b] = om
+    U[k, 2, b] = 0.0
+    U[k, 3, b] = 0.0
 
 
 @kernel
 def rates(X, CMD, followers, par, VEL, dX, U, want_u):
     """ṗ = v h, ḣ = ω h^⊥ under CMD = (v, ω); U = (v, ω, 0, 0)."""
     B = X.shape[2]
+    if B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for k in range(followers.shape[0]):
+            _rates_of(X, CMD, followers[k], k, 0, VEL, dX, U)
+        return
     for k in range(followers.shape[0]):
         a = followers[k]
         for b in range(B):
-            hx = X[k, _HX, b]
-            hy = X[k, _HY, b]
-            v = CMD[k, 0, b]
-            om = CMD[k, 1, b]
-            VEL[a, 0, b] = v * hx
-            VEL[a, 1, b] = v * hy
-            dX[k, _PX, b] = v * hx
-            dX[k, _PY, b] = v * hy
-            dX[k, _HX, b] = -om * hy  # ḣ = ω h^⊥  (θ̇ = ω with h = [cos θ, sin θ])
-            dX[k, _HY, b] = om * hx
-            U[k, 0, b] = v
-            U[k, 1, b] = om
-            U[k, 2, b] = 0.0
-            U[k, 3, b] = 0.0
+            _rates_of(X, CMD, a, k, b, VEL, dX, U)
 
 
 @kernel
