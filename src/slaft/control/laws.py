@@ -69,13 +69,16 @@ def estimator_rate(phat, vel, nphat, nrow, g, present, sens_i, sens_j, is_leader
     (docs/performance.md).
     """
     n, _, B = phat.shape
+    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for a in range(n):
+            for c in range(3):
+                out[a, c, 0] = vel[a, c, 0]
+        _project_single(phat, g, sens_i, sens_j, k_delta, out)
+        return
     for a in range(n):
         for c in range(3):
             for b in range(B):
                 out[a, c, b] = vel[a, c, b]
-    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
-        _project_single(phat, g, sens_i, sens_j, k_delta, out)
-        return
     for k in range(sens_i.shape[0]):
         i = sens_i[k]
         j = sens_j[k]
@@ -207,13 +210,16 @@ def stress_feedback(phat, vel, nphat, nvel, nrow, str_i, str_j, str_w, is_leader
     (docs/performance.md).
     """
     n, _, B = phat.shape
+    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
+        for a in range(n):
+            for c in range(3):
+                out[a, c, 0] = 0.0
+        _stress_single(phat, vel, str_i, str_j, str_w, k_p, k_v, out)
+        return
     for a in range(n):
         for c in range(3):
             for b in range(B):
                 out[a, c, b] = 0.0
-    if nrow is None and B == 1:  # one run: no loop over runs to set up (docs/performance.md)
-        _stress_single(phat, vel, str_i, str_j, str_w, k_p, k_v, out)
-        return
     for k in range(str_i.shape[0]):
         i = str_i[k]
         j = str_j[k]
