@@ -303,6 +303,16 @@ def events(X, Tn, G, all_i, all_j, U, lim, P, active, out, pp):
 _targets, _stage_state, _events = inlined(targets), inlined(_axpy), inlined(events)
 
 
+@inline
+def _rk4_update(X, K, k, c, b, h6, active):
+    """X += h/6 (k1 + 2 k2 + 2 k3 + k4) of state c of follower k in run b, if it is active
+    (a select, not a branch: stopped runs keep their state, and the loop over runs
+    vectorises without masked memory operations)."""
+    x = X[k, c, b]
+    dx = h6 * (K[0, k, c, b] + 2.0 * K[1, k, c, b] + 2.0 * K[2, k, c, b] + K[3, k, c, b])
+    X[k, c, b] = x + dx if active[b] else x
+
+
 @_glue
 def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j, par,
            mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
@@ -404,17 +414,11 @@ def _block(blk, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_
         h6 = dt / 6.0
         for k in range(nf):
             for c in range(S):
+                if Bb == 1:  # one run: no loop over runs to set up (docs/performance.md)
+                    _rk4_update(Xb, K, k, c, 0, h6, active)
+                    continue
                 for bb in range(Bb):
-                    # a select, not a branch: stopped runs keep their state, and the
-                    # loop vectorises without masked memory operations
-                    x = Xb[k, c, bb]
-                    dx = h6 * (
-                        K[0, k, c, bb]
-                        + 2.0 * K[1, k, c, bb]
-                        + 2.0 * K[2, k, c, bb]
-                        + K[3, k, c, bb]
-                    )
-                    Xb[k, c, bb] = x + dx if active[bb] else x
+                    _rk4_update(Xb, K, k, c, bb, h6, active)
         plant_project(par.plant, Xb)
         _events(Xb, T, G, all_i, all_j, U, lim, W[B_P], active, ev, par.plant)
         for bb in range(Bb):
