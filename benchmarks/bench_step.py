@@ -140,7 +140,7 @@ def bench_sizes(repeat: int, quick: bool) -> None:
     print()
 
 
-def bench_naive(quick: bool) -> None:
+def bench_naive(quick: bool, repeat: int) -> None:
     t_end = 10.0 if quick else 40.0
     print(f"== c. slaft vs naive.py (numpy RK4), t_end = {t_end:g} s, µs per step (CPU)")
     hdr = (f"{'study':9s} {'steps':>6s} {'slaft':>9s} {'naive':>10s} {'speed-up':>9s} "
@@ -151,7 +151,7 @@ def bench_naive(quick: bool) -> None:
         st = mk(t_end=t_end)
         setup = _setup(st.formation, st.maneuver, st.plant, st.controller, st.initial, st.sim)
         _cpu(setup)
-        s = min(_cpu(setup) for _ in range(3)) / st.sim.n_steps
+        s = min(_cpu(setup) for _ in range(repeat)) / st.sim.n_steps
         per = []
         for pre in (False, True):
             t0 = time.process_time()
@@ -208,7 +208,7 @@ def main() -> None:
     if "b" in a.only:
         bench_sizes(repeat, a.quick)
     if "c" in a.only:
-        bench_naive(a.quick)
+        bench_naive(a.quick, a.repeat)
     if "d" in a.only:
         bench_batches(a.quick)
     print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
