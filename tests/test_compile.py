@@ -390,3 +390,48 @@ def test_an_owner_borrowed_at_each_step_lives_through_the_loop() -> None:
 
     n = 500
     assert count(n) == n * (n + 1) / 2
+
+
+def _packed(disp: object) -> int:
+    """Packed double-precision arithmetic instructions in a dispatcher's machine code."""
+    asm = "\n".join(disp.inspect_asm().values())  # type: ignore[attr-defined]
+    return sum(asm.count(op) for op in ("vaddpd", "vmulpd", "addpd", "mulpd"))
+
+
+def test_a_single_run_entry_is_lowered_without_vector_loops_and_its_callees_keep_theirs() -> None:
+    """ScalarLoops lowers its function with LLVM's vector width at one (the loop over runs of
+    a batch is dead weight in a single run's loop); what it calls is compiled while it is
+    typed, with vector loops (a batch shares those kernels), and the option is off again
+    after it (a function compiled next vectorises)."""
+    import numpy as np
+
+    def scale(x, y):  # type: ignore[no-untyped-def]
+        for k in range(x.shape[0]):
+            y[k] = y[k] * 1.5 + x[k]
+
+    def axpy(x, y):  # type: ignore[no-untyped-def]
+        for k in range(x.shape[0]):
+            y[k] += 2.5 * x[k]
+
+    def calls(x, y):  # type: ignore[no-untyped-def]
+        inner(x, y)
+
+    opts = {**_jit.JIT, "nopython": True}
+
+    def dispatcher(fn, pipeline=None):  # type: ignore[no-untyped-def]
+        extra = {} if pipeline is None else {"pipeline_class": pipeline}
+        return _jit.Compiled(py_func=fn, locals={}, targetoptions=opts, **extra)
+
+    x = np.arange(64.0)
+    y1, y2 = np.ones(64), np.ones(64)
+    scalar, plain = dispatcher(scale, C.ScalarLoops), dispatcher(scale)
+    scalar(x, y1)
+    assert _packed(scalar) == 0
+    inner = dispatcher(axpy)
+    dispatcher(calls, C.ScalarLoops)(x, y1)  # compiles `inner` while it is typed
+    assert _packed(inner) > 0
+    plain(x, y2)  # compiled after: the option is off again
+    assert _packed(plain) > 0
+    inner(x, y2)
+    np.testing.assert_array_equal(y1, y2)  # the same numbers either way
+    assert "run_chunk_one" in C.SCALAR and C.SCALAR <= set(C._loop.ENTRY_POINTS)

@@ -12,7 +12,9 @@ later processes load it from disk.  ``slaft cache info`` / ``slaft cache clear``
 empty the cache (:func:`cache_info`, :func:`cache_clear`).
 
 :func:`loop_options` sets two LLVM options, through llvmlite's public ``set_option``, while
-slaft's loops compile (docs/performance.md, "LLVM options").
+slaft's loops compile (docs/performance.md, "LLVM options"); a single run's entry point
+(:data:`SCALAR`) is lowered without loop vectorisation (:class:`ScalarLoops`, a pipeline of
+numba's compiler-pipeline API).
 """
 
 from __future__ import annotations
@@ -31,6 +33,9 @@ from typing import Any
 
 import llvmlite.binding as llvm
 from numba import typeof
+from numba.core.compiler import Compiler, CompilerBase, DefaultPassBuilder
+from numba.core.compiler_machinery import PassManager, register_pass
+from numba.core.typed_passes import NativeLowering
 
 from .._jit import JIT, Compiled, cache_dir, check_numba
 from ..models.plants import dims
@@ -65,7 +70,8 @@ class Loop:
         self.name = "-".join(kinds) if name is None else name
         for key, (fn, options) in _loop.ENTRY_POINTS.items():
             disp = Compiled(py_func=fn, locals={}, targetoptions={**JIT, **options,
-                                                                   "nopython": True})  # fmt: skip
+                                                                   "nopython": True},
+                            pipeline_class=ScalarLoops if key in SCALAR else Compiler)  # fmt: skip
             setattr(self, key, disp.cache_in("loops", self.name, modules))
         self.targets = _loop.targets
         self.N_BUS, self.B_P, self.B_VEL = _loop.N_BUS, _loop.B_P, _loop.B_VEL
@@ -177,6 +183,45 @@ def loop_options(serial: bool = False) -> Iterator[None]:
                     for _, off, only_serial in LLVM_OPTIONS:
                         if only_serial == k:
                             llvm.set_option("slaft", off)
+
+
+#: Entry points compiled without loop vectorisation (:class:`ScalarLoops`): a single run's.
+SCALAR = frozenset({"run_chunk_one"})
+#: The LLVM option that turns the loop vectoriser's vector width to one, and back.
+_SCALAR_OPTION = ("-force-vector-width=1", "-force-vector-width=0")
+
+
+@register_pass(mutates_CFG=True, analysis_only=False)
+class _ScalarLowering(NativeLowering):
+    """numba's lowering (which also optimises the function's LLVM module) with the loop
+    vectoriser's width at one.  The functions the entry point calls are compiled while it is
+    typed, before this pass: they keep their vector loops (a batch shares them)."""
+
+    _name = "slaft_scalar_lowering"
+
+    def run_pass(self, state: Any) -> bool:
+        on, off = _SCALAR_OPTION
+        llvm.set_option("slaft", on)  # numba compiles one function at a time (its lock)
+        try:
+            return bool(super().run_pass(state))
+        finally:
+            llvm.set_option("slaft", off)
+
+
+class ScalarLoops(CompilerBase):
+    """numba's nopython pipeline (numba's compiler-pipeline API) with :class:`_ScalarLowering`
+    for numba's lowering: a single run's loop (B = 1) without the vectorised loops over runs
+    that only a batch runs, which made it 5–12 % slower (docs/performance.md, "One run")."""
+
+    def define_pipelines(self) -> list[PassManager]:
+        dpb = DefaultPassBuilder
+        pm = PassManager("slaft_scalar_nopython")
+        pm.passes.extend(dpb.define_untyped_pipeline(self.state).passes)
+        pm.passes.extend(dpb.define_typed_pipeline(self.state).passes)
+        for pss, what in dpb.define_nopython_lowering_pipeline(self.state).passes:
+            pm.passes.append((_ScalarLowering if pss is NativeLowering else pss, what))
+        pm.finalize()
+        return [pm]
 
 
 # --- the cache on disk ---------------------------------------------------------------------

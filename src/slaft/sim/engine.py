@@ -337,6 +337,8 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
     # loop runs the current chunk without the GIL; the loops compile with slaft's LLVM
     # options (docs/performance.md)
     rows = s.rows
+    # a single run's own entry point: its loop compiled without vector loops over runs
+    entry = "run_chunk_parallel" if parallel else "run_chunk_one" if B == 1 else "run_chunk"
     with ThreadPoolExecutor(max_workers=1) as pool, loop_options(serial=not parallel):
         nxt = pool.submit(inputs, *chunks[0])
         for k, (done, steps) in enumerate(chunks):
@@ -351,7 +353,7 @@ def _run_rk4(s: _Setup, progress: Callable[[int, int], None] | None) -> Record:
                 s.all_i, s.all_j, *signals, s.lim, recX, recU, status, ev_t, ev_i, ev_j,
                 sim.control_every, CMDs, holds,
             )  # fmt: skip
-            compiled(loop, "run_chunk_parallel" if parallel else "run_chunk", args)(*args)
+            compiled(loop, entry, args)(*args)
             if progress is not None:
                 progress(done + steps, N)
             if (status != ST_OK).all():

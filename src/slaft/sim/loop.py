@@ -455,6 +455,17 @@ def run_chunk(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                CMDs, holds)  # fmt: skip
 
 
+def run_chunk_one(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j,
+                  par, mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every,
+                  CMDs, holds):  # fmt: skip
+    """:func:`run_chunk` of a single run (one block of one run), the engine's entry point for
+    B = 1: compiled without loop vectorisation (:class:`slaft.sim.compile.ScalarLoops`),
+    which the loops over runs of a batch need and a single run only pays for."""
+    _block(0, X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i, all_j, par,
+           mem, draws, rows, lim, recX, recU, status, ev_t, ev_i, ev_j, ctrl_every, CMDs,
+           holds)  # fmt: skip
+
+
 def run_chunk_parallel(X, t0, dt, nsteps, rec_first, rec_every, final, grid, r, G, all_i,
                        all_j, par_plant, par_controller, par_sensor, par_comm, mem_sensor,
                        mem_comm, draws_sensor, draws_comm, rows_s, rows_e, lim, recX, recU,
@@ -518,6 +529,7 @@ def events_single(X, A, b, r, G, all_i, all_j, U, lim, pp):
 #: (:func:`slaft.sim.compile.loop_for`): name → (function, numba options).
 ENTRY_POINTS = {
     "run_chunk": (run_chunk, {"nogil": True}),
+    "run_chunk_one": (run_chunk_one, {"nogil": True}),
     "run_chunk_parallel": (run_chunk_parallel, {"nogil": True, "parallel": True}),
     "rhs_single": (rhs_single, {}),
     "events_single": (events_single, {}),
