@@ -160,7 +160,13 @@ def test_killed_agent_rejoins(tmp_path: Path) -> None:
     # negative speed, as a unicycle's may), killed once roughly localized; a 10-Hz tick
     # (0.1 s) leaves the agents slack on a loaded 2-core machine (the test suite runs beside
     # them, compiling: at 50 Hz and, with a cold compile cache, at 20 Hz, held late
-    # commands stalled a follower before the kill)
+    # commands stalled a follower before the kill). A short lock-step flight of the same
+    # combination first compiles the world's and the agents' kernels: the realtime world
+    # compiles its own integration kernels after the join, and with a cold cache (a suite
+    # run after an edit of the loop) that stalled a follower at t = 0.9 s
+    warm = slaft("fly", "paper-3d", "--set", "sim.t_end=0.3", "--set", "sim.control_dt=0.1",
+                 *FAST, "--out", tmp_path / "warm")  # fmt: skip
+    assert warm.returncode == 0, warm.stderr
     pr = _start_fly(tmp_path, "--set", "sim.t_end=16", "--realtime",
                     "--set", "sim.control_dt=0.1", name="paper-3d")  # fmt: skip
     kids = _wait_agents(pr, 5)
